@@ -57,7 +57,8 @@ class Controller:
     """
 
     #: constraint blocks every scheme may use: name -> rows (posture rows set per robot)
-    def __init__(self, robot: Robot, scheme, dt: float = 0.001, gains: Gains | None = None):
+    def __init__(self, robot: Robot, scheme, dt: float = 0.001, gains: Gains | None = None,
+                 core: bool | None = None):
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"control period dt: got {dt}; must be finite and > 0 s")
         self.robot = robot
@@ -65,7 +66,9 @@ class Controller:
         self.gains = gains or Gains()
         n = robot.n_joints
         self.n = n
-        self.state = RobotState(robot)
+        self.state = RobotState(robot, core=core)
+        #: the compiled core (viip.core) when it serves this robot, else None (Python path)
+        self.core = self.state.core
         self.blocks = BlockWriter(robot)
         self.legs = leg_joint_indices(robot)
         leg_all = np.union1d(self.legs["left"], self.legs["right"])
@@ -84,7 +87,7 @@ class Controller:
         if nu == 0:
             del block_rows["upper_posture"]
         w = np.ones(n)
-        self.stack = ConstraintStack(n, block_rows, joint_weights=w)
+        self.stack = ConstraintStack(n, block_rows, joint_weights=w, core=core)
         # joint references and command (preallocated)
         self.theta_ref = np.zeros(n)
         self.theta_dot_ref = np.zeros(n)
@@ -105,11 +108,18 @@ class Controller:
         self._w12 = np.zeros(12)
         self._jtw = np.zeros(n)     # J^T w
         self._dtheta = np.zeros(n)
-        self._lo = robot.lower
-        self._hi = robot.upper
-        self._vlim = np.where(np.isfinite(robot.velocity_limit), robot.velocity_limit, 1e3)
+        self._lo = np.array(robot.lower, dtype=float)
+        self._hi = np.array(robot.upper, dtype=float)
+        self._vlim = np.where(np.isfinite(robot.velocity_limit), robot.velocity_limit, 1e3).astype(float)
         self._neg_vlim = -self._vlim
         self.set_gains(self.gains)
+        if self.core is not None:
+            S = self.stack
+            self.core.bind_stack(S.rows_array, {name: S.first_row(name) for name in S.block_names})
+            self.core.bind_command({
+                "theta_ref": self.theta_ref, "theta_dot_ref": self.theta_dot_ref, "tau_ff": self.tau_ff,
+                "lower": self._lo, "upper": self._hi, "vlim": self._vlim, "force_ref": self.force_ref,
+                "zmp_ref": self.zmp_ref})
 
     # -- set-up ----------------------------------------------------------------------------
     def set_gains(self, gains: Gains):
@@ -135,6 +145,11 @@ class Controller:
         st = self.state.update(m)
         self.scheme.step(self)
         qd = self.stack.solve(out=self.theta_dot_ref)
+        core = self.core
+        if core is not None:  # the same steps as below, compiled
+            core.finish(self.dt, _FF_MODES[self.ff_feet])
+            self.tick_count += 1
+            return self.command
         _clip(qd, self._neg_vlim, self._vlim, out=qd)
         theta = self.theta_ref
         _add(theta, _multiply(qd, self.dt, out=self._dtheta), out=theta)
@@ -146,7 +161,11 @@ class Controller:
     def compute_centroidal_map(self):
         """Centroidal momentum matrix A_g (6 x nv) at the current q (a second pass; only
         schemes that use the angular-momentum block call it)."""
-        self.Ag = pin.computeCentroidalMap(self.robot.model, self.state.data, self.state.q)
+        if self.core is not None:
+            self.core.centroidal_map()
+            self.Ag = self.state.Ag
+        else:
+            self.Ag = pin.computeCentroidalMap(self.robot.model, self.state.data, self.state.q)
         return self.Ag
 
     def _feedforward(self, st: RobotState):
@@ -188,6 +207,9 @@ class Controller:
         _matmul(w, st.Jj_feet, out=self._jtw)
         _subtract(st.gravity_torque, self._jtw, out=tau)
 
+
+#: the soles that carry the feed-forward wrench -> the core's code for them
+_FF_MODES = {(): 0, ("left",): 1, ("right",): 2, ("left", "right"): 3, ("right", "left"): 3}
 
 _clip = np._core.umath.clip if hasattr(np, "_core") and hasattr(np._core.umath, "clip") else np.clip
 _add, _multiply, _subtract, _matmul = np.add, np.multiply, np.subtract, np.matmul

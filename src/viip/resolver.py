@@ -113,6 +113,8 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
+from . import core as _core_mod
+
 try:  # the gufunc behind np.linalg.solve, without its ~3.5 µs of Python wrapper
     from numpy.linalg import _umath_linalg as _ul
 
@@ -241,7 +243,7 @@ class _ActiveSet:
     __slots__ = (
         "names", "block_ids", "rows", "m", "inv_k", "ones", "tall", "weights_version",
         "scale", "inv_sqrt_e", "Ah", "AhT", "Jh", "JhT", "vh",
-        "G", "Gsolve", "rhs", "diag", "u", "y", "lapack", "r", "block_sum", "sums", "unit_scale",
+        "G", "Gsolve", "rhs", "diag", "u", "y", "lapack", "r", "block_sum", "sums", "unit_scale", "native",
     )
 
     def __init__(self, stack: "ConstraintStack", block_ids: tuple[int, ...]) -> None:
@@ -263,6 +265,7 @@ class _ActiveSet:
         self.JhT = self.Jh.T
         self.vh = self.Ah[:, n]
         self.lapack = None
+        self.native = None
         if self.tall:
             self.G = np.zeros((n + 1, n + 1))
             self.Gsolve = self.G[:n, :n]
@@ -294,6 +297,11 @@ class _ActiveSet:
             self.block_sum[j, r0:r1] = 1.0
             r0 = r1
         self.sums = np.zeros(len(block_ids))
+        if stack._use_core:  # the compiled solve: the same steps, y in a buffer of its own
+            self.y = np.zeros(n)
+            self.lapack = None  # (the Python path, for the undamped case, then uses LU)
+            self.native = _core_mod.make_solver(stack._M, self.rows, self.scale, self.Ah, self.y,
+                                                stack._inv_sqrt_w, n, self.inv_k)
 
     def refresh_scale(self, stack: "ConstraintStack") -> None:
         sqrt_e = np.sqrt(stack._task_w[self.rows])
@@ -339,6 +347,7 @@ class ConstraintStack:
         *,
         damping_floor: float = DEFAULT_DAMPING_FLOOR,
         damping_gain: float = DEFAULT_DAMPING_GAIN,
+        core: bool | None = None,
     ) -> None:
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"n: got {n!r}; must be an integer >= 1 (number of joint rates)")
@@ -383,6 +392,8 @@ class ConstraintStack:
             self.set_joint_weights(joint_weights)
 
         self._last_out = None  # last `out` array validated by solve
+        #: whether solves go through the compiled core (viip.core); False: the Python path
+        self._use_core = _core_mod.wanted(core)
 
         self._cache: dict[tuple, _ActiveSet] = {}  # names as passed -> entry
         self._sets: dict[tuple[int, ...], _ActiveSet] = {}  # sorted block ids -> entry
@@ -424,6 +435,21 @@ class ConstraintStack:
     def rows(self, name: str) -> int:
         """Number of rows of block ``name``."""
         return self._sizes[self._block(name)]
+
+    def first_row(self, name: str) -> int:
+        """Index of block ``name``'s first row in :attr:`rows_array`."""
+        return self._starts[self._block(name)]
+
+    @property
+    def rows_array(self) -> np.ndarray:
+        """All rows of all blocks, ``[J | v]`` (n_rows × (n+1)); the views of :meth:`J`
+        and :meth:`v` are slices of it (the compiled core writes blocks into it)."""
+        return self._M
+
+    @property
+    def uses_core(self) -> bool:
+        """Whether :meth:`solve` runs in the compiled core (``viip.core``)."""
+        return self._use_core
 
     # ----------------------------------------------------------------- weights
     @staticmethod
@@ -569,6 +595,21 @@ class ConstraintStack:
         e = self._entry
         if e.weights_version != self._weights_version:
             e.refresh_scale(self)
+        nat = e.native
+        if nat is not None:
+            if out is None:
+                out = np.empty(self.n)
+            elif out is not self._last_out:
+                self._check_out(out)
+            lam = nat.solve(self._floor, self._gain, e.unit_scale, out)
+            if lam >= 0.0:
+                self.last_damping = lam
+                self._last_entry = e
+                self._residuals_stale = True
+                return out
+            if lam != lam:  # NaN: a non-finite active row
+                self._raise_nonfinite(e)
+            # undamped or refused by the Cholesky: the Python path below handles both
         y = e.y
         if e.m == 0:  # nothing demanded: the minimum-norm rate is zero
             y.fill(0.0)

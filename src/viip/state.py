@@ -13,6 +13,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from . import core as _core
 from .interface import Measurement
 from .robot import SIDES, Robot
 
@@ -53,12 +54,15 @@ class RobotState:
     base_pos : (3,) the base position (a view of q[0:3])
 
     Every array attribute is the same object from tick to tick, rewritten in place by
-    :meth:`update`: ``com``, ``Jcom``, ``R_base``, ``foot_pos`` and ``foot_rot`` are views
-    of pinocchio's own results in ``self.data`` (checked by tests/test_fast_paths.py), so
-    reading them costs nothing. Copy what must outlive the tick.
+    :meth:`update`. With the compiled core (``core``, see ``viip.core``) the core writes
+    them; on the Python path ``com``, ``Jcom``, ``R_base``, ``foot_pos`` and ``foot_rot``
+    are views of pinocchio's own results in ``self.data`` (checked by
+    tests/test_fast_paths.py), so reading them costs nothing. Copy what must outlive the
+    tick. ``Ag`` (6, nv), the centroidal momentum matrix, is the core's buffer (written by
+    ``Controller.compute_centroidal_map``); None on the Python path.
     """
 
-    def __init__(self, robot: Robot, contact_threshold: float | None = None):
+    def __init__(self, robot: Robot, contact_threshold: float | None = None, core: bool | None = None):
         self.robot = robot
         model = robot.model
         self.model, self.data = model, model.createData()  # its own scratch: never shared
@@ -83,16 +87,33 @@ class RobotState:
         self.contact_threshold = 0.03 * robot.mass * robot.gravity if contact_threshold is None else contact_threshold
         self._foot_ids = [robot.foot_frame_ids[s] for s in SIDES]
         self._sensor_ids = [robot.sensor_frame_ids[s] for s in SIDES]
-        # pinocchio's results as live views (pinocchio writes them in place every pass)
-        self.com = data.com[0]
-        self.Jcom = data.Jcom
-        self.Jj_com = self.Jcom[:, 6:]
-        self.R_base = data.oMi[1].rotation
         self.gravity_torque = np.zeros(robot.n_joints)
         self._neg_m_gvec = -robot.mass * np.array(model.gravity.linear, dtype=float)
-        self._Jcom_joints = data.Jcom[:, 6:]
-        self.foot_pos = {s: data.oMf[f].translation for s, f in zip(SIDES, self._foot_ids)}
-        self.foot_rot = {s: data.oMf[f].rotation for s, f in zip(SIDES, self._foot_ids)}
+        #: the compiled core (viip.core) when it serves this robot, else None (Python path)
+        self.core = _core.make_core(robot, self.contact_threshold) if _core.wanted(core) else None
+        if self.core is not None:  # the core writes into buffers of our own
+            self.com = np.zeros(3)
+            self.Jcom = np.zeros((3, nv))
+            self.R_base = np.eye(3)
+            self._foot_pos = np.zeros((2, 3))
+            self._foot_rot = np.zeros((2, 3, 3))
+            self.foot_pos = {s: self._foot_pos[k] for k, s in enumerate(SIDES)}
+            self.foot_rot = {s: self._foot_rot[k] for k, s in enumerate(SIDES)}
+            self.Ag = np.zeros((6, nv))
+            self.core.bind_state({
+                "q": self.q, "v": self.v, "com": self.com, "com_vel": self.com_vel, "Jcom": self.Jcom,
+                "J_feet": self.J_feet, "foot_pos": self._foot_pos, "foot_rot": self._foot_rot,
+                "R_base": self.R_base, "wrench_world": self.wrench_world, "in_contact": self.in_contact,
+                "zmp": self.zmp, "gravity_torque": self.gravity_torque, "Ag": self.Ag})
+        else:  # pinocchio's results as live views (pinocchio writes them in place every pass)
+            self.com = data.com[0]
+            self.Jcom = data.Jcom
+            self.R_base = data.oMi[1].rotation
+            self.foot_pos = {s: data.oMf[f].translation for s, f in zip(SIDES, self._foot_ids)}
+            self.foot_rot = {s: data.oMf[f].rotation for s, f in zip(SIDES, self._foot_ids)}
+            self.Ag = None
+        self.Jj_com = self.Jcom[:, 6:]
+        self._Jcom_joints = self.Jcom[:, 6:]
         self._sensor_R = [data.oMf[f].rotation for f in self._sensor_ids]
         self._sensor_p = [data.oMf[f].translation for f in self._sensor_ids]
         self._sole_p = [self.foot_pos[s] for s in SIDES]
@@ -102,8 +123,11 @@ class RobotState:
         self._RT = self.R_base.T
 
     def update(self, m: Measurement) -> "RobotState":
-        model, data, q = self.model, self.data, self.q
         self.t = m.t
+        if self.core is not None:
+            self.floor_z = self.core.update(m, self.floor_z)
+            return self
+        model, data, q = self.model, self.data, self.q
         self.base_pos[:] = m.base_pos
         qx, qy, qz, qw = m.base_quat.tolist() if isinstance(m.base_quat, np.ndarray) else map(float, m.base_quat)
         n2 = qx * qx + qy * qy + qz * qz + qw * qw

@@ -27,6 +27,35 @@ _AERIAL_SETS = {False: ("foot_left_base", "foot_right_base"),
                 True: ("foot_left_base", "foot_right_base", "upper_posture")}
 
 
+class SolePoses:
+    """{side: (R, p)} over two fixed buffers (2, 3, 3) and (2, 3): reading gives views,
+    assigning copies into the buffers, so the compiled core, which reads the buffers,
+    always sees what the scheme set."""
+
+    def __init__(self, R: np.ndarray, p: np.ndarray):
+        self._R, self._p = R, p
+
+    def __getitem__(self, side):
+        k = SIDES.index(side)
+        return self._R[k], self._p[k]
+
+    def __setitem__(self, side, pose):
+        k = SIDES.index(side)
+        self._R[k], self._p[k] = pose
+
+    def __iter__(self):
+        return iter(SIDES)
+
+    def __len__(self):
+        return 2
+
+    def keys(self):
+        return SIDES
+
+    def items(self):
+        return [(s, self[s]) for s in SIDES]
+
+
 class ContactTasks:
     """Feedback gains of the kinematic blocks used in contact (1/s)."""
 
@@ -62,6 +91,15 @@ class Scheme:
         self.xy_ref = np.zeros(2)
         self.zmp_ref = np.full(2, np.nan)
         self.accel_ref = np.zeros(3)
+        # what the blocks hold between ticks, in fixed buffers (the compiled core reads them)
+        self.rel_R = np.zeros((2, 3, 3))     # the other sole's pose in each support sole's frame
+        self.rel_p = np.zeros((2, 3))
+        self.R_attitude = np.eye(3)          # torso attitude reference
+        self.air_R = np.zeros((2, 3, 3))     # in the air: each sole's orientation ...
+        self.air_d = np.zeros((2, 3))        # ... and offset from the COG, world axes
+        self._rel_ref = {s: (self.rel_R[k], self.rel_p[k]) for k, s in enumerate(SIDES)}
+        self.foot_from_com = SolePoses(self.air_R, self.air_d)
+        self._vcog = np.zeros(3)
 
     def config(self) -> dict:
         """Every parameter in effect (for config.json)."""
@@ -75,8 +113,13 @@ class Scheme:
         st = ctrl.state
         self.srv = SrvIntegrator(ctrl.dt, mode=self.tasks.srv_mode, tau=self.tasks.srv_tau)
         self.srv.reset(st.com_vel)
-        self.R_attitude = yaw_only(st.R_base)
+        self.R_attitude[:] = yaw_only(st.R_base)
         self.upper_nominal = ctrl.theta_ref[ctrl.upper_body].copy()
+        if ctrl.core is not None:
+            ctrl.core.bind_targets({
+                "rel_R": self.rel_R, "rel_p": self.rel_p, "R_attitude": self.R_attitude,
+                "air_R": self.air_R, "air_d": self.air_d, "theta_ref": ctrl.theta_ref,
+                "upper_idx": ctrl.upper_body, "upper_nominal": self.upper_nominal})
         ctrl.stack.set_task_weight("attitude", self.tasks.w_attitude)
         if "upper_posture" in ctrl.stack.block_names:  # a constant selection matrix
             ctrl.stack.set_task_weight("upper_posture", self.tasks.w_posture)
@@ -88,10 +131,11 @@ class Scheme:
     def _hold_feet(self, st):
         """Remember the relative pose of the two soles (to keep both planted)."""
         Rl, Rr = st.foot_rot["left"], st.foot_rot["right"]
-        self._rel_ref = {  # pose of the other sole in the support sole's frame: (R, p)
-            "left": (Rl.T @ Rr, Rl.T @ (st.foot_pos["right"] - st.foot_pos["left"])),
-            "right": (Rr.T @ Rl, Rr.T @ (st.foot_pos["left"] - st.foot_pos["right"])),
-        }
+        # pose of the other sole in the support sole's frame: (R, p), read by _rel_ref
+        self.rel_R[0] = Rl.T @ Rr
+        self.rel_p[0] = Rl.T @ (st.foot_pos["right"] - st.foot_pos["left"])
+        self.rel_R[1] = Rr.T @ Rl
+        self.rel_p[1] = Rr.T @ (st.foot_pos["left"] - st.foot_pos["right"])
 
     def support_polygon(self, st, feet=SIDES):
         half = st.robot.sole_half_extents
@@ -121,8 +165,17 @@ class Scheme:
         """Both soles planted: support sole eliminated (Eq. 42), other sole held relative to it,
         COG SRV (Eq. 20), torso attitude, upper-body posture, optional angular momentum."""
         st, S, B, tk = ctrl.state, ctrl.stack, ctrl.blocks, self.tasks
-        other = "right" if support == "left" else "left"
         B.eliminate(st, support)
+        if ctrl.core is not None:  # the same blocks, compiled
+            vx, vy, vz = self.srv.step(self.accel_ref, st.com_vel, out=self._vcog).tolist()
+            ctrl.core.double_support(0 if support == "left" else 1, vx, vy, vz, tk.k_foot, tk.k_attitude,
+                                     tk.k_posture, bool(use_ang_mom), tk.k_ang_mom)
+            if use_ang_mom:
+                ctrl.Ag = st.Ag
+                S.set_task_weight("ang_mom", tk.w_ang_mom if w_ang_mom is None else w_ang_mom)
+            S.set_active(_CONTACT_SETS["upper_posture" in S.block_names, bool(use_ang_mom)])
+            return
+        other = "right" if support == "left" else "left"
         # COG SRV, Eq. (20)
         B.cog(st, support, S.J("cog"))
         S.v("cog")[:] = self.srv.step(self.accel_ref, st.com_vel)
@@ -165,7 +218,9 @@ class Scheme:
     def hold_feet_under_com(self, st):
         """Remember each sole's offset from the COG and its orientation, world axes (the
         aerial posture: feet kept under the COG, soles level as at take-off)."""
-        self.foot_from_com = {s: (st.foot_rot[s].copy(), st.foot_pos[s] - st.com) for s in SIDES}
+        for k, s in enumerate(SIDES):  # (read through self.foot_from_com)
+            self.air_R[k] = st.foot_rot[s]
+            self.air_d[k] = st.foot_pos[s] - st.com
 
     def write_aerial(self, ctrl):
         """In the air the COG is uncontrollable (Section 3): no COG block. Posture blocks
@@ -176,6 +231,10 @@ class Scheme:
         subtracted from the wanted world motion (feed-forward); the base's reaction to the
         legs' own motion (conservation of momentum) is left to the feedback."""
         st, S, B, tk = ctrl.state, ctrl.stack, ctrl.blocks, self.tasks
+        if ctrl.core is not None:  # the same blocks, compiled
+            ctrl.core.aerial(tk.k_foot, tk.k_posture)
+            S.set_active(_AERIAL_SETS["upper_posture" in S.block_names])
+            return
         # the base's own motion (measured): the soles must move against it relative to the base
         wx, wy, wz = st.R_base.dot(st.v[3:6]).tolist()
         vbx, vby, vbz = st.R_base.dot(st.v[0:3]).tolist()

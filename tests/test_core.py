@@ -1,0 +1,216 @@
+"""The compiled tick core (viip._core) computes what the Python reference path computes.
+
+Each piece is run on both paths from the same inputs: the state update on random
+measurements (also off-unit quaternions, with and without contact), the blocks in
+contact and in the air, the damped solve on random stacks (wide, tall, weighted,
+non-finite), and whole closed loops (stand, the default jump through every phase, the
+hoap1 step) in MuJoCo, where the two paths must give the same trajectory.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from viip import core as viip_core
+from viip.controller import Controller
+from viip.posture import standing_posture
+from viip.resolver import ConstraintStack, NonFiniteInputError
+from viip.robot import SIDES, load_robot
+from viip.schemes.jump import JumpScheme
+from viip.schemes.stand import StandScheme
+from viip.sim.mujoco_sim import MujocoSim
+from viip.state import RobotState
+
+from test_fast_paths import random_measurement, reference_state
+
+if not viip_core.AVAILABLE and viip_core.DISABLED:
+    pytest.skip("VIIP_NO_CORE is set: the compiled core is switched off", allow_module_level=True)
+
+
+def test_core_is_built():
+    """The install builds the core (setup.py); a missing core is a failed build, not a skip."""
+    assert viip_core.AVAILABLE, viip_core.status()
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("hoap1")
+
+
+STATE_FIELDS = ("q", "v", "com", "com_vel", "Jcom", "J_feet", "R_base", "wrench_world", "gravity_torque")
+
+
+def test_state_update_matches_python_path(robot):
+    rng = np.random.default_rng(7)
+    a, b = RobotState(robot, core=True), RobotState(robot, core=False)
+    assert a.core is not None and b.core is None
+    seen = set()
+    for i in range(60):
+        m = random_measurement(robot, rng, quat_scale=1.0 if i % 3 else 1.2)
+        if i % 4 == 0:  # no contact: the floor height must be held
+            m.ankle_wrench[:, 2] = 0.0
+        a.update(m)
+        b.update(m)
+        for f in STATE_FIELDS:
+            np.testing.assert_allclose(getattr(a, f), getattr(b, f), rtol=0, atol=1e-12, err_msg=f)
+        for s in SIDES:
+            np.testing.assert_allclose(a.foot_pos[s], b.foot_pos[s], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(a.foot_rot[s], b.foot_rot[s], rtol=0, atol=1e-12)
+        assert np.array_equal(a.in_contact, b.in_contact)
+        np.testing.assert_allclose(a.zmp, b.zmp, rtol=0, atol=1e-12)  # NaN where both are NaN
+        assert a.floor_z == pytest.approx(b.floor_z, abs=1e-12)
+        seen.add(tuple(b.in_contact))
+    assert len(seen) == 4  # every contact combination was exercised
+    # and against the plain pinocchio formulas
+    ref = reference_state(robot, m)
+    np.testing.assert_allclose(a.gravity_torque, ref["gravity_torque"], atol=1e-10)
+    np.testing.assert_allclose(a.J_foot["left"], ref["J_left"], atol=1e-12)
+
+
+def test_state_arrays_keep_their_identity(robot):
+    st = RobotState(robot, core=True)
+    ids = {f: id(getattr(st, f)) for f in STATE_FIELDS}
+    st.update(random_measurement(robot, np.random.default_rng(1)))
+    assert ids == {f: id(getattr(st, f)) for f in STATE_FIELDS}
+
+
+def test_bad_measurement_is_a_clear_error(robot):
+    st = RobotState(robot, core=True)
+    m = random_measurement(robot, np.random.default_rng(2))
+    m.q_joints = m.q_joints[:-1]
+    with pytest.raises(ValueError, match="q_joints"):
+        st.update(m)
+
+
+def _settled_controller(robot, scheme, core, ticks=50):
+    sim = MujocoSim(robot)
+    sim.set_state(standing_posture(robot, 0.22))
+    ctrl = Controller(robot, scheme, core=core)
+    ctrl.reset(sim.measure())
+    for _ in range(ticks):
+        sim.apply(ctrl.tick(sim.measure()))
+        sim.step(ctrl.dt)
+    return ctrl, sim
+
+
+def _rows(ctrl):
+    return ctrl.stack.rows_array.copy()
+
+
+@pytest.mark.parametrize("use_ang_mom", [False, True])
+def test_contact_blocks_match_python_path(robot, use_ang_mom):
+    """write_double_support, both supports, with the angular-momentum block."""
+    ctrl, sim = _settled_controller(robot, StandScheme(0.22, use_ang_mom=use_ang_mom), True)
+    m = sim.measure()
+    py = Controller(robot, StandScheme(0.22, use_ang_mom=use_ang_mom), core=False)
+    py.reset(m)
+    ctrl.reset(m)
+    for support in SIDES:
+        for c in (ctrl, py):
+            c.state.update(m)
+            c.scheme.srv.reset(c.state.com_vel)
+            c.scheme.accel_ref = np.array([0.1, -0.2, 0.3])
+            c.scheme.write_double_support(c, support, use_ang_mom=use_ang_mom)
+        active = ctrl.stack.active()
+        assert active == py.stack.active() and ("ang_mom" in active) == use_ang_mom
+        for name in active:
+            np.testing.assert_allclose(ctrl.stack.J(name), py.stack.J(name), rtol=0, atol=1e-12, err_msg=name)
+            np.testing.assert_allclose(ctrl.stack.v(name), py.stack.v(name), rtol=0, atol=1e-12, err_msg=name)
+
+
+def test_aerial_blocks_match_python_path(robot):
+    ctrl, sim = _settled_controller(robot, StandScheme(0.22), True)
+    py = Controller(robot, StandScheme(0.22), core=False)
+    rng = np.random.default_rng(3)
+    m = random_measurement(robot, rng)
+    py.reset(m)
+    ctrl.reset(m)
+    for c in (ctrl, py):
+        c.scheme.hold_feet_under_com(c.state)
+    m2 = random_measurement(robot, rng)  # moved since the take-off
+    for c in (ctrl, py):
+        c.state.update(m2)
+        c.scheme.write_aerial(c)
+    for name in ctrl.stack.active():
+        np.testing.assert_allclose(ctrl.stack.J(name), py.stack.J(name), rtol=0, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(ctrl.stack.v(name), py.stack.v(name), rtol=0, atol=1e-12, err_msg=name)
+
+
+def _random_stack(core, rng, n, blocks, weights):
+    S = ConstraintStack(n, blocks, joint_weights=rng.uniform(0.5, 2.0, n) if weights else None, core=core)
+    return S
+
+
+@pytest.mark.parametrize("rows,weights", [((5, 3), False), ((5, 3), True), ((12, 9), True), ((1, 1), False)])
+def test_solver_matches_python_path(rows, weights):
+    """Wide (m <= n) and tall (m > n) active sets, unit and non-unit weights."""
+    rng = np.random.default_rng(sum(rows))
+    n = 10
+    blocks = {"a": rows[0], "b": rows[1]}
+    stacks = [_random_stack(c, np.random.default_rng(5), n, blocks, weights) for c in (True, False)]
+    assert stacks[0].uses_core and not stacks[1].uses_core
+    for trial in range(10):
+        Ja, va = rng.normal(size=(rows[0], n)), rng.normal(size=rows[0])
+        Jb, vb = rng.normal(size=(rows[1], n)), rng.normal(size=rows[1])
+        out = []
+        for S in stacks:
+            S.J("a")[:] = Ja
+            S.v("a")[:] = va
+            S.J("b")[:] = Jb
+            S.v("b")[:] = vb
+            if weights:
+                S.set_task_weight("b", 0.1 + trial)
+            S.set_active(("a", "b") if trial % 3 else ("a",))
+            out.append(S.solve())
+        np.testing.assert_allclose(out[0], out[1], rtol=1e-10, atol=1e-12)
+        assert stacks[0].last_damping == pytest.approx(stacks[1].last_damping, rel=1e-12)
+        np.testing.assert_allclose(stacks[0].residual_array, stacks[1].residual_array, rtol=1e-8, atol=1e-12)
+
+
+def test_solver_special_cases_follow_python_path():
+    n = 6
+    for core in (True, False):
+        S = ConstraintStack(n, {"a": 3}, core=core)
+        S.set_active(("a",))
+        S.J("a")[:] = np.eye(3, n)
+        assert not S.solve().any()  # v = 0: zero rates
+        S.v("a")[:] = (1.0, 2.0, 3.0)
+        S.damping_floor = 0.0
+        S.damping_gain = 0.0  # undamped: exactly Eq. (23)
+        np.testing.assert_allclose(S.solve(), [1, 2, 3, 0, 0, 0], atol=1e-14)
+        S.J("a")[0, 0] = math.nan
+        with pytest.raises(NonFiniteInputError, match="J\\('a'\\)"):
+            S.solve()
+
+
+def _closed_loop(robot, make_scheme, core, ticks):
+    sim = MujocoSim(robot)
+    sim.set_state(standing_posture(robot, 0.22))
+    scheme = make_scheme()
+    ctrl = Controller(robot, scheme, core=core)
+    ctrl.reset(sim.measure())
+    qpos, phases = [], set()
+    for _ in range(ticks):
+        sim.apply(ctrl.tick(sim.measure()))
+        sim.step(ctrl.dt)
+        qpos.append(sim.data.qpos.copy())
+        phases.add(scheme.phase)
+    return np.array(qpos), phases, ctrl
+
+
+@pytest.mark.parametrize("motion", ["stand", "jump"])
+def test_closed_loop_is_the_same_on_both_paths(robot, motion):
+    """The whole loop in MuJoCo: the compiled core changes no trajectory (beyond rounding);
+    the jump goes through all five phases within the window."""
+    if motion == "stand":
+        make, ticks = (lambda: StandScheme(0.22)), 400
+    else:
+        make, ticks = (lambda: JumpScheme(0.22, 0.05, 0.05, 0.05, 0.22)), 1500
+    qa, pa, ca = _closed_loop(robot, make, True, ticks)
+    qb, pb, cb = _closed_loop(robot, make, False, ticks)
+    assert ca.core is not None and cb.core is None
+    assert pa == pb
+    if motion == "jump":
+        assert pa == set(range(5))
+    assert np.abs(qa - qb).max() < 1e-9
