@@ -30,6 +30,18 @@ from ..robot import SIDES, Robot
 _FT_SIGN = -1.0
 
 
+def _as_slice(ids: np.ndarray):
+    """``ids`` as an equivalent slice when they are evenly spaced and increasing (indexing
+    with it gives a view, which a tick can read or write without a gather), else ``ids``."""
+    ids = np.asarray(ids, dtype=int)
+    if len(ids) == 0:
+        return ids
+    step = int(ids[1] - ids[0]) if len(ids) > 1 else 1
+    if step > 0 and np.array_equal(ids, np.arange(ids[0], ids[-1] + 1, step)):
+        return slice(int(ids[0]), int(ids[-1]) + 1, step)
+    return ids
+
+
 class SimError(ValueError):
     """The simulator cannot be set up for this robot (missing geoms, sensors, actuators)."""
 
@@ -80,7 +92,7 @@ class MujocoSim:
                 raise ValueError(f"physics timestep: got {physics_dt} s; must be in (0, 0.001] s")
             self.model.opt.timestep = physics_dt
         self.data = mujoco.MjData(self.model)
-        m, d = self.model, self.data
+        m = self.model
         self.conv = StateConverter(m, robot.model)
         name2id = lambda kind, name: mujoco.mj_name2id(m, kind, name)  # noqa: E731
         # actuators in the controller's joint order
@@ -118,30 +130,46 @@ class MujocoSim:
         self._sole_gids = {self.sole_geom[s]: k for k, s in enumerate(SIDES)}
         self.sole_site = [name2id(mujoco.mjtObj.mjOBJ_SITE, robot.foot_frames[s]) for s in SIDES]
         self.push_force = np.zeros(3)
-        self._cf = np.zeros(6)
-        self._q = np.zeros(robot.nq)
-        self._v = np.zeros(robot.nv)
-        # per-tick index arrays and scratch (built once: the tick does no set-up work)
-        self._ft_idx = np.concatenate([np.r_[fa:fa + 3, ta:ta + 3] for fa, ta in (self.ft_adr[s] for s in SIDES)])
-        self._quat_xyzw = np.array([4, 5, 6, 3])  # MuJoCo (w, x, y, z) -> pinocchio (x, y, z, w)
-        n = robot.n_joints
-        self._act_sl = (slice(int(self.act[0]), int(self.act[0]) + n)
-                        if n and np.array_equal(self.act, np.arange(self.act[0], self.act[0] + n)) else self.act)
-        self._ctrl_buf = np.zeros(n)
+        self._build_tick_views()
+
+    def _build_tick_views(self):
+        """Index arrays, scratch and views into MjData / MjModel read or written every tick.
+
+        MjData's arrays are fixed buffers (the efc and contact arrays aside), so the views stay
+        valid for the life of ``data``; building them once keeps the tick free of set-up work
+        and of the attribute lookups that create a new numpy view each time."""
+        d, c = self.data, self.conv
+        n = self.robot.n_joints
+        # measure(): one gather per source array (base position, quaternion xyzw, joints)
+        self._meas_q_idx = np.concatenate([[0, 1, 2, 4, 5, 6, 3], c.mj_q_idx])
+        self._meas_v_idx = np.concatenate([np.arange(6), c.mj_v_idx])
+        self._ft_idx = np.array([np.r_[fa:fa + 3, ta:ta + 3] for fa, ta in (self.ft_adr[s] for s in SIDES)])  # (2, 6)
+        # truth(): the pinocchio configuration as one gather, the copies of StateConverter.q_mj_to_pin
+        # (a free flyer and 1-DOF joints, which StateConverter enforces, fill every entry)
+        self._q_pin_idx = np.empty(c.nq_pin, dtype=int)
+        self._q_pin_idx[:7] = (0, 1, 2, 4, 5, 6, 3)
+        self._q_pin_idx[c.pin_q_idx] = c.mj_q_idx
+        self._act_sl = _as_slice(self.act)
+        self._kp_set = None  # the gains last written into actuator_biasprm (lists: a cheap compare)
+        self._kd_set = None
         self._tmp_buf = np.zeros(n)
-        self._kp_set = np.full(n, np.nan)  # the gains last written into actuator_biasprm
-        self._kd_set = np.full(n, np.nan)
-        # views into MjData / MjModel (fixed buffers), read every tick
+        self._ctrl = d.ctrl[self._act_sl]  # a view when the actuators are evenly spaced, else a copy
+        self._ctrl_is_view = isinstance(self._act_sl, slice)
+        self._tau_clip = self.tau_limit - 1e-9
+        self._abs_buf = np.zeros(n)
+        self._clip_buf = np.zeros(n, dtype=bool)
+        self._cf = np.zeros(6)  # one contact's force, mj_contactForce's output
+        self._qpos, self._qvel, self._sensordata = d.qpos, d.qvel, d.sensordata
         self._site_xmat = [d.site_xmat[sid] for sid in self.sole_site]
-        self._site_xpos = [d.site_xpos[sid] for sid in self.sole_site]
+        sites = _as_slice(np.array(self.sole_site))
+        self._sole_xpos = d.site_xpos[sites] if isinstance(sites, slice) else None
         self._subtree_com = d.subtree_com[self.base_body]
         self._subtree_linvel = d.subtree_linvel[self.base_body]
         self._subtree_angmom = d.subtree_angmom[self.base_body]
         self._base_xmat = d.xmat[self.base_body]
         self._floor_pos = d.mocap_pos[self.floor_mocap]
-        # (a view only when the actuators are contiguous; else truth() gathers them)
         self._actuator_force = d.actuator_force[self._act_sl] if isinstance(self._act_sl, slice) else None
-        self._tau_clip = self.tau_limit - 1e-9
+        self._xfrc_force = d.xfrc_applied[self.base_body, :3]
 
     @property
     def time(self) -> float:
@@ -168,110 +196,139 @@ class MujocoSim:
     # -- sensing -------------------------------------------------------------------------------
     def measure(self) -> Measurement:
         """What the robot's sensors read now (ideal estimator; see ``Estimator`` for noise).
-        Every array of the Measurement is its own (an estimator may keep old ones)."""
-        d, c = self.data, self.conv
-        qpos, qvel = d.qpos, d.qvel
-        w = d.sensordata[self._ft_idx]
-        w *= _FT_SIGN
+
+        Every array of the Measurement is its own (an estimator may keep old ones): the base
+        and joint entries are views of one fresh gather per MuJoCo array (qpos, qvel,
+        sensordata), three numpy calls instead of one per field."""
+        q = self._qpos[self._meas_q_idx]   # base xyz, quaternion xyzw, joints
+        v = self._qvel[self._meas_v_idx]   # base linear (world), angular (base frame), joints
+        w = np.multiply(self._sensordata[self._ft_idx], _FT_SIGN)  # [left, right] x (force, moment)
         return Measurement(
-            t=float(d.time),
-            q_joints=qpos[c.mj_q_idx],
-            v_joints=qvel[c.mj_v_idx],
-            base_pos=qpos[0:3].copy(),
-            base_quat=qpos[self._quat_xyzw],
-            base_linvel=qvel[0:3].copy(),   # MuJoCo free joint: world frame
-            base_angvel=qvel[3:6].copy(),   # MuJoCo free joint: base frame
-            ankle_wrench=w.reshape(2, 6),
+            t=self.data.time,
+            q_joints=q[7:],
+            v_joints=v[6:],
+            base_pos=q[0:3],
+            base_quat=q[3:7],
+            base_linvel=v[0:3],   # MuJoCo free joint: world frame
+            base_angvel=v[3:6],   # MuJoCo free joint: base frame
+            ankle_wrench=w,
         )
 
     # -- actuation -----------------------------------------------------------------------------
     def apply(self, cmd: Command):
-        m, d, a = self.model, self.data, self._act_sl
+        """Write the command into the actuators: gains into actuator_biasprm when they change
+        (compared as lists, which is what ``np.array_equal`` decides at a tenth of its cost),
+        ctrl = kp theta_ref + kd theta_dot_ref + tau_ff straight into MjData's ctrl."""
         kp, kd = cmd.kp, cmd.kd
-        if not (np.array_equal(kp, self._kp_set) and np.array_equal(kd, self._kd_set)):
-            m.actuator_biasprm[a, 1] = -kp
-            m.actuator_biasprm[a, 2] = -kd
-            self._kp_set[:] = kp
-            self._kd_set[:] = kd
-        u, tmp = self._ctrl_buf, self._tmp_buf
+        kp_list, kd_list = kp.tolist(), kd.tolist()
+        if kp_list != self._kp_set or kd_list != self._kd_set:
+            bias, a = self.model.actuator_biasprm, self._act_sl
+            bias[a, 1] = -kp
+            bias[a, 2] = -kd
+            self._kp_set, self._kd_set = kp_list, kd_list
+        u, tmp = self._ctrl, self._tmp_buf
         np.multiply(kp, cmd.theta_ref, out=u)
         u += np.multiply(kd, cmd.theta_dot_ref, out=tmp)
         u += cmd.tau_ff
-        d.ctrl[a] = u
+        if not self._ctrl_is_view:
+            self.data.ctrl[self._act_sl] = u
 
     def step(self, duration: float):
         """Advance the physics by ``duration`` (a whole number of timesteps)."""
         n = max(1, int(round(duration / self.model.opt.timestep)))
-        d = self.data
-        d.xfrc_applied[self.base_body, :3] = self.push_force
-        mujoco.mj_step(self.model, d, nstep=n)
+        self._xfrc_force[:] = self.push_force
+        mujoco.mj_step(self.model, self.data, nstep=n)
 
     # -- truth ----------------------------------------------------------------------------------
-    def truth(self, out: dict):
-        """Fill ``out`` (arrays preallocated by the caller) with the simulator's truth.
+    def truth(self, out: dict, row=...):
+        """Write the simulator's truth into ``out[name][row]`` for each truth field.
 
-        Returns the id of a geom other than the soles that presses on the floor, else -1.
-        The contacts are read once as Python lists (a numpy call per contact field would
-        cost more than the arithmetic on a few contacts)."""
-        m, d = self.model, self.data
-        mujoco.mj_subtreeVel(m, d)
-        out["com"][:] = self._subtree_com
-        out["com_vel"][:] = self._subtree_linvel
-        out["ang_mom"][:] = self._subtree_angmom
-        contact = out["contact"]
-        contact[:] = False
+        ``out`` maps field names to arrays: preallocated per-field arrays (the default
+        ``row=...`` fills them whole) or the buffers of a ``RunLog`` with ``row`` the tick's
+        row, so a closed loop writes the truth straight into its log. ``zmp_true`` and ``q``
+        (the pinocchio configuration) are written when ``out`` has them.
+        Returns the id of a geom other than the soles that presses on the floor, else -1."""
+        mujoco.mj_subtreeVel(self.model, self.data)
+        out["com"][row] = self._subtree_com
+        out["com_vel"][row] = self._subtree_linvel
+        out["ang_mom"][row] = self._subtree_angmom
+        grf, cop, pressed, bad = self._floor_contacts()
+        out["grf"][row] = grf
+        out["contact"][row] = pressed
+        if "zmp_true" in out:
+            out["zmp_true"][row] = cop
+        out["sole_pos"][row] = self._sole_xpos if self._sole_xpos is not None else self.data.site_xpos[self.sole_site]
+        out["sole_yaw"][row] = self._sole_yaw()
+        zb = float(self._base_xmat[8])  # the base z axis' world z component
+        out["torso_tilt"][row] = math.acos(min(max(zb, -1.0), 1.0))
+        out["floor_z"][row] = self._floor_pos[2]
+        tau = self._actuator_force if self._actuator_force is not None else self.data.actuator_force[self.act]
+        out["tau"][row] = tau
+        out["tau_clipped"][row] = self._n_clipped(tau)
+        if "q" in out:
+            out["q"][row] = self._qpos[self._q_pin_idx]
+        return bad
+
+    def _floor_contacts(self):
+        """The floor contacts: (grf, cop, pressed, bad).
+
+        grf: total force of the floor on the robot (world); cop: its centre of pressure over
+        the contacts pushing up (NaN without one); pressed: [left, right] sole with a positive
+        normal force; bad: the id of another geom with a positive normal force, else -1.
+        The contacts are read once as Python lists and summed as Python floats: a numpy call
+        per contact field would cost more than the arithmetic on a few contacts (8 standing)."""
+        d = self.data
+        ncon = d.ncon
+        if not ncon:
+            return (0.0, 0.0, 0.0), math.nan, (False, False), -1
+        m, con, cf, floor, soles = self.model, d.contact, self._cf, self.floor_geoms, self._sole_gids
+        contact_force = mujoco.mj_contactForce
+        pressed = [False, False]
         bad = -1
         gx = gy = gz = cop_x = cop_y = fz_sum = 0.0
-        ncon = d.ncon
-        if ncon:
-            con = d.contact
-            g1s, g2s = con.geom1.tolist(), con.geom2.tolist()
-            frames, poss = con.frame.tolist(), con.pos.tolist()
-            floor, soles, cf = self.floor_geoms, self._sole_gids, self._cf
-            for i in range(ncon):
-                g1, g2 = g1s[i], g2s[i]
-                if g1 in floor:
-                    other, sign = g2, 1.0
-                elif g2 in floor:
-                    other, sign = g1, -1.0
-                else:
-                    continue
-                mujoco.mj_contactForce(m, d, i, cf)
-                c0, c1, c2 = cf.tolist()[:3]
-                # contact frame rows: normal first; force of geom1 on geom2 in that frame
-                r = frames[i]
-                fx = (r[0] * c0 + r[3] * c1 + r[6] * c2) * sign
-                fy = (r[1] * c0 + r[4] * c1 + r[7] * c2) * sign
-                fz = (r[2] * c0 + r[5] * c1 + r[8] * c2) * sign
-                gx += fx
-                gy += fy
-                gz += fz
-                if fz > 0:
-                    px, py, _ = poss[i]
-                    fz_sum += fz
-                    cop_x += fz * px
-                    cop_y += fz * py
+        for i, g1, g2, r, p in zip(range(ncon), con.geom1.tolist(), con.geom2.tolist(),
+                                   con.frame.tolist(), con.pos.tolist()):
+            if g1 in floor:
+                other, flip = g2, False
+            elif g2 in floor:
+                other, flip = g1, True
+            else:
+                continue
+            contact_force(m, d, i, cf)
+            c0, c1, c2, _, _, _ = cf.tolist()
+            # contact frame rows: normal first; force of geom1 on geom2 in that frame
+            r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
+            fx = r0 * c0 + r3 * c1 + r6 * c2
+            fy = r1 * c0 + r4 * c1 + r7 * c2
+            fz = r2 * c0 + r5 * c1 + r8 * c2
+            if flip:  # the floor is geom2: the force on the robot is the opposite
+                fx, fy, fz = -fx, -fy, -fz
+            gx += fx
+            gy += fy
+            gz += fz
+            if fz > 0:
+                fz_sum += fz
+                cop_x += fz * p[0]
+                cop_y += fz * p[1]
+            if c0 > 0:
                 k = soles.get(other)
-                if k is not None:
-                    if c0 > 0:
-                        contact[k] = True
-                elif c0 > 0:
+                if k is None:
                     bad = other
-        out["grf"][:] = (gx, gy, gz)
-        if "zmp_true" in out:
-            out["zmp_true"][:] = (cop_x / fz_sum, cop_y / fz_sum) if fz_sum > 0 else math.nan
-        sole_pos, sole_yaw = out["sole_pos"], out["sole_yaw"]
-        for k in range(2):
-            sole_pos[k] = self._site_xpos[k]
-            R = self._site_xmat[k]
-            sole_yaw[k] = math.atan2(R[3], R[0])  # row-major 3x3: R[1, 0], R[0, 0]
-        zb = float(self._base_xmat[8])  # the base z axis' world z component
-        out["torso_tilt"][()] = math.acos(min(max(zb, -1.0), 1.0))
-        out["floor_z"][()] = self._floor_pos[2]
-        tau = out["tau"]
-        tau[:] = self._actuator_force if self._actuator_force is not None else d.actuator_force[self.act]
-        out["tau_clipped"][()] = int(np.count_nonzero(np.greater_equal(np.abs(tau), self._tau_clip)))
-        return bad
+                else:
+                    pressed[k] = True
+        cop = (cop_x / fz_sum, cop_y / fz_sum) if fz_sum > 0 else math.nan
+        return (gx, gy, gz), cop, pressed, bad
+
+    def _sole_yaw(self):
+        """[left, right] sole yaw from the sites' rotation matrices (row-major: R[1, 0], R[0, 0])."""
+        R0, R1 = self._site_xmat
+        return math.atan2(R0[3], R0[0]), math.atan2(R1[3], R1[0])
+
+    def _n_clipped(self, tau: np.ndarray) -> int:
+        """How many joints sit at their torque limit (within 1e-9), in preallocated scratch."""
+        np.abs(tau, out=self._abs_buf)
+        np.greater_equal(self._abs_buf, self._tau_clip, out=self._clip_buf)
+        return np.count_nonzero(self._clip_buf)
 
     def bad_contact_name(self, gid: int) -> str:
         name = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, gid)

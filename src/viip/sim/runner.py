@@ -84,12 +84,23 @@ class Progress:
 
 
 def _all_finite(x: np.ndarray) -> bool:
-    """No NaN and no inf in ``x`` (one reduction; a sum of finite entries overflows only
-    past 1e308, far outside any joint command or simulator state)."""
-    return math.isfinite(_sum(x))
+    """No NaN and no inf in ``x`` (one sum; a sum of finite entries overflows only past 1e308,
+    far outside any joint command or simulator state). Summed as Python floats: on these
+    short vectors that is twice as fast as a numpy reduction, and it runs four times a tick."""
+    return math.isfinite(sum(x.tolist()))
 
 
-_sum = np.add.reduce
+def _log_controller(B: dict, i: int, t: float, ctrl: Controller):
+    """Write the tick's time and the controller's side of log row ``i`` (``B`` = ``RunLog.buf``;
+    the simulator's truth is written by ``MujocoSim.truth``)."""
+    B["t"][i] = t
+    B["phase"][i] = ctrl.scheme.phase
+    B["zmp"][i] = ctrl.state.zmp
+    zmp_ref = ctrl.zmp_ref
+    B["zmp_ref"][i] = zmp_ref if math.isfinite(zmp_ref[0]) else np.nan
+    B["com_ref"][i] = ctrl.com_ref
+    B["fz_ref"][i] = ctrl.fz_ref
+    B["residual"][i] = ctrl.stack.residual_array
 
 
 def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict, *,
@@ -107,22 +118,13 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
     names = ctrl.stack.block_names
     fields = schema_fields(nq=robot.nq, nu=robot.n_joints, n_residual=len(names))
     log = RunLog(fields, capacity_hint=n_ticks + 2)
-    truth = {
-        "com": np.zeros(3), "com_vel": np.zeros(3), "ang_mom": np.zeros(3), "grf": np.zeros(3),
-        "contact": np.zeros(2, dtype=bool), "sole_pos": np.zeros((2, 3)), "sole_yaw": np.zeros(2),
-        "torso_tilt": np.zeros(()), "floor_z": np.zeros(()), "tau": np.zeros(robot.n_joints),
-        "tau_clipped": np.zeros((), dtype=int), "zmp_true": np.zeros(2),
-    }
     status, reason = "ok", f"completed {duration:g} s"
     prog = Progress(duration, config.get("motion", "run"), progress)
     t_wall0 = time.perf_counter()
     est = estimator or Estimator(dt)
-    logged = ("com", "com_vel", "ang_mom", "grf", "contact", "sole_pos", "sole_yaw",
-              "torso_tilt", "floor_z", "tau", "tau_clipped", "zmp_true")
     push_force = np.zeros(3)
     sim.push_force[:] = 0.0
     qpos, qvel = sim.data.qpos, sim.data.qvel
-    st = ctrl.state
     try:
         meas = est(sim.measure())
         ctrl.reset(meas)
@@ -141,25 +143,16 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
                 for p in pushes:
                     push_force += p.force(t)
                 sim.push_force[:] = push_force
-            bad = sim.truth(truth)
             i = log.next()
             B = log.buf
-            B["t"][i] = t
-            B["phase"][i] = ctrl.scheme.phase
-            for name in logged:
-                B[name][i] = truth[name]
-            sim.conv.q_mj_to_pin(qpos, B["q"][i])
-            B["zmp"][i] = st.zmp
-            in_contact_phase = math.isfinite(ctrl.zmp_ref[0])
-            B["zmp_ref"][i] = ctrl.zmp_ref if in_contact_phase else np.nan
-            B["com_ref"][i] = ctrl.com_ref
-            B["fz_ref"][i] = ctrl.fz_ref
-            B["residual"][i] = ctrl.stack.residual_array
+            _log_controller(B, i, t, ctrl)
+            bad = sim.truth(B, i)  # straight into the log row: no intermediate copy
             if not (_all_finite(qpos) and _all_finite(qvel)):
                 status, reason = "diverged", f"non-finite simulator state at t = {t:.4f} s"
                 break
-            if truth["torso_tilt"] > FALL_TILT:
-                status, reason = "fell", f"torso tilt {math.degrees(float(truth['torso_tilt'])):.0f} deg > 45 deg at t = {t:.3f} s"
+            tilt = B["torso_tilt"][i]
+            if tilt > FALL_TILT:
+                status, reason = "fell", f"torso tilt {math.degrees(float(tilt)):.0f} deg > 45 deg at t = {t:.3f} s"
                 break
             if bad >= 0:
                 status, reason = "fell", f"{sim.bad_contact_name(bad)} touched the floor at t = {t:.3f} s"
