@@ -485,7 +485,7 @@ class Core {
 class Solver {
  public:
   Solver(py::object M, py::object rows, py::object scale, py::object Ah, py::object y, py::object inv_sqrt_w,
-         int n, double inv_k)
+         py::object inv_sqrt_e, py::object block_ids, py::object block_sizes, int n, double inv_k)
       : n_(n), inv_k_(inv_k) {
     const py::ssize_t R = py::reinterpret_borrow<py::array>(M).shape(0);
     M_ = bind(M, "M", R * (n + 1));
@@ -498,6 +498,15 @@ class Solver {
     Ah_ = bind(Ah, "Ah", static_cast<py::ssize_t>(m_) * (n + 1));
     y_ = bind(y, "y", n);
     isw_ = bind(inv_sqrt_w, "inv_sqrt_w", n);
+    ise_ = bind(inv_sqrt_e, "inv_sqrt_e", m_);
+    py::array_t<long> ids = py::array_t<long, py::array::c_style | py::array::forcecast>::ensure(block_ids);
+    py::array_t<long> sz = py::array_t<long, py::array::c_style | py::array::forcecast>::ensure(block_sizes);
+    block_ids_.assign(ids.data(), ids.data() + ids.size());
+    block_sizes_.assign(sz.data(), sz.data() + sz.size());
+    long total = 0;
+    for (long k : block_sizes_) total += k;
+    if (block_ids_.size() != block_sizes_.size() || total != m_)
+      throw std::invalid_argument("block_ids, block_sizes: must describe the active rows");
     tall_ = m_ > n;
     const int k = tall_ ? n : m_;
     G_.setZero(k, k);
@@ -548,12 +557,31 @@ class Solver {
     return lam;
   }
 
+  // ||J_i theta_dot - v_i|| of each active block from the last solve's Ah and y, written
+  // at the blocks' indices of `out` (every other entry NaN): ConstraintStack.residual_array.
+  void residuals(py::object out_obj) {
+    py::array a = py::reinterpret_borrow<py::array>(out_obj);
+    Buf out = bind(out_obj, "out", a.size());
+    std::fill(out.p, out.p + out.size, std::nan(""));
+    MapRMatX A(Ah_.p, m_, n_ + 1);
+    const Eigen::VectorXd r =
+        (A.leftCols(n_) * MapVecX(y_.p, n_) - A.col(n_)).cwiseProduct(MapVecX(ise_.p, m_));  // E^-1/2 (..)
+    long r0 = 0;
+    for (size_t j = 0; j < block_ids_.size(); ++j) {
+      const long k = block_sizes_[j];
+      if (block_ids_[j] < 0 || block_ids_[j] >= out.size) throw std::invalid_argument("out: too short");
+      out.p[block_ids_[j]] = std::sqrt(r.segment(r0, k).squaredNorm());
+      r0 += k;
+    }
+  }
+
  private:
   int n_, m_ = 0;
   double inv_k_;
   bool tall_ = false;
   std::vector<long> rows_;
-  Buf M_, scale_, Ah_, y_, isw_;
+  Buf M_, scale_, Ah_, y_, isw_, ise_;
+  std::vector<long> block_ids_, block_sizes_;
   Eigen::MatrixXd G_;
   Eigen::VectorXd rhs_;
   Eigen::LLT<Eigen::MatrixXd> llt_;
@@ -576,6 +604,8 @@ PYBIND11_MODULE(_core, mod) {
       .def("aerial", &Core::aerial)
       .def("finish", &Core::finish);
   py::class_<Solver>(mod, "Solver")
-      .def(py::init<py::object, py::object, py::object, py::object, py::object, py::object, int, double>())
-      .def("solve", &Solver::solve);
+      .def(py::init<py::object, py::object, py::object, py::object, py::object, py::object, py::object,
+                    py::object, py::object, int, double>())
+      .def("solve", &Solver::solve)
+      .def("residuals", &Solver::residuals);
 }

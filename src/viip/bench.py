@@ -624,6 +624,8 @@ def machine_info() -> dict:
     import mujoco
     import pinocchio as pin
 
+    from . import core as _core
+
     from . import __version__
     cpu = None
     try:
@@ -639,7 +641,8 @@ def machine_info() -> dict:
     except (AttributeError, OSError):
         usable = os.cpu_count() or 1
     info = {"cpu": cpu, "cores": int(usable), "python": platform.python_version(), "numpy": np.__version__,
-            "pinocchio": pin.__version__, "mujoco": mujoco.__version__, "viip": __version__}
+            "pinocchio": pin.__version__, "mujoco": mujoco.__version__, "viip": __version__,
+            "tick_path": _core.status()}
     for key, dist in (("pin-pink", "pin-pink"), ("mink", "mink"), ("qpsolvers", "qpsolvers"), ("daqp", "daqp"),
                       ("example-robot-data", "example-robot-data")):
         v = _version(dist)
@@ -661,6 +664,7 @@ def format_report(res: dict, sizes: tuple[int, int]) -> str:
     L = [f"viip bench — {mach['cpu']}, {mach['cores']} cores; python {mach['python']}, numpy {mach['numpy']}, "
          f"pinocchio {mach['pinocchio']}, mujoco {mach['mujoco']}, viip {mach['viip']}"
          + (f"; {peers}" if peers else ""),
+         f"  tick path: {mach.get('tick_path', 'unknown')}",
          f"  ({n} timed calls after {warm} warm-up calls each, the rows interleaved in {rounds} rounds; "
          "µs per call)",
          "",

@@ -85,5 +85,8 @@ def make_core(robot, contact_threshold: float):
                       float(contact_threshold))
 
 
-def make_solver(M, rows, scale, Ah, y, inv_sqrt_w, n: int, inv_k: float):
-    return _core.Solver(M, np.asarray(rows, dtype=np.intp), scale, Ah, y, inv_sqrt_w, int(n), float(inv_k))
+def make_solver(M, rows, scale, Ah, y, inv_sqrt_w, inv_sqrt_e, block_ids, block_sizes, n: int, inv_k: float):
+    """A ``_core.Solver`` of one active set of a ConstraintStack, on its buffers."""
+    return _core.Solver(M, np.asarray(rows, dtype=np.intp), scale, Ah, y, inv_sqrt_w, inv_sqrt_e,
+                        np.asarray(block_ids, dtype=np.intp), np.asarray(block_sizes, dtype=np.intp),
+                        int(n), float(inv_k))

@@ -301,7 +301,8 @@ class _ActiveSet:
             self.y = np.zeros(n)
             self.lapack = None  # (the Python path, for the undamped case, then uses LU)
             self.native = _core_mod.make_solver(stack._M, self.rows, self.scale, self.Ah, self.y,
-                                                stack._inv_sqrt_w, n, self.inv_k)
+                                                stack._inv_sqrt_w, self.inv_sqrt_e, self.block_ids,
+                                                [stack._sizes[i] for i in block_ids], n, self.inv_k)
 
     def refresh_scale(self, stack: "ConstraintStack") -> None:
         sqrt_e = np.sqrt(stack._task_w[self.rows])
@@ -734,6 +735,9 @@ class ConstraintStack:
         ra.fill(_NAN)
         e = self._last_entry
         if e is None or e.m == 0:
+            return
+        if e.native is not None:  # the same sums, compiled
+            e.native.residuals(ra)
             return
         r = e.r
         _matmul(e.Jh, e.y, r)
