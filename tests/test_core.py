@@ -214,3 +214,34 @@ def test_closed_loop_is_the_same_on_both_paths(robot, motion):
     if motion == "jump":
         assert pa == set(range(5))
     assert np.abs(qa - qb).max() < 1e-9
+
+
+def test_horizontal_law_matches_python_path(robot):
+    """ZMP manipulation, the polygon clamp and Eq. (16)-(19): the core's common case
+    (ZMP inside) and the hand-over to Python (ZMP clamped) give the Python path's numbers."""
+    ctrl, sim = _settled_controller(robot, StandScheme(0.22), True)
+    m = sim.measure()
+    py = Controller(robot, StandScheme(0.22), core=False)
+    py.reset(m)
+    ctrl.reset(m)
+    rng = np.random.default_rng(11)
+    clamped = inside = 0
+    for trial in range(200):
+        xy_ref = ctrl.scheme.xy_ref + rng.normal(scale=0.03, size=2)
+        fz = float(rng.uniform(0.0, 120.0))
+        vel = rng.normal(scale=0.1, size=3)
+        out = []
+        for c in (ctrl, py):
+            c.state.update(m)
+            c.state.com_vel[:] = vel
+            a = c.scheme.horizontal_accel(c, fz, c.scheme.polygon, xy_ref).copy()
+            out.append((a, c.scheme.zmp_ref.copy()))
+        np.testing.assert_allclose(out[0][0], out[1][0], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(out[0][1], out[1][1], rtol=0, atol=1e-14)
+        unclamped = py.scheme.zmp_law.zmp_ref(py.state.com[:2], vel[:2], xy_ref,
+                                              math.sqrt(max(fz, 1e-9) / (robot.mass * (py.state.com[2] - py.state.floor_z))))
+        if np.allclose(unclamped, out[1][1], atol=1e-15):
+            inside += 1
+        else:
+            clamped += 1
+    assert inside > 20 and clamped > 20  # both branches were exercised

@@ -351,6 +351,38 @@ class Core {
     posture(k_post);
   }
 
+  // -- the horizontal law (Scheme.horizontal_accel), its common case ------------------------
+  // ZMP manipulation x_Z = x_ref + k1 (x - x_ref) + (qsum / omega) x', omega from Eq. (19)
+  // with ref f_z; the ZMP inside the support polygon shrunk by `margin` (edges: rows
+  // (ax, ay, ex, ey, |e|), counter-clockwise); then the ref COG acceleration of Eq. (16-18)
+  // with n_x = n_y = 0. Returns false, writing nothing, when the ZMP must be clamped or an
+  // input is out of the law's domain: the Python path then clamps (or raises).
+  bool horizontal(double fz_ref, double floor_z, double xr, double yr, double k1, double qsum, double margin,
+                  py::handle edges_obj, int n_vertices, double g, py::handle zmp_obj, py::handle acc_obj) {
+    if (!state_bound_) throw std::runtime_error("Core.horizontal: bind_state first");
+    const double xG = com_.p[0], yG = com_.p[1], zG = com_.p[2];
+    const double h = zG - floor_z;
+    if (!(h >= 1e-3) || !(fz_ref >= 0.0) || !std::isfinite(fz_ref) || n_vertices < 3) return false;
+    const double omega = std::sqrt(std::max(fz_ref, 1e-9) / (mass_ * h));
+    if (!(omega > 0.0)) return false;
+    const double k2 = qsum / omega;
+    const double zx = xr + k1 * (xG - xr) + k2 * com_vel_.p[0];
+    const double zy = yr + k1 * (yG - yr) + k2 * com_vel_.p[1];
+    Arr edges = Arr::ensure(edges_obj);
+    if (!edges || edges.ndim() != 2 || edges.shape(1) != 5) throw std::invalid_argument("edges: must be (k, 5)");
+    const double* e = edges.data();
+    for (py::ssize_t i = 0; i < edges.shape(0); ++i, e += 5)
+      if (e[2] * (zy - e[1]) - e[3] * (zx - e[0]) < margin * e[4]) return false;
+    Buf zmp = bind(zmp_obj, "zmp", 2), acc = bind(acc_obj, "accel", 3);
+    zmp.p[0] = zx;
+    zmp.p[1] = zy;
+    const double mh = mass_ * h, w2 = fz_ref / mh;
+    acc.p[0] = w2 * (xG - zx) - 0.0 / mh;  // Eq. (16)
+    acc.p[1] = w2 * (yG - zy) + 0.0 / mh;  // Eq. (17)
+    acc.p[2] = fz_ref / mass_ - g;         // Eq. (18)
+    return true;
+  }
+
   // -- the end of the tick (Controller.tick after the solve) --------------------------------
   // ff_mode: 0 none (in the air), 1 left sole, 2 right sole, 3 both soles
   void finish(double dt, int ff_mode) {
@@ -602,6 +634,7 @@ PYBIND11_MODULE(_core, mod) {
       .def("centroidal_map", &Core::centroidal_map)
       .def("double_support", &Core::double_support)
       .def("aerial", &Core::aerial)
+      .def("horizontal", &Core::horizontal)
       .def("finish", &Core::finish);
   py::class_<Solver>(mod, "Solver")
       .def(py::init<py::object, py::object, py::object, py::object, py::object, py::object, py::object,

@@ -238,6 +238,23 @@ def _shrink(vs: list, margin: float) -> list:
 _POLYGON_CACHE: dict = {}
 
 
+def polygon_edges(poly) -> tuple[np.ndarray, int]:
+    """The non-degenerate edges of ``poly`` as a (k, 5) array of rows (ax, ay, ex, ey, |e|)
+    and the number of vertices (the compiled core's inside test); cached like
+    :func:`_polygon`."""
+    vs, edges = _polygon(poly)
+    key = id(edges)
+    hit = _EDGE_ARRAYS.get(key)
+    if hit is None or hit[0] is not edges:
+        if len(_EDGE_ARRAYS) >= 64:
+            _EDGE_ARRAYS.clear()
+        hit = _EDGE_ARRAYS[key] = (edges, np.array(edges, dtype=float).reshape(-1, 5), len(vs))
+    return hit[1], hit[2]
+
+
+_EDGE_ARRAYS: dict = {}
+
+
 def _polygon(poly) -> tuple[list, list]:
     """The vertices of ``poly`` as a list of (x, y) and (ax, ay, ex, ey, |e|) of each
     non-degenerate edge of the closed polygon; cached by the polygon's contents (a scheme

@@ -12,9 +12,9 @@ import math
 import numpy as np
 
 from ..constraints import rotation_error, yaw_only
-from ..pendulum import SrvIntegrator, ZmpManipulator, cog_accel_ref
+from ..pendulum import G, SrvIntegrator, ZmpManipulator, cog_accel_ref
 from ..robot import SIDES
-from ..support import clamp_to_polygon, support_polygon
+from ..support import clamp_to_polygon, polygon_edges, support_polygon
 
 
 #: the active sets, as constant tuples (set_active compares them by identity first)
@@ -100,6 +100,7 @@ class Scheme:
         self._rel_ref = {s: (self.rel_R[k], self.rel_p[k]) for k, s in enumerate(SIDES)}
         self.foot_from_com = SolePoses(self.air_R, self.air_d)
         self._vcog = np.zeros(3)
+        self._zmp_buf, self._accel_buf = np.zeros(2), np.zeros(3)  # the core's horizontal law
 
     def config(self) -> dict:
         """Every parameter in effect (for config.json)."""
@@ -149,6 +150,15 @@ class Scheme:
     def horizontal_accel(self, ctrl, fz_ref, polygon, xy_ref):
         """ZMP manipulation -> ref ZMP clamped to the support polygon -> ref COG accel (Eq. 16-19)."""
         st = ctrl.state
+        if ctrl.core is not None:  # the common case (ZMP inside the polygon), compiled
+            edges, nv = polygon_edges(polygon)
+            law = self.zmp_law
+            xr, yr = xy_ref.tolist()
+            zmp, acc = self._zmp_buf, self._accel_buf
+            if ctrl.core.horizontal(fz_ref, st.floor_z, xr, yr, law.k1, law.qsum, self.tasks.zmp_margin,
+                                    edges, nv, G, zmp, acc):
+                self.zmp_ref, self.accel_ref = zmp, acc
+                return acc
         m = st.robot.mass
         zf = st.floor_z
         h = st.com[2] - zf
