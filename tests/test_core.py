@@ -245,3 +245,23 @@ def test_horizontal_law_matches_python_path(robot):
         else:
             clamped += 1
     assert inside > 20 and clamped > 20  # both branches were exercised
+
+
+def test_unsupported_joint_types_take_the_python_path():
+    """A model the core cannot rebuild (here a spherical joint) gives no core, not a wrong one."""
+    import pinocchio as pin
+
+    model = pin.Model()
+    root = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root")
+    model.addJoint(root, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    assert viip_core.joint_spec(model) is None
+    model = pin.Model()
+    model.addJoint(0, pin.JointModelRX(), pin.SE3.Identity(), "fixed_base")
+    assert viip_core.joint_spec(model) is None  # the core needs the free flyer first
+
+
+def test_core_true_without_the_core_is_a_clear_error(monkeypatch):
+    monkeypatch.setattr(viip_core, "AVAILABLE", False)
+    with pytest.raises(RuntimeError, match="core=True"):
+        viip_core.wanted(True)
+    assert viip_core.wanted(None) is False
