@@ -265,3 +265,23 @@ def test_core_true_without_the_core_is_a_clear_error(monkeypatch):
     with pytest.raises(RuntimeError, match="core=True"):
         viip_core.wanted(True)
     assert viip_core.wanted(None) is False
+
+
+def test_feedforward_feet_as_a_list_and_bad_names(robot):
+    ctrl, sim = _settled_controller(robot, StandScheme(0.22), True, ticks=5)
+    py = Controller(robot, StandScheme(0.22), core=False)
+    m = sim.measure()
+    py.reset(m)
+    ctrl.reset(m)
+    for c in (ctrl, py):
+        c.state.update(m)
+        c.force_ref[:] = (1.0, -2.0, 50.0)
+        c.zmp_ref[:] = c.state.foot_pos["left"][:2] + 0.01
+        c.ff_feet = ["left"]
+    from viip.controller import _ff_mode
+    assert _ff_mode(["left"]) == 1 and _ff_mode(("right", "left")) == 3
+    ctrl.core.finish(0.0, _ff_mode(ctrl.ff_feet))
+    py._feedforward(py.state)
+    np.testing.assert_allclose(ctrl.tau_ff, py.tau_ff, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="ff_feet"):
+        _ff_mode(("left", "hand"))

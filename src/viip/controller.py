@@ -147,7 +147,7 @@ class Controller:
         qd = self.stack.solve(out=self.theta_dot_ref)
         core = self.core
         if core is not None:  # the same steps as below, compiled
-            core.finish(self.dt, _FF_MODES[self.ff_feet])
+            core.finish(self.dt, _ff_mode(self.ff_feet))
             self.tick_count += 1
             return self.command
         _clip(qd, self._neg_vlim, self._vlim, out=qd)
@@ -210,6 +210,16 @@ class Controller:
 
 #: the soles that carry the feed-forward wrench -> the core's code for them
 _FF_MODES = {(): 0, ("left",): 1, ("right",): 2, ("left", "right"): 3, ("right", "left"): 3}
+
+def _ff_mode(feet) -> int:
+    """The core's code for ``ff_feet`` (a tuple of sole names, any sequence accepted)."""
+    mode = _FF_MODES.get(feet) if type(feet) is tuple else None
+    if mode is None:
+        mode = _FF_MODES.get(tuple(feet))
+        if mode is None:
+            raise ValueError(f"ff_feet: got {feet!r}; must name the soles in contact, from 'left', 'right'")
+    return mode
+
 
 _clip = np._core.umath.clip if hasattr(np, "_core") and hasattr(np._core.umath, "clip") else np.clip
 _add, _multiply, _subtract, _matmul = np.add, np.multiply, np.subtract, np.matmul

@@ -58,7 +58,8 @@ class RobotState:
     them; on the Python path ``com``, ``Jcom``, ``R_base``, ``foot_pos`` and ``foot_rot``
     are views of pinocchio's own results in ``self.data`` (checked by
     tests/test_fast_paths.py), so reading them costs nothing. Copy what must outlive the
-    tick. ``Ag`` (6, nv), the centroidal momentum matrix, is the core's buffer (written by
+    tick. With the core, ``self.data`` (pinocchio's Python Data) is not updated: read the
+    attributes, not ``data``. ``Ag`` (6, nv), the centroidal momentum matrix, is the core's buffer (written by
     ``Controller.compute_centroidal_map``); None on the Python path.
     """
 
