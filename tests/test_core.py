@@ -285,3 +285,13 @@ def test_feedforward_feet_as_a_list_and_bad_names(robot):
     np.testing.assert_allclose(ctrl.tau_ff, py.tau_ff, rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="ff_feet"):
         _ff_mode(("left", "hand"))
+
+
+def test_core_refuses_stack_rows_that_do_not_fit(robot):
+    """Row offsets are checked when bound, so a wrong stack is an error, not a stray write."""
+    ctrl = Controller(robot, StandScheme(0.22), core=True)
+    M = ctrl.stack.rows_array
+    with pytest.raises(ValueError, match="cog"):
+        ctrl.core.bind_stack(M, {"cog": (M.shape[0] - 1, 3)})
+    with pytest.raises(ValueError, match="foot_rel"):
+        ctrl.core.bind_stack(M, {"foot_rel": (0, 5)})

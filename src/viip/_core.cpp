@@ -184,19 +184,29 @@ class Core {
     state_bound_ = true;
   }
 
-  // M: the stack's rows [J | v]; rows: block name -> first row (absent blocks: -1)
+  // M: the stack's rows [J | v]; rows: block name -> (first row, number of rows). The
+  // blocks the core writes must have their sizes; absent ones are -1 (not written).
   void bind_stack(py::object M, py::dict rows) {
     const py::ssize_t R = py::reinterpret_borrow<py::array>(M).shape(0);
     M_ = bind(M, "stack rows", R * (n_ + 1));
     rows_M_ = R;
-    auto row = [&](const char* k) { return rows.contains(k) ? rows[k].cast<long>() : -1L; };
-    r_foot_rel_ = row("foot_rel");
-    r_cog_ = row("cog");
-    r_att_ = row("attitude");
-    r_post_ = row("upper_posture");
-    r_am_ = row("ang_mom");
-    r_fl_ = row("foot_left_base");
-    r_fr_ = row("foot_right_base");
+    auto row = [&](const char* k, long size) {
+      if (!rows.contains(k)) return -1L;
+      py::tuple t = rows[k].cast<py::tuple>();
+      const long r0 = t[0].cast<long>(), r = t[1].cast<long>();
+      if (r0 < 0 || r0 + r > R || (size > 0 && r != size))
+        throw std::invalid_argument(std::string("stack block ") + k + ": rows " + std::to_string(r0) + "+" +
+                                    std::to_string(r) + " do not fit (expected " + std::to_string(size) + " rows)");
+      return r0;
+    };
+    r_foot_rel_ = row("foot_rel", 6);
+    r_cog_ = row("cog", 3);
+    r_att_ = row("attitude", 3);
+    r_post_ = row("upper_posture", -1);
+    post_rows_ = rows.contains("upper_posture") ? rows["upper_posture"].cast<py::tuple>()[1].cast<long>() : 0;
+    r_am_ = row("ang_mom", 3);
+    r_fl_ = row("foot_left_base", 6);
+    r_fr_ = row("foot_right_base", 6);
   }
 
   // what the scheme holds fixed between ticks (updated in place by the scheme)
@@ -209,6 +219,8 @@ class Core {
     theta_ref_post_ = bind(b["theta_ref"], "theta_ref", n_);
     py::array_t<long> idx = py::array_t<long, py::array::c_style | py::array::forcecast>::ensure(b["upper_idx"]);
     upper_idx_.assign(idx.data(), idx.data() + idx.size());
+    for (long i : upper_idx_)
+      if (i < 0 || i >= n_) throw std::invalid_argument("upper_idx: joint index out of range");
     nominal_ = bind(b["upper_nominal"], "upper_nominal", static_cast<py::ssize_t>(upper_idx_.size()));
     targets_bound_ = true;
   }
@@ -283,6 +295,9 @@ class Core {
   void double_support(int support, double vx, double vy, double vz, double k_foot, double k_att,
                       double k_post, bool ang_mom, double k_ang_mom) {
     check_blocks();
+    if (support != 0 && support != 1) throw std::invalid_argument("support: must be 0 (left) or 1 (right)");
+    if (r_cog_ < 0 || r_foot_rel_ < 0 || r_att_ < 0)
+      throw std::runtime_error("Core.double_support: the stack needs the cog, foot_rel and attitude blocks");
     const int s = support, o = 1 - support;
     MapRMatX M(M_.p, rows_M_, n_ + 1);
     MapRMatX Jf(J_feet_.p, 12, nv_);
@@ -414,6 +429,8 @@ class Core {
 
   void posture(double k_post) {
     if (r_post_ < 0) return;
+    if (static_cast<long>(upper_idx_.size()) != post_rows_)
+      throw std::runtime_error("Core: upper_posture rows and upper_idx differ in size");
     MapRMatX M(M_.p, rows_M_, n_ + 1);
     const double *nom = nominal_.p, *th = theta_ref_post_.p;
     for (size_t i = 0; i < upper_idx_.size(); ++i) M(r_post_ + i, n_) = k_post * (nom[i] - th[upper_idx_[i]]);
@@ -502,6 +519,7 @@ class Core {
   py::object contact_ref_;
   Buf M_;
   py::ssize_t rows_M_ = 0;
+  long post_rows_ = 0;
   long r_foot_rel_ = -1, r_cog_ = -1, r_att_ = -1, r_post_ = -1, r_am_ = -1, r_fl_ = -1, r_fr_ = -1;
   Buf rel_R_, rel_p_, R_att_, air_R_, air_d_, theta_ref_post_, nominal_;
   std::vector<long> upper_idx_;

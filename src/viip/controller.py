@@ -115,7 +115,7 @@ class Controller:
         self.set_gains(self.gains)
         if self.core is not None:
             S = self.stack
-            self.core.bind_stack(S.rows_array, {name: S.first_row(name) for name in S.block_names})
+            self.core.bind_stack(S.rows_array, {name: (S.first_row(name), S.rows(name)) for name in S.block_names})
             self.core.bind_command({
                 "theta_ref": self.theta_ref, "theta_dot_ref": self.theta_dot_ref, "tau_ff": self.tau_ff,
                 "lower": self._lo, "upper": self._hi, "vlim": self._vlim, "force_ref": self.force_ref,
