@@ -138,10 +138,9 @@ def test_centripetal_term_keeps_the_support_length_eq26_alone_drifts():
 
 
 # -- Eq. (30): kick against gravity --------------------------------------------------------------
-def _kick_on_rigid_S(k, l_ref, h_step=5e-5, T=1.5):
-    """The point-mass kick from rest at the paper's stance with leg S rigid (Eq. 26 with
-    the centripetal term) and f_K by Eq. (25), c = 0: returns (max COG rise, lift-off
-    reached, leg K's length when the COG turned back towards K (None: not before T))."""
+def _rigid_S_dynamics(k, l_ref):
+    """The point mass's state derivative (p, v) -> (v, a) with leg K kicking by Eq. (25)
+    (c = 0) and leg S rigid (Eq. 26 with the centripetal term)."""
     pS, pK = P_S[1:], P_K[1:]
 
     def f(y):
@@ -155,6 +154,16 @@ def _kick_on_rigid_S(k, l_ref, h_step=5e-5, T=1.5):
         fK = kick_force(k, 0.0, l_ref, lK)
         fS = support_force(M, G, fK, dK, dS, centripetal=centripetal_force(M, lS, v @ dS, v))
         return np.concatenate([v, com_accel(fK, dK, fS, dS, M, G)])
+
+    return f
+
+
+def _kick_on_rigid_S(k, l_ref, h_step=5e-5, T=1.5):
+    """The point-mass kick from rest at the paper's stance with leg S rigid (Eq. 26 with
+    the centripetal term) and f_K by Eq. (25), c = 0: returns (max COG rise, lift-off
+    reached, leg K's length when the COG turned back towards K (None: not before T))."""
+    pK = P_K[1:]
+    f = _rigid_S_dynamics(k, l_ref)
 
     y = np.array([0.0, 0.20, 0.0, 0.0])
     rise, lifted = 0.0, False
@@ -220,19 +229,8 @@ def test_speed_over_peak_against_the_pendulum_energy():
     k = kick_stiffness(M, G, h, l_ref, L0)
     v31 = speed_over_peak(G, h, L0, 0.20)
     assert v31 == pytest.approx(math.sqrt(2 * G * (h - (L0 - 0.20))))
-    pS, pK = P_S[1:], P_K[1:]
-
-    def f(y):
-        p, v = y[:2], y[2:]
-        rK = p - pK
-        lK = math.sqrt(rK @ rK)
-        dK = rK / lK
-        rS = p - pS
-        lS = math.sqrt(rS @ rS)
-        dS = rS / lS
-        fK = kick_force(k, 0.0, l_ref, lK)
-        fS = support_force(M, G, fK, dK, dS, centripetal=centripetal_force(M, lS, v @ dS, v))
-        return np.concatenate([v, com_accel(fK, dK, fS, dS, M, G)])
+    pS = P_S[1:]
+    f = _rigid_S_dynamics(k, l_ref)
 
     y = np.array([0.0, 0.20, 0.0, 0.0])
     for _ in range(200000):

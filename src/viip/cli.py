@@ -519,14 +519,9 @@ def cmd_step(args):
     if args.video or args.viewer:
         raise BadInput(f"--{'video' if args.video else 'viewer'}: the point-mass model is drawn in "
                        "snapshots.png, not rendered; these options are for --model hoap1")
-    out = Path(args.out) if args.out is not None else _default_out("step")
-    _check_out(out)
-    from .mviip import StepDesign
+    out = _step_out(args, increment)
     from .pointmass import run_pointmass_step
-    try:  # validate the design before any folder exists
-        StepDesign(increment=increment, increment_leg=args.increment_leg)
-    except ValueError as exc:
-        raise BadInput(f"--increment: {_one_line(exc)}") from None
+
     def go():
         try:
             return run_pointmass_step(out, increment=increment, increment_leg=args.increment_leg,
@@ -535,6 +530,19 @@ def cmd_step(args):
             raise BadInput(_one_line(exc)) from None
 
     return _execute(out, "step (point mass)", STEP_SUMMARY, go)
+
+
+def _step_out(args, increment):
+    """The step's output folder, checked, after the MVIIP design is validated (both
+    before any folder exists)."""
+    out = Path(args.out) if args.out is not None else _default_out("step")
+    _check_out(out)
+    from .mviip import StepDesign
+    try:
+        StepDesign(increment=increment, increment_leg=args.increment_leg)
+    except ValueError as exc:
+        raise BadInput(f"--increment: {_one_line(exc)}") from None
+    return out
 
 
 #: metrics printed after a step run (both models)
@@ -550,13 +558,7 @@ def _cmd_step_hoap1(args, increment):
         _check_viewer()
     if args.video:
         _check_video()
-    out = Path(args.out) if args.out is not None else _default_out("step")
-    _check_out(out)
-    from .mviip import StepDesign
-    try:  # validate the design before any folder exists
-        StepDesign(increment=increment, increment_leg=args.increment_leg)
-    except ValueError as exc:
-        raise BadInput(f"--increment: {_one_line(exc)}") from None
+    out = _step_out(args, increment)
     from .posture import PostureError, standing_posture
     from .robot import load_robot
     robot = load_robot("hoap1")

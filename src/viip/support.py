@@ -166,17 +166,10 @@ def signed_margin(p, poly) -> float:
     a segment) has no interior: the result is minus the distance to it.
     """
     px, py = _point(p)
-    vs = _as_list(poly)
-    n = len(vs)
-    if n >= 3:
+    vs, edges, _ = _polygon(poly)
+    if len(vs) >= 3:
         inside = math.inf
-        for i in range(n):
-            ax, ay = vs[i]
-            bx, by = vs[(i + 1) % n]
-            ex, ey = bx - ax, by - ay
-            L = math.hypot(ex, ey)
-            if L == 0.0:
-                continue
+        for ax, ay, ex, ey, L in edges:
             s = (ex * (py - ay) - ey * (px - ax)) / L  # > 0 left of the edge = inside
             if s < inside:
                 inside = s
@@ -202,19 +195,13 @@ def _centroid(vs: list) -> tuple[float, float]:
     return cx / (3.0 * A), cy / (3.0 * A)
 
 
-def _shrink(vs: list, margin: float) -> list:
-    """The convex CCW polygon vs with every edge moved inwards by margin: the
-    intersection of the inward-shifted half-planes, by Sutherland-Hodgman clipping of vs
-    (exact for convex polygons, also when short edges vanish). May be empty."""
+def _shrink(vs: list, edges: list, margin: float) -> list:
+    """The convex CCW polygon vs (its edges as :func:`_polygon` gives them) with every edge
+    moved inwards by margin: the intersection of the inward-shifted half-planes, by
+    Sutherland-Hodgman clipping of vs (exact for convex polygons, also when short edges
+    vanish). May be empty."""
     out = vs
-    n = len(vs)
-    for i in range(n):
-        ax, ay = vs[i]
-        bx, by = vs[(i + 1) % n]
-        ex, ey = bx - ax, by - ay
-        L = math.hypot(ex, ey)
-        if L == 0.0:
-            continue
+    for ax, ay, ex, ey, L in edges:
         # keep {q : (e x (q - a)) / L >= margin}
         nx, ny = -ey / L, ex / L
         c = nx * ax + ny * ay + margin
@@ -240,25 +227,15 @@ _POLYGON_CACHE: dict = {}
 
 def polygon_edges(poly) -> tuple[np.ndarray, int]:
     """The non-degenerate edges of ``poly`` as a (k, 5) array of rows (ax, ay, ex, ey, |e|)
-    and the number of vertices (the compiled core's inside test); cached like
-    :func:`_polygon`."""
-    vs, edges = _polygon(poly)
-    key = id(edges)
-    hit = _EDGE_ARRAYS.get(key)
-    if hit is None or hit[0] is not edges:
-        if len(_EDGE_ARRAYS) >= 64:
-            _EDGE_ARRAYS.clear()
-        hit = _EDGE_ARRAYS[key] = (edges, np.array(edges, dtype=float).reshape(-1, 5), len(vs))
-    return hit[1], hit[2]
+    and the number of vertices (the compiled core's inside test)."""
+    vs, _, arr = _polygon(poly)
+    return arr, len(vs)
 
 
-_EDGE_ARRAYS: dict = {}
-
-
-def _polygon(poly) -> tuple[list, list]:
-    """The vertices of ``poly`` as a list of (x, y) and (ax, ay, ex, ey, |e|) of each
-    non-degenerate edge of the closed polygon; cached by the polygon's contents (a scheme
-    keeps one polygon for many ticks)."""
+def _polygon(poly) -> tuple[list, list, np.ndarray]:
+    """The vertices of ``poly`` as a list of (x, y), (ax, ay, ex, ey, |e|) of each
+    non-degenerate edge of the closed polygon, and those edges as a (k, 5) array; cached
+    by the polygon's contents (a scheme keeps one polygon for many ticks)."""
     cacheable = isinstance(poly, np.ndarray) and poly.dtype == np.float64 and poly.shape[1:] == (2,)
     key = poly.tobytes() if cacheable else None
     hit = _POLYGON_CACHE.get(key) if cacheable else None
@@ -274,11 +251,12 @@ def _polygon(poly) -> tuple[list, list]:
         L = math.hypot(ex, ey)
         if L != 0.0:
             edges.append((ax, ay, ex, ey, L))
+    entry = (vs, edges, np.array(edges, dtype=float).reshape(-1, 5))
     if cacheable:
         if len(_POLYGON_CACHE) >= 64:
             _POLYGON_CACHE.clear()
-        _POLYGON_CACHE[key] = (vs, edges)
-    return vs, edges
+        _POLYGON_CACHE[key] = entry
+    return entry
 
 
 def clamp_to_polygon(p, poly, margin: float = 0.0, out: np.ndarray | None = None) -> np.ndarray:
@@ -306,7 +284,7 @@ def clamp_to_polygon(p, poly, margin: float = 0.0, out: np.ndarray | None = None
     if not (margin >= 0.0 and math.isfinite(margin)):
         raise ValueError(f"polygon margin margin: got {margin!r} m; must be finite and >= 0")
     px, py = _point(p)
-    vs, edges = _polygon(poly)
+    vs, edges, _ = _polygon(poly)
     n = len(vs)
     if n == 0:
         raise ValueError("polygon poly: got 0 vertices; need at least 1")
@@ -321,7 +299,7 @@ def clamp_to_polygon(p, poly, margin: float = 0.0, out: np.ndarray | None = None
         if inside:
             out[0], out[1] = px, py
             return out
-        target = _shrink(vs, margin) if margin > 0.0 else vs
+        target = _shrink(vs, edges, margin) if margin > 0.0 else vs
     else:
         target = vs if margin == 0.0 else []
     if not target:

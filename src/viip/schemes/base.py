@@ -49,12 +49,6 @@ class SolePoses:
     def __len__(self):
         return 2
 
-    def keys(self):
-        return SIDES
-
-    def items(self):
-        return [(s, self[s]) for s in SIDES]
-
 
 class ContactTasks:
     """Feedback gains of the kinematic blocks used in contact (1/s)."""
