@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test venv bench clean
 
-$(STAMP): pyproject.toml setup.py src/viip/_core.cpp
+$(STAMP): pyproject.toml setup.py src/viip/core/_core.cpp
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[test]"
@@ -27,4 +27,4 @@ bench: $(STAMP)
 	$(BIN)/viip bench
 
 clean:
-	rm -rf $(VENV) build *.egg-info src/*.egg-info src/viip/_core*.so
+	rm -rf $(VENV) build *.egg-info src/*.egg-info src/viip/core/_core*.so src/viip/_core*.so

@@ -1,4 +1,4 @@
-"""Build of viip's compiled tick core, ``viip._core`` (src/viip/_core.cpp).
+"""Build of viip's compiled tick core, ``viip.core._core`` (src/viip/core/_core.cpp).
 
 Everything else is in pyproject.toml. The core uses pinocchio's C++ algorithms
 header-only; the headers come with the ``pin`` wheel (under ``cmeel.prefix``), Eigen's
@@ -24,8 +24,8 @@ def _cmeel_include() -> list[str]:
 
 
 core = Pybind11Extension(
-    "viip._core",
-    ["src/viip/_core.cpp"],
+    "viip.core._core",
+    ["src/viip/core/_core.cpp"],
     include_dirs=_cmeel_include(),
     cxx_std=17,
     # pinocchio's joint variant needs these (its CMake targets set them)

@@ -9,8 +9,8 @@ no foot lifting, each bracketed by the first failing value.
 import sys
 import tempfile
 
-from viip.experiments import run_stand
-from viip.robot import load_robot
+from viip.sim.scenarios import run_stand
+from viip.model.robot import load_robot
 
 
 def trial(robot, impulse, direction):

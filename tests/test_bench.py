@@ -42,7 +42,7 @@ def test_bench_quick_writes_every_number(quick):
     for key in ("cog_jacobian_us", "pinocchio_constrained_jcom_us", "kinematics_pass_us"):
         _timed(r[key])
     bd = r["tick_breakdown_us"]
-    assert set(bd) == {"state.update", "scheme.step", "stack.solve", "rest"}
+    assert set(bd) == {"state.update", "scheme.step", "solve", "rest"}
     assert all(_positive_finite(v) for v in bd.values()), bd
     assert _positive_finite(r["cog_jacobian_ratio"])
     assert _positive_finite(r["realtime_factor_jump"])

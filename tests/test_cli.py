@@ -14,7 +14,7 @@ import pytest
 
 import viip.cli as cli
 from viip.cli import main
-from viip.robot import ROBOTS_DIR
+from viip.model.robot import ROBOTS_DIR
 
 HOAP1_XML = ROBOTS_DIR / "hoap1" / "hoap1.xml"
 FAST = ["--duration", "0.2", "--quiet"]
@@ -41,7 +41,7 @@ def assert_bad(capsys, argv, *must):
 @pytest.fixture
 def no_sim(monkeypatch):
     """Fail the test if a simulation would be set up."""
-    from viip.sim import mujoco_sim
+    from viip.sim import harness as mujoco_sim
 
     def boom(*a, **k):
         raise AssertionError("the simulator was set up")
@@ -190,8 +190,9 @@ def test_inconsistent_numbers(capsys, tmp_path, argv, opt, value):
 
 
 def test_unreachable_height(capsys, tmp_path):
-    from viip.posture import PostureError, standing_posture
-    from viip.robot import load_robot
+    from viip.errors import PostureError
+    from viip.model.posture import standing_posture
+    from viip.model.robot import load_robot
     lines = [assert_bad(capsys, ["stand", "--height", h, "--out", str(tmp_path / "r")], "--height", h)
              for h in ("0.5", "0.05")]
     assert not (tmp_path / "r").exists()
@@ -315,7 +316,7 @@ def test_bad_run_folder(capsys, tmp_path, good_run, command, case):
 
 
 def test_interrupted_run_writes_its_log(capsys, tmp_path, monkeypatch):
-    from viip.sim import mujoco_sim
+    from viip.sim import harness as mujoco_sim
     step = mujoco_sim.MujocoSim.step
     calls = {"n": 0}
 
@@ -339,11 +340,11 @@ def test_interrupted_run_writes_its_log(capsys, tmp_path, monkeypatch):
 
 
 def test_interrupt_before_the_run(capsys, tmp_path, monkeypatch):
-    import viip.posture
+    import viip.model.posture
 
     def interrupt(*a, **k):
         raise KeyboardInterrupt
-    monkeypatch.setattr(viip.posture, "standing_posture", interrupt)
+    monkeypatch.setattr(viip.model.posture, "standing_posture", interrupt)
     out = tmp_path / "r"
     rc, stdout, err = call(capsys, ["stand", *FAST, "--out", str(out)])
     assert rc == 130 and err.strip() == "viip stand: interrupted"

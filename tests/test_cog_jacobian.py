@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from viip.robot import SIDES, load_robot
+from viip.model.robot import SIDES, load_robot
 
 
 @pytest.fixture(scope="module")

@@ -1,10 +1,11 @@
-"""The compiled tick core (viip._core) computes what the Python reference path computes.
+"""The compiled tick core (viip.core._core) computes what the Python reference path computes.
 
 Each piece is run on both paths from the same inputs: the state update on random
-measurements (also off-unit quaternions, with and without contact), the blocks in
-contact and in the air, the damped solve on random stacks (wide, tall, weighted,
-non-finite), and whole closed loops (stand, the default jump through every phase, the
-hoap1 step) in MuJoCo, where the two paths must give the same trajectory.
+measurements (also off-unit quaternions, with and without contact), every compiled block
+for both support soles on random states and targets, the damped solve on random stacks
+(wide, tall, weighted, non-finite), the horizontal law, the feed-forward, and whole
+closed loops (stand, the default jump through every phase, the hoap1 step) in MuJoCo,
+where the two paths must give the same trajectory.
 """
 
 import math
@@ -13,14 +14,19 @@ import numpy as np
 import pytest
 
 from viip import core as viip_core
-from viip.controller import Controller
-from viip.posture import standing_posture
-from viip.resolver import ConstraintStack, NonFiniteInputError
-from viip.robot import SIDES, load_robot
+from viip.errors import NonFiniteInputError
+from viip.model.posture import standing_posture
+from viip.model.robot import SIDES, load_robot
 from viip.schemes.jump import JumpScheme
 from viip.schemes.stand import StandScheme
-from viip.sim.mujoco_sim import MujocoSim
+from viip.schemes.step import StepScheme
+from viip.laws.mviip.step_design import StepDesign
+from viip.sim.harness import MujocoSim
 from viip.state import RobotState
+from viip.wbc.blocks import default_blocks
+from viip.wbc.controller import Controller
+from viip.wbc.solve import damped_solve
+from viip.wbc.stack import ConstraintStack
 
 from test_fast_paths import random_measurement, reference_state
 
@@ -94,52 +100,53 @@ def _settled_controller(robot, scheme, core, ticks=50):
     return ctrl, sim
 
 
-def _rows(ctrl):
-    return ctrl.stack.rows_array.copy()
+def _fill_targets(plan, rng):
+    """Random targets and gains for every block (what a scheme could ask)."""
+    import pinocchio as pin
+    for name, t in plan.targets.items():
+        for attr in ("velocity", "p", "v_ff", "d", "nominal"):
+            if hasattr(t, attr):
+                getattr(t, attr)[:] = rng.normal(scale=0.1, size=getattr(t, attr).shape)
+        if hasattr(t, "R"):
+            t.R[:] = pin.exp3(rng.normal(scale=0.5, size=3))  # away from pi, where log3 is ill-conditioned
+        if hasattr(t, "gain"):
+            t.gain[0] = rng.uniform(1.0, 20.0)
 
 
-@pytest.mark.parametrize("use_ang_mom", [False, True])
-def test_contact_blocks_match_python_path(robot, use_ang_mom):
-    """write_double_support, both supports, with the angular-momentum block."""
-    ctrl, sim = _settled_controller(robot, StandScheme(0.22, use_ang_mom=use_ang_mom), True)
-    m = sim.measure()
-    py = Controller(robot, StandScheme(0.22, use_ang_mom=use_ang_mom), core=False)
-    py.reset(m)
-    ctrl.reset(m)
-    for support in SIDES:
-        for c in (ctrl, py):
-            c.state.update(m)
-            c.scheme.srv.reset(c.state.com_vel)
-            c.scheme.accel_ref = np.array([0.1, -0.2, 0.3])
-            c.scheme.write_double_support(c, support, use_ang_mom=use_ang_mom)
-        active = ctrl.stack.active()
-        assert active == py.stack.active() and ("ang_mom" in active) == use_ang_mom
-        for name in active:
-            np.testing.assert_allclose(ctrl.stack.J(name), py.stack.J(name), rtol=0, atol=1e-12, err_msg=name)
-            np.testing.assert_allclose(ctrl.stack.v(name), py.stack.v(name), rtol=0, atol=1e-12, err_msg=name)
+def test_every_block_has_its_compiled_twin(robot):
+    """The default table's blocks all name a writer the core has (none falls back silently)."""
+    ctrl = Controller(robot, StandScheme(0.22), core=True)
+    assert {b.twin for b in default_blocks(robot, ctrl.theta_ref)} <= set(viip_core.WRITERS)
+    assert set(ctrl._twin_ids) == {b.name for b in ctrl.blocks}
 
 
-def test_aerial_blocks_match_python_path(robot):
-    ctrl, sim = _settled_controller(robot, StandScheme(0.22), True)
-    py = Controller(robot, StandScheme(0.22), core=False)
-    rng = np.random.default_rng(3)
-    m = random_measurement(robot, rng)
-    py.reset(m)
-    ctrl.reset(m)
-    for c in (ctrl, py):
-        c.scheme.hold_feet_under_com(c.state)
-    m2 = random_measurement(robot, rng)  # moved since the take-off
-    for c in (ctrl, py):
-        c.state.update(m2)
-        c.scheme.write_aerial(c)
-    for name in ctrl.stack.active():
-        np.testing.assert_allclose(ctrl.stack.J(name), py.stack.J(name), rtol=0, atol=1e-12, err_msg=name)
-        np.testing.assert_allclose(ctrl.stack.v(name), py.stack.v(name), rtol=0, atol=1e-12, err_msg=name)
+@pytest.mark.parametrize("support", SIDES)
+def test_every_block_matches_the_python_path(robot, support):
+    """Each block written by the core and by its Python reference, same state and plan."""
+    rng = np.random.default_rng(7 if support == "left" else 8)
+    a = Controller(robot, StandScheme(0.22), core=True)
+    b = Controller(robot, StandScheme(0.22), core=False)
+    for trial in range(10):
+        m = random_measurement(robot, rng)
+        a.reset(m)
+        b.reset(m)
+        plan_rng = np.random.default_rng(trial)
+        _fill_targets(a.plan, plan_rng)
+        _fill_targets(b.plan, np.random.default_rng(trial))
+        a.theta_ref[:] = b.theta_ref[:] = rng.uniform(robot.lower, robot.upper)
+        for c in (a, b):
+            c.plan.set_support(support)
+        names = tuple(blk.name for blk in a.blocks)
+        a.core.write_blocks(a._set_writers(names).native)
+        for blk in b.blocks:
+            blk.write(b.state, b.plan, b.stack.J(blk.name), b.stack.v(blk.name))
+        for name in names:
+            np.testing.assert_allclose(a.stack.J(name), b.stack.J(name), rtol=0, atol=1e-12, err_msg=name)
+            np.testing.assert_allclose(a.stack.v(name), b.stack.v(name), rtol=1e-11, atol=1e-12, err_msg=name)
 
 
-def _random_stack(core, rng, n, blocks, weights):
-    S = ConstraintStack(n, blocks, joint_weights=rng.uniform(0.5, 2.0, n) if weights else None, core=core)
-    return S
+def _random_stack(rng, n, blocks, weights):
+    return ConstraintStack(n, blocks, joint_weights=rng.uniform(0.5, 2.0, n) if weights else None)
 
 
 @pytest.mark.parametrize("rows,weights", [((5, 3), False), ((5, 3), True), ((12, 9), True), ((1, 1), False)])
@@ -148,13 +155,12 @@ def test_solver_matches_python_path(rows, weights):
     rng = np.random.default_rng(sum(rows))
     n = 10
     blocks = {"a": rows[0], "b": rows[1]}
-    stacks = [_random_stack(c, np.random.default_rng(5), n, blocks, weights) for c in (True, False)]
-    assert stacks[0].uses_core and not stacks[1].uses_core
+    stacks = [_random_stack(np.random.default_rng(5), n, blocks, weights) for _ in (True, False)]
     for trial in range(10):
         Ja, va = rng.normal(size=(rows[0], n)), rng.normal(size=rows[0])
         Jb, vb = rng.normal(size=(rows[1], n)), rng.normal(size=rows[1])
         out = []
-        for S in stacks:
+        for S, core in zip(stacks, (True, False)):
             S.J("a")[:] = Ja
             S.v("a")[:] = va
             S.J("b")[:] = Jb
@@ -162,31 +168,31 @@ def test_solver_matches_python_path(rows, weights):
             if weights:
                 S.set_task_weight("b", 0.1 + trial)
             S.set_active(("a", "b") if trial % 3 else ("a",))
-            out.append(S.solve())
-        np.testing.assert_allclose(out[0], out[1], rtol=1e-10, atol=1e-12)
-        assert stacks[0].last_damping == pytest.approx(stacks[1].last_damping, rel=1e-12)
-        np.testing.assert_allclose(stacks[0].residual_array, stacks[1].residual_array, rtol=1e-8, atol=1e-12)
+            out.append(damped_solve(S, core=core))
+        assert out[0].native is not None and out[1].native is None
+        np.testing.assert_allclose(out[0].theta_dot, out[1].theta_dot, rtol=1e-10, atol=1e-12)
+        assert out[0].damping == pytest.approx(out[1].damping, rel=1e-12)
+        np.testing.assert_allclose(out[0].residual_array(), out[1].residual_array(), rtol=1e-8, atol=1e-12)
 
 
 def test_solver_special_cases_follow_python_path():
     n = 6
     for core in (True, False):
-        S = ConstraintStack(n, {"a": 3}, core=core)
+        S = ConstraintStack(n, {"a": 3})
         S.set_active(("a",))
         S.J("a")[:] = np.eye(3, n)
-        assert not S.solve().any()  # v = 0: zero rates
+        assert not damped_solve(S, core=core).theta_dot.any()  # v = 0: zero rates
         S.v("a")[:] = (1.0, 2.0, 3.0)
-        S.damping_floor = 0.0
-        S.damping_gain = 0.0  # undamped: exactly Eq. (23)
-        np.testing.assert_allclose(S.solve(), [1, 2, 3, 0, 0, 0], atol=1e-14)
+        x = damped_solve(S, damping_floor=0.0, damping_gain=0.0, core=core).theta_dot  # exactly Eq. (23)
+        np.testing.assert_allclose(x, [1, 2, 3, 0, 0, 0], atol=1e-14)
         S.J("a")[0, 0] = math.nan
         with pytest.raises(NonFiniteInputError, match="J\\('a'\\)"):
-            S.solve()
+            damped_solve(S, core=core)
 
 
-def _closed_loop(robot, make_scheme, core, ticks):
+def _closed_loop(robot, make_scheme, core, ticks, height=0.22, stance=None):
     sim = MujocoSim(robot)
-    sim.set_state(standing_posture(robot, 0.22))
+    sim.set_state(standing_posture(robot, height, stance_width=stance))
     scheme = make_scheme()
     ctrl = Controller(robot, scheme, core=core)
     ctrl.reset(sim.measure())
@@ -195,24 +201,30 @@ def _closed_loop(robot, make_scheme, core, ticks):
         sim.apply(ctrl.tick(sim.measure()))
         sim.step(ctrl.dt)
         qpos.append(sim.data.qpos.copy())
-        phases.add(scheme.phase)
+        phases.add(ctrl.plan.phase)
     return np.array(qpos), phases, ctrl
 
 
-@pytest.mark.parametrize("motion", ["stand", "jump"])
+@pytest.mark.parametrize("motion", ["stand", "jump", "step"])
 def test_closed_loop_is_the_same_on_both_paths(robot, motion):
     """The whole loop in MuJoCo: the compiled core changes no trajectory (beyond rounding);
-    the jump goes through all five phases within the window."""
+    the jump goes through all five phases within the window, the step through kick, swing
+    and landing."""
     if motion == "stand":
-        make, ticks = (lambda: StandScheme(0.22)), 400
+        make, ticks, height, stance = (lambda: StandScheme(0.22)), 400, 0.22, None
+    elif motion == "jump":
+        make, ticks, height, stance = (lambda: JumpScheme(0.22, 0.05, 0.05, 0.05, 0.22)), 1500, 0.22, None
     else:
-        make, ticks = (lambda: JumpScheme(0.22, 0.05, 0.05, 0.05, 0.22)), 1500
-    qa, pa, ca = _closed_loop(robot, make, True, ticks)
-    qb, pb, cb = _closed_loop(robot, make, False, ticks)
+        design = StepDesign(increment=0.012, support_law="centripetal+pid")
+        make, ticks, height, stance = (lambda: StepScheme(design, support="right")), 700, 0.20, 0.10
+    qa, pa, ca = _closed_loop(robot, make, True, ticks, height, stance)
+    qb, pb, cb = _closed_loop(robot, make, False, ticks, height, stance)
     assert ca.core is not None and cb.core is None
     assert pa == pb
     if motion == "jump":
         assert pa == set(range(5))
+    if motion == "step":
+        assert {1, 2, 3} <= pa
     assert np.abs(qa - qb).max() < 1e-9
 
 
@@ -234,11 +246,12 @@ def test_horizontal_law_matches_python_path(robot):
         for c in (ctrl, py):
             c.state.update(m)
             c.state.com_vel[:] = vel
-            a = c.scheme.horizontal_accel(c, fz, c.scheme.polygon, xy_ref).copy()
-            out.append((a, c.scheme.zmp_ref.copy()))
+            law = c.scheme.horizontal
+            a = law.step(c.state, fz, c.scheme.polygon, xy_ref).copy()
+            out.append((a, law.zmp_ref.copy()))
         np.testing.assert_allclose(out[0][0], out[1][0], rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(out[0][1], out[1][1], rtol=0, atol=1e-14)
-        unclamped = py.scheme.zmp_law.zmp_ref(py.state.com[:2], vel[:2], xy_ref,
+        unclamped = py.scheme.horizontal.manipulator.zmp_ref(py.state.com[:2], vel[:2], xy_ref,
                                               math.sqrt(max(fz, 1e-9) / (robot.mass * (py.state.com[2] - py.state.floor_z))))
         if np.allclose(unclamped, out[1][1], atol=1e-15):
             inside += 1
@@ -267,7 +280,9 @@ def test_core_true_without_the_core_is_a_clear_error(monkeypatch):
     assert viip_core.wanted(None) is False
 
 
-def test_feedforward_feet_as_a_list_and_bad_names(robot):
+@pytest.mark.parametrize("soles", [(), ("left",), ("right",), ("left", "right")])
+def test_feedforward_matches_python_path(robot, soles):
+    """tau_ff = g - J^T F with an off-centre ZMP, one sole, the other, both, none."""
     ctrl, sim = _settled_controller(robot, StandScheme(0.22), True, ticks=5)
     py = Controller(robot, StandScheme(0.22), core=False)
     m = sim.measure()
@@ -275,23 +290,24 @@ def test_feedforward_feet_as_a_list_and_bad_names(robot):
     ctrl.reset(m)
     for c in (ctrl, py):
         c.state.update(m)
-        c.force_ref[:] = (1.0, -2.0, 50.0)
-        c.zmp_ref[:] = c.state.foot_pos["left"][:2] + 0.01
-        c.ff_feet = ["left"]
-    from viip.controller import _ff_mode
-    assert _ff_mode(["left"]) == 1 and _ff_mode(("right", "left")) == 3
-    ctrl.core.finish(0.0, _ff_mode(ctrl.ff_feet))
-    py._feedforward(py.state)
+        c.plan.set_feedforward((1.0, -2.0, 50.0), c.state.foot_pos["left"][:2] + (0.01, 0.02), soles)
+    ctrl.core.finish(0.0)
+    py._feedforward(py.state, py.plan)
     np.testing.assert_allclose(ctrl.tau_ff, py.tau_ff, rtol=0, atol=1e-12)
-    with pytest.raises(ValueError, match="ff_feet"):
-        _ff_mode(("left", "hand"))
+    if not soles:
+        assert not py.tau_ff.any()
 
 
-def test_core_refuses_stack_rows_that_do_not_fit(robot):
-    """Row offsets are checked when bound, so a wrong stack is an error, not a stray write."""
+def test_core_refuses_blocks_that_do_not_fit(robot):
+    """Rows and buffers are checked when bound, so a wrong block is an error, not a stray write."""
     ctrl = Controller(robot, StandScheme(0.22), core=True)
     M = ctrl.stack.rows_array
-    with pytest.raises(ValueError, match="cog"):
-        ctrl.core.bind_stack(M, {"cog": (M.shape[0] - 1, 3)})
-    with pytest.raises(ValueError, match="foot_rel"):
-        ctrl.core.bind_stack(M, {"foot_rel": (0, 5)})
+    t = ctrl.plan.targets["cog"]
+    with pytest.raises(ValueError, match="cog.*do not fit"):
+        ctrl.core.bind_block("cog", M.shape[0] - 1, 3, {"velocity": t.velocity})
+    with pytest.raises(ValueError, match="must have 3"):
+        ctrl.core.bind_block("cog", 0, 5, {"velocity": t.velocity})
+    with pytest.raises(ValueError, match="velocity.*missing"):
+        ctrl.core.bind_block("cog", 0, 3, {})
+    with pytest.raises(ValueError, match="not compiled"):
+        ctrl.core.bind_block("hand", 0, 3, {})

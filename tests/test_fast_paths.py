@@ -2,7 +2,7 @@
 
 RobotState keeps pinocchio's results as live views and writes everything in place; the
 block writers, the feed-forward, the SRV, the ZMP law, the polygon clamp and the
-resolver's weight cache take shortcuts that must not change a number (beyond rounding).
+solve's weight cache take shortcuts that must not change a number (beyond rounding).
 """
 
 import math
@@ -12,11 +12,13 @@ import pinocchio as pin
 import pytest
 
 from viip.interface import Measurement
-from viip.pendulum import SrvIntegrator, ZmpManipulator, cog_accel_ref
-from viip.resolver import ConstraintStack
-from viip.robot import SIDES, load_robot
+from viip.laws.srv import SrvIntegrator
+from viip.laws.zmp import ZmpManipulator, cog_accel_ref
+from viip.wbc.solve import damped_solve
+from viip.wbc.stack import ConstraintStack
+from viip.model.robot import SIDES, load_robot
 from viip.state import RobotState, quat_xyzw_to_matrix
-from viip.support import clamp_to_polygon, support_polygon
+from viip.laws.support import clamp_to_polygon, support_polygon
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -141,16 +143,17 @@ def test_unchanged_task_weight_keeps_the_scale_and_a_changed_one_applies():
     st.v("a")[:] = rng.normal(size=2)
     st.v("b")[:] = rng.normal(size=3)
     st.set_task_weight("b", 0.01)
-    x1 = st.solve().copy()
-    version = st._weights_version
+    x1 = damped_solve(st).theta_dot.copy()
+    version = st.weights_version
     st.set_task_weight("b", 0.01)  # unchanged: no rebuild
-    assert st._weights_version == version
-    assert np.array_equal(st.solve(), x1)
+    assert st.weights_version == version
+    assert np.array_equal(damped_solve(st).theta_dot, x1)
     st.set_task_weight("b", 100.0)
-    assert st._weights_version == version + 1
-    x2 = st.solve()
+    assert st.weights_version == version + 1
+    x2 = damped_solve(st).theta_dot
     assert not np.allclose(x1, x2)
     st.set_task_weight("b", np.array([0.01, 0.01, 0.01]))  # an array always applies
     st.set_task_weight("b", 0.01)
-    assert np.allclose(st.solve(), x1, rtol=1e-12)
-    assert math.isfinite(st.last_damping)
+    ws = damped_solve(st)
+    assert np.allclose(ws.theta_dot, x1, rtol=1e-12)
+    assert math.isfinite(ws.damping)

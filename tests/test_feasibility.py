@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from viip.feasibility import InfeasibleMotion, check_jump, liftoff_joint_speeds, support_torques
-from viip.posture import standing_posture
-from viip.robot import load_robot
-from viip.sim.mujoco_sim import MujocoSim
+from viip.model.posture import standing_posture
+from viip.model.robot import load_robot
+from viip.sim.harness import MujocoSim
 from viip.interface import Command
 
 

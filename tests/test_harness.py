@@ -15,9 +15,9 @@ import pinocchio as pin
 import pytest
 
 from viip.interface import Command
-from viip.posture import standing_posture
-from viip.robot import load_robot
-from viip.sim.mujoco_sim import MujocoSim
+from viip.model.posture import standing_posture
+from viip.model.robot import load_robot
+from viip.sim.harness import MujocoSim
 from viip.state import RobotState
 
 

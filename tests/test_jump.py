@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from viip.cli import main
-from viip.experiments import run_jump
+from viip.sim.scenarios import run_jump
 from viip.log import load_log
-from viip.robot import load_robot
+from viip.model.robot import load_robot
 
 G = 9.81
 

@@ -22,7 +22,7 @@ import pinocchio as pin
 import pytest
 
 import viip
-from viip.conventions import StateConverter
+from viip.model.conventions import StateConverter
 
 MODEL_PATH = Path(viip.__file__).parent / "robots/hoap1/hoap1.xml"
 

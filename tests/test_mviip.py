@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from viip.mviip import (
-    PHASES,
+from viip.laws.mviip import (
+    STEP_PHASES as PHASES,
     LegImpedance,
     MviipStepper,
     StepDesign,
@@ -21,12 +21,12 @@ from viip.mviip import (
     speed_over_peak,
     stance_linearization,
     stance_point,
-    standing_impedance,
+    stay_standing_impedance as standing_impedance,
     static_leg_forces,
     support_force,
     touchdown_stiffness,
 )
-from viip.pendulum import G
+from viip.laws.constants import G
 
 M = 6.0
 # the paper's stance (Section 5.3): feet 0.10 m apart, COG 0.20 m high, centred; S right

@@ -7,12 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from viip.pendulum import (
-    G,
-    SrvIntegrator,
+from viip.laws.constants import G
+from viip.laws.srv import SrvIntegrator
+from viip.laws.vertical import (
     VerticalImpedance,
-    ZmpManipulator,
-    cog_accel_ref,
     liftoff_gain_online,
     liftoff_impedance,
     liftoff_velocity,
@@ -20,6 +18,7 @@ from viip.pendulum import (
     standing_impedance,
     touchdown_impedance,
 )
+from viip.laws.zmp import ZmpManipulator, cog_accel_ref
 
 # the paper's HOAP-1 jump (Section 4): stoop 50 mm, lift-off at 220 mm, apex +50 mm
 M = 6.0

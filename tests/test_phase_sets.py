@@ -9,12 +9,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from viip.controller import Controller
-from viip.posture import standing_posture
-from viip.robot import load_robot
+from viip.wbc.controller import Controller
+from viip.model.posture import standing_posture
+from viip.model.robot import load_robot
 from viip.schemes.base import Scheme
 from viip.schemes.stand import StandScheme
-from viip.sim.mujoco_sim import MujocoSim
+from viip.sim.harness import MujocoSim
 
 
 class AerialHold(Scheme):
@@ -22,18 +22,16 @@ class AerialHold(Scheme):
 
     phase_names = ("aerial",)
 
-    def reset(self, ctrl):
-        self._reset_common(ctrl)
-        self.hold_feet_under_com(ctrl.state)
+    def reset(self, st, plan, dt):
+        self._reset_common(st, plan, dt)
+        self.hold_feet_under_com(st)
         # target: both soles 2 cm closer to the COG than at the start
-        for side in self.foot_from_com:
-            R, d = self.foot_from_com[side]
-            self.foot_from_com[side] = (R, d + np.array([0.0, 0.0, 0.02]))
+        for side in ("left", "right"):
+            plan.targets[f"foot_{side}_base"].d[2] += 0.02
 
-    def step(self, ctrl):
-        self.write_aerial(ctrl)
-        ctrl.zmp_ref[:] = np.nan
-        ctrl.ff_feet = ()
+    def step(self, st):
+        self.plan_aerial()
+        return self.plan
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +46,6 @@ def test_aerial_set_has_no_cog_block_and_tracks_foot_posture(robot):
     sim.set_state(q)
     ctrl = Controller(robot, AerialHold())
     ctrl.reset(sim.measure())
-    scheme = ctrl.scheme
     for _ in range(250):
         cmd = ctrl.tick(sim.measure())
         assert "cog" not in ctrl.stack.active()
@@ -57,7 +54,8 @@ def test_aerial_set_has_no_cog_block_and_tracks_foot_posture(robot):
     st = ctrl.state.update(sim.measure())
     assert not st.in_contact.any()
     for side in ("left", "right"):
-        R_t, d_t = scheme.foot_from_com[side]
+        target = ctrl.plan.targets[f"foot_{side}_base"]
+        R_t, d_t = target.R, target.d
         d = st.foot_pos[side] - st.com
         assert np.linalg.norm(d - d_t) < 2e-3, (side, d, d_t)
         assert np.linalg.norm(pin.log3(R_t.T @ st.foot_rot[side])) < 0.02

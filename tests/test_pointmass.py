@@ -18,8 +18,8 @@ import pytest
 
 from viip.analysis.step import STEP_KEYS, step_events, step_metrics
 from viip.log import load_log, validate_arrays
-from viip.mviip import StepDesign, kick_rise_window
-from viip.pointmass import run_pointmass_step, simulate_pointmass_step
+from viip.laws.mviip import StepDesign, kick_rise_window
+from viip.sim.pointmass import run_pointmass_step, simulate_pointmass_step
 
 CFG = {"increment_time": 0.1, "support_side": "right", "model": "pointmass"}
 DT = 5e-4  # the event times agree to 1e-5 s between 0.1 and 1 ms (test_dt_independence)

@@ -2,10 +2,10 @@
 
 import numpy as np
 
-from viip.posture import standing_posture
+from viip.model.posture import standing_posture
 from viip.render import FrameRenderer, ensure_backend
-from viip.robot import load_robot
-from viip.sim.mujoco_sim import MujocoSim
+from viip.model.robot import load_robot
+from viip.sim.harness import MujocoSim
 
 
 def test_headless_frame_shows_the_robot():

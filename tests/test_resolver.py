@@ -1,4 +1,6 @@
-"""ConstraintStack: the weighted minimum-norm resolution of Eq. (22)-(24), damped."""
+"""The damped weighted minimum-norm resolution of Eq. (22)-(24) (viip.wbc.solve) on the
+constraint stack (viip.wbc.stack), on each back end: the compiled core, LAPACK dposv and
+numpy's LU."""
 
 from __future__ import annotations
 
@@ -7,17 +9,74 @@ import math
 import numpy as np
 import pytest
 
-import viip.resolver as resolver
-from viip.resolver import ConstraintStack, NonFiniteInputError
+from viip import core as core_mod
+from viip.errors import NonFiniteInputError
+from viip.wbc import solve as resolver
+from viip.wbc.stack import ConstraintStack
 
 
-@pytest.fixture(params=["lapack", "lu"], autouse=True)
+class Stack(ConstraintStack):
+    """A stack with the damped solve of the test's back end attached (damping parameters,
+    the last solve's results), so each test reads as one object."""
+
+    backend_core = False
+
+    def __init__(self, n, blocks, joint_weights=None, *, damping_floor=resolver.DEFAULT_DAMPING_FLOOR,
+                 damping_gain=resolver.DEFAULT_DAMPING_GAIN):
+        super().__init__(n, blocks, joint_weights)
+        self.damping_floor = damping_floor
+        self.damping_gain = damping_gain
+        self._ws = None
+
+    @property
+    def damping_floor(self):
+        return self._floor
+
+    @damping_floor.setter
+    def damping_floor(self, value):
+        self._floor = resolver.check_damping("damping_floor", value)
+
+    @property
+    def damping_gain(self):
+        return self._gain
+
+    @damping_gain.setter
+    def damping_gain(self, value):
+        self._gain = resolver.check_damping("damping_gain", value)
+
+    def solve(self, out=None):
+        self._ws = resolver.damped_solve(self, out, damping_floor=self._floor, damping_gain=self._gain,
+                                         core=Stack.backend_core)
+        return self._ws.theta_dot
+
+    @property
+    def last_damping(self):
+        return self._ws.damping
+
+    @property
+    def residual_array(self):
+        if self._ws is None:
+            return np.full(len(self.block_names), np.nan)
+        return self._ws.residual_array()
+
+    def residuals(self):
+        return self._ws.residuals()
+
+    def rate_bound(self):
+        return self._ws.rate_bound()
+
+
+@pytest.fixture(params=["core", "lapack", "lu"], autouse=True)
 def linear_solver(request, monkeypatch):
-    """Run every test with both SPD back ends (ctypes dposv and numpy's LU gufunc)."""
-    if request.param == "lapack" and resolver._DPOSV is None:
+    """Run every test on each back end: the compiled solve, and on the Python path with
+    ctypes dposv and with numpy's LU gufunc."""
+    if request.param == "core" and not core_mod.AVAILABLE:
+        pytest.skip(f"the compiled core is not available ({core_mod.status()})")
+    if request.param == "lapack" and resolver.DPOSV is None:
         pytest.skip("numpy's bundled LAPACK not found; only the LU path is in use")
+    monkeypatch.setattr(Stack, "backend_core", request.param == "core")
     if request.param == "lu":
-        monkeypatch.setattr(resolver, "_DPOSV", None)
+        monkeypatch.setattr(resolver, "DPOSV", None)
     return request.param
 
 
@@ -31,7 +90,7 @@ def make_stack(J_blocks, v_blocks, w=None, **kw):
     """A stack whose blocks b0, b1, ... hold the given rows, all active."""
     n = J_blocks[0].shape[1]
     names = {f"b{i}": Jb.shape[0] for i, Jb in enumerate(J_blocks)}
-    st = ConstraintStack(n, names, joint_weights=w, **kw)
+    st = Stack(n, names, joint_weights=w, **kw)
     for name, Jb, vb in zip(names, J_blocks, v_blocks):
         st.J(name)[:] = Jb
         st.v(name)[:] = vb
@@ -335,7 +394,7 @@ def test_singular_without_damping_raises():
 def humanoid_stack(rng, n=20, damping_gain=0.0, **kw):
     """Blocks with random contents; floor-only damping so that Eq. (23) comparisons are tight."""
     blocks = {"foot_rel": 6, "cog": 3, "attitude": 3, "ang_mom": 3, "arms": 8, "swing": 6}
-    st = ConstraintStack(
+    st = Stack(
         n, blocks, joint_weights=rng.uniform(0.5, 2.0, n), damping_gain=damping_gain, **kw
     )
     for b, r in blocks.items():
@@ -469,7 +528,7 @@ def test_raising_a_block_weight_lowers_its_residual():
 
 # ----------------------------------------------------------------- bad inputs
 def test_unknown_block_names_list_the_valid_ones():
-    st = ConstraintStack(4, {"cog": 3, "foot": 6})
+    st = Stack(4, {"cog": 3, "foot": 6})
     for call in (
         lambda: st.J("knee"),
         lambda: st.v("knee"),
@@ -484,8 +543,8 @@ def test_unknown_block_names_list_the_valid_ones():
 def test_bad_joint_weights():
     msg = r"joint_weights: got -1\.0 at index 3; every weight must be finite and > 0"
     with pytest.raises(ValueError, match=msg):
-        ConstraintStack(5, {"a": 1}, joint_weights=[1, 1, 1, -1, 1])
-    st = ConstraintStack(5, {"a": 1})
+        Stack(5, {"a": 1}, joint_weights=[1, 1, 1, -1, 1])
+    st = Stack(5, {"a": 1})
     with pytest.raises(ValueError, match=r"joint_weights: got 0\.0 at index 0"):
         st.set_joint_weights(np.zeros(5))
     with pytest.raises(ValueError, match=r"joint_weights: got nan at index 2"):
@@ -496,7 +555,7 @@ def test_bad_joint_weights():
 
 
 def test_bad_task_weights():
-    st = ConstraintStack(5, {"a": 2, "b": 3})
+    st = Stack(5, {"a": 2, "b": 3})
     with pytest.raises(ValueError, match=r"task weight of 'b': got 0\.0 at index 1"):
         st.set_task_weight("b", [1.0, 0.0, 1.0])
     with pytest.raises(ValueError, match=r"task weight of 'a': got inf"):
@@ -507,7 +566,7 @@ def test_bad_task_weights():
 
 
 def test_writing_a_wrong_shape_into_a_block_raises():
-    st = ConstraintStack(4, {"cog": 3})
+    st = Stack(4, {"cog": 3})
     with pytest.raises(ValueError, match="broadcast"):
         st.J("cog")[:] = np.ones((2, 4))
     with pytest.raises(ValueError, match="broadcast"):
@@ -518,16 +577,16 @@ def test_writing_a_wrong_shape_into_a_block_raises():
 
 def test_bad_construction_and_arguments():
     with pytest.raises(ValueError, match=r"n: got 0"):
-        ConstraintStack(0, {"a": 1})
+        Stack(0, {"a": 1})
     with pytest.raises(ValueError, match=r"blocks\['a'\]: got 0 rows"):
-        ConstraintStack(3, {"a": 0})
+        Stack(3, {"a": 0})
     with pytest.raises(ValueError, match=r"blocks: got \{\}"):
-        ConstraintStack(3, {})
+        Stack(3, {})
     with pytest.raises(ValueError, match=r"damping_floor: got -1"):
-        ConstraintStack(3, {"a": 1}, damping_floor=-1)
+        Stack(3, {"a": 1}, damping_floor=-1)
     with pytest.raises(ValueError, match=r"damping_gain: got nan"):
-        ConstraintStack(3, {"a": 1}, damping_gain=float("nan"))
-    st = ConstraintStack(3, {"cog": 1})
+        Stack(3, {"a": 1}, damping_gain=float("nan"))
+    st = Stack(3, {"cog": 1})
     with pytest.raises(ValueError, match=r"names: got the string 'cog'"):
         st.set_active("cog")
     st.set_active(["cog"])
@@ -545,7 +604,7 @@ def test_bad_construction_and_arguments():
 @pytest.mark.parametrize("m", [3, 25])  # both forms (m <= n and m > n)
 def test_non_finite_active_input_raises(where, bad, m):
     rng = np.random.default_rng(0)
-    st = ConstraintStack(20, {"ok": m - 2, "cog": 2})
+    st = Stack(20, {"ok": m - 2, "cog": 2})
     st.J("ok")[:] = rng.standard_normal((m - 2, 20))
     st.J("cog")[:] = rng.standard_normal((2, 20))
     st.set_active(("ok", "cog"))
@@ -562,7 +621,7 @@ def test_non_finite_active_input_raises(where, bad, m):
 
 
 def test_overflowing_input_raises_instead_of_returning_nan():
-    st = ConstraintStack(3, {"a": 2})
+    st = Stack(3, {"a": 2})
     st.J("a")[:] = 1e200
     st.v("a")[:] = 1.0
     st.set_active(["a"])

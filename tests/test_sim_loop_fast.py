@@ -20,9 +20,9 @@ import pytest
 from viip.bench import _jump_loop
 from viip.interface import Command
 from viip.log import RunLog, schema_fields
-from viip.posture import standing_posture
-from viip.robot import load_robot
-from viip.sim.mujoco_sim import MujocoSim
+from viip.model.posture import standing_posture
+from viip.model.robot import load_robot
+from viip.sim.harness import MujocoSim
 from viip.sim.runner import run
 
 ATOL = 1e-9
@@ -208,15 +208,15 @@ def reference_run_log(robot, duration):
         i = log.next()
         B = log.buf
         B["t"][i] = t
-        B["phase"][i] = ctrl.scheme.phase
+        B["phase"][i] = ctrl.plan.phase
         for name in truth:
             B[name][i] = truth[name]
         sim.conv.q_mj_to_pin(sim.data.qpos, B["q"][i])
         B["zmp"][i] = ctrl.state.zmp
-        B["zmp_ref"][i] = ctrl.zmp_ref if math.isfinite(ctrl.zmp_ref[0]) else np.nan
-        B["com_ref"][i] = ctrl.com_ref
-        B["fz_ref"][i] = ctrl.fz_ref
-        B["residual"][i] = ctrl.stack.residual_array
+        B["zmp_ref"][i] = ctrl.plan.zmp_ref if math.isfinite(ctrl.plan.zmp_ref[0]) else np.nan
+        B["com_ref"][i] = ctrl.plan.com_ref
+        B["fz_ref"][i] = ctrl.plan.fz_ref
+        B["residual"][i] = ctrl.residual_array
         sim.step(ctrl.dt)
     return log.finish().arrays()
 

@@ -14,8 +14,8 @@ RISE = 0.03   # the base moves up 3 cm over the log
 
 @pytest.fixture(scope="module")
 def stand_log():
-    from viip.posture import standing_posture
-    from viip.robot import load_robot
+    from viip.model.posture import standing_posture
+    from viip.model.robot import load_robot
 
     robot = load_robot("hoap1")
     q0 = standing_posture(robot, 0.22)
@@ -52,7 +52,7 @@ def test_snapshot_times_include_the_jump_events():
         assert np.min(np.abs(ts - t_ev)) <= 1e-3 + 1e-9, name
     assert ts[0] == 0.0
     assert ts[-1] == pytest.approx(jp.T_td + jp.settle_time(), abs=2e-3)    # the settled instant
-    ticks, labels = S.snapshot_ticks(log, n=8)
+    ticks, labels = S.jump_snapshot_ticks(log, n=8)
     assert set(labels.values()) == set(S.EVENT_LABELS.values())
     # small n keeps the most important events
     assert len(S.snapshot_times(log, n=3)) == 3

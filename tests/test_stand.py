@@ -16,8 +16,8 @@ import pytest
 
 from viip.analysis.metrics import stand_errors
 from viip.log import load_log
-from viip.experiments import run_stand
-from viip.robot import load_robot
+from viip.sim.scenarios import run_stand
+from viip.model.robot import load_robot
 
 
 @pytest.fixture(scope="module")

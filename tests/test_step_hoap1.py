@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from viip.cli import main
-from viip.experiments import run_step
+from viip.sim.scenarios import run_step
 from viip.log import load_log
-from viip.mviip import PHASES
-from viip.robot import load_robot
+from viip.laws.mviip import STEP_PHASES as PHASES
+from viip.model.robot import load_robot
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from viip.support import (
+from viip.laws.support import (
     clamp_to_polygon,
     convex_hull,
     signed_margin,

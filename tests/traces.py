@@ -66,7 +66,7 @@ def tick_path(path: str):
 @contextlib.contextmanager
 def command_spy(rows: list):
     """Record every DECIMATE-th Command the controller returns (copies)."""
-    from viip.controller import Controller
+    from viip.wbc.controller import Controller
     original = Controller.tick
     count = [0]
 
@@ -99,10 +99,10 @@ def _hoap1_run(run):
 
 def run_scenario(name: str, path: str) -> dict:
     """The decimated trace of scenario ``name`` on tick path ``path``."""
-    from viip.experiments import run_jump, run_stand, run_step
-    from viip.robot import load_robot
+    from viip.sim.scenarios import run_jump, run_stand, run_step
+    from viip.model.robot import load_robot
     if name == "step_pointmass":
-        from viip.pointmass import run_pointmass_step
+        from viip.sim.pointmass import run_pointmass_step
         res = run_pointmass_step(None, plots=False)
         log = res.log
         return {"com": np.array(log["com"][::DECIMATE]), "leg_force": np.array(log["leg_force"][::DECIMATE]),

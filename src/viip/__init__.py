@@ -3,7 +3,8 @@
 Entry points:
 
 - ``viip.load_robot(name_or_path)`` -> ``Robot`` (pinocchio model, feet, COG Jacobian Eq. 42)
-- ``viip.Controller(robot, scheme)`` with ``tick(Measurement) -> Command``
+- ``viip.Controller(robot, scheme)`` with ``tick(Measurement) -> Command`` (schemes:
+  ``viip.schemes.StandScheme``, ``JumpScheme``, ``StepScheme``)
 - ``viip.load_log(run_dir)`` -> the arrays, config and metrics of a saved run
 """
 
@@ -17,16 +18,11 @@ if "MUJOCO_GL" not in _os.environ:
 
 __version__ = "0.1.0"
 
+from .errors import RobotModelError, ViipError  # noqa: E402
 from .interface import Command, Measurement  # noqa: E402
 from .log import load_log  # noqa: E402
-from .robot import Robot, RobotModelError, load_robot  # noqa: E402
+from .model.robot import Robot, load_robot  # noqa: E402
+from .wbc.controller import Controller  # noqa: E402
 
-
-def __getattr__(name):  # lazy: the controller pulls in the resolver and schemes
-    if name == "Controller":
-        from .controller import Controller
-        return Controller
-    raise AttributeError(f"module 'viip' has no attribute {name!r}")
-
-
-__all__ = ["Robot", "RobotModelError", "load_robot", "Controller", "Measurement", "Command", "load_log", "__version__"]
+__all__ = ["Robot", "RobotModelError", "ViipError", "load_robot", "Controller", "Measurement", "Command",
+           "load_log", "__version__"]

@@ -13,9 +13,9 @@ What is timed, in one run on one machine (docs/benchmarks.md):
 3. ``Robot.cog_jacobian(q, "left")`` (Eq. 42, with its own kinematics update) beside the same
    constrained COM Jacobian from plain pinocchio calls (full COM Jacobian, base eliminated
    through the support foot's 6-D constraint); both are checked to agree to 1e-8;
-4. the closed-loop simulation speed of the default ``viip jump`` (``viip.experiments.run_jump``,
+4. the closed-loop simulation speed of the default ``viip jump`` (``viip.sim.scenarios.run_jump``,
    logging on, no rendering): simulated seconds per wall second;
-5. the primary tick split into stages: ``state.update``, ``scheme.step``, ``stack.solve``, rest.
+5. the primary tick split into stages: ``state.update``, ``scheme.step``, ``solve`` (the damped solve), rest.
 
 Speed is measured here and never asserted anywhere. Times are per call, in µs, over many
 calls after a warm-up, with the garbage collector off during the timed loops. The peers
@@ -58,7 +58,7 @@ TALOS_URDF = "robots/talos_data/robots/talos_reduced.urdf"
 TALOS_SRDF = "robots/talos_data/srdf/talos.srdf"
 TALOS_FEET = {"left": "left_sole_link", "right": "right_sole_link"}
 #: the tick stages of the breakdown, in the order the tick runs them
-STAGES = ("state.update", "scheme.step", "stack.solve", "rest")
+STAGES = ("state.update", "scheme.step", "solve", "rest")
 PHASES = ("stand", "liftoff", "aerial")
 JAC_TOL = 1e-8
 #: ticks dropped at the end of a recorded jump phase (the switch to the next phase is near)
@@ -112,17 +112,17 @@ def _spread(ms: list, n_keep: int) -> list:
 
 
 def _hoap1():
-    from .robot import load_robot
+    from .model.robot import load_robot
     return load_robot("hoap1")
 
 
 def setup_hoap1_stand() -> CaseSetup:
     """hoap1 standing (StandScheme at 0.22 m), as ``viip stand`` sets it up; 50 measurements
     evenly spaced over 0.1 s of closed loop in MuJoCo."""
-    from .controller import Controller
-    from .posture import standing_posture
+    from .wbc.controller import Controller
+    from .model.posture import standing_posture
     from .schemes.stand import StandScheme
-    from .sim.mujoco_sim import MujocoSim
+    from .sim.harness import MujocoSim
 
     robot = _hoap1()
     sim = MujocoSim(robot)
@@ -136,10 +136,10 @@ def setup_hoap1_stand() -> CaseSetup:
 
 def _jump_loop(robot):
     """A fresh default ``viip jump`` set-up (as experiments.run_jump builds it)."""
-    from .controller import Controller
-    from .posture import standing_posture
+    from .wbc.controller import Controller
+    from .model.posture import standing_posture
     from .schemes.jump import JumpScheme
-    from .sim.mujoco_sim import MujocoSim
+    from .sim.harness import MujocoSim
 
     sim = MujocoSim(robot)
     sim.set_state(standing_posture(robot, 0.22))
@@ -209,7 +209,7 @@ def load_talos():
         return None
     import pinocchio as pin
 
-    from .robot import Robot
+    from .model.robot import Robot
     urdf, srdf = paths
     robot = Robot.from_urdf(urdf, TALOS_FEET, name="talos", sole_half_extents=TALOS_SOLE_HALF_EXTENTS)
     pin.loadReferenceConfigurations(robot.model, str(srdf), False)
@@ -242,8 +242,8 @@ def setup_talos_stand() -> CaseSetup | None:
     loaded = load_talos()
     if loaded is None:
         return None
-    from .controller import Controller
-    from .posture import standing_posture
+    from .wbc.controller import Controller
+    from .model.posture import standing_posture
     from .schemes.stand import StandScheme
     robot, seed = loaded
     q = standing_posture(robot, TALOS_HEIGHT, seed=seed)
@@ -352,7 +352,7 @@ class MinkStep:
         import mink
         import mujoco
 
-        from .conventions import StateConverter
+        from .model.conventions import StateConverter
         model = prob.mj_model
         robot = prob.robot
         conv = StateConverter(model, robot.model)
@@ -455,6 +455,9 @@ def _wrap(obj, attr, acc, key):
         acc[key] += perf() - t0
         return r
 
+    if isinstance(obj, type(sys)):  # a module's function: put it back afterwards
+        setattr(obj, attr, timed)
+        return lambda: setattr(obj, attr, f)
     try:
         setattr(obj, attr, timed)
         return lambda: delattr(obj, attr)
@@ -509,8 +512,9 @@ def bench_breakdown(case: CaseSetup, warmup: int, n: int) -> tuple[dict, float, 
     Returns (stage medians, median of the whole wrapped tick, wrapper overhead), µs."""
     ctrl = case.ctrl
     acc = {s: 0 for s in STAGES[:3]}
+    from .wbc import controller as controller_module
     targets = ((ctrl.state, "update", "state.update"), (ctrl.scheme, "step", "scheme.step"),
-               (ctrl.stack, "solve", "stack.solve"))
+               (controller_module, "damped_solve", "solve"))
     overhead = _wrapper_overhead_ns()
     undo = []
     try:
@@ -603,7 +607,7 @@ def bench_cog_jacobian(case: CaseSetup, warmup: int, n: int) -> dict:
 def bench_jump_realtime(robot) -> dict:
     """The default ``viip jump`` (run_jump: controller + MuJoCo + the full log, no plots, no
     rendering) into a temporary folder: the runner's real-time factor."""
-    from .experiments import run_jump
+    from .sim.scenarios import run_jump
     with tempfile.TemporaryDirectory(prefix="viip-bench-") as tmp:
         res = run_jump(robot, Path(tmp) / "jump", plots=False, progress=False)
     rtf = res.metrics.get("realtime_factor")

@@ -28,8 +28,7 @@ EXIT_INTERRUPTED = 130
 MAX_TICKS = 600_000
 
 
-class BadInput(Exception):
-    """A user error: printed as one line, exit code 2."""
+from .errors import BadInput  # noqa: E402  (a ViipError: one line, exit code 2)
 
 
 def _one_line(msg) -> str:
@@ -221,7 +220,8 @@ def _mjcf_sensor_sites(path: Path):
 
 def _load_robot(args):
     """The robot of --robot / --feet / --sensors, or BadInput naming the option."""
-    from .robot import BUNDLED, RobotModelError, load_robot
+    from .errors import RobotModelError
+    from .model.robot import BUNDLED, load_robot
     name = args.robot
     feet, sensors = args.feet, args.sensors
     if name not in BUNDLED:
@@ -252,7 +252,7 @@ def _check_sim(sim, robot, args):
     """What the harness does not check itself: the feet are MJCF sites, the controller's
     ankle sensor frames are where MuJoCo's F/T sensors sit, --dt is whole physics steps."""
     import mujoco
-    from .robot import SIDES
+    from .model.robot import SIDES
     m = sim.model
     for side, sid in zip(SIDES, sim.sole_site):
         if sid < 0:
@@ -304,7 +304,8 @@ def _height_error(robot, height, exc) -> BadInput:
     a few dozen solves, only on this error path)."""
     import numpy as np
 
-    from .posture import PostureError, standing_posture
+    from .errors import PostureError
+    from .model.posture import standing_posture
     seed = robot.default_seed()
 
     def ok(h):
@@ -381,7 +382,8 @@ def _prepare(args, motion):
     out = Path(args.out) if args.out is not None else _default_out(motion)
     _check_out(out)
     _check_times(args)
-    from .sim.mujoco_sim import MujocoSim, SimError
+    from .errors import SimError
+    from .sim.harness import MujocoSim
     robot = _load_robot(args)
     try:
         sim = MujocoSim(robot, physics_dt=args.physics_dt)  # physics_dt is checked by argparse
@@ -394,7 +396,8 @@ def _prepare(args, motion):
 def _check_posture(robot, height, option="--height"):
     import numpy as np
 
-    from .posture import PostureError, standing_posture
+    from .errors import PostureError
+    from .model.posture import standing_posture
     try:
         with np.errstate(all="ignore"):  # an absurd height overflows inside the solver
             standing_posture(robot, height)
@@ -435,13 +438,13 @@ def _execute(out, label, keys, run_fn):
 def cmd_stand(args):
     out, robot = _prepare(args, "stand")
     _check_posture(robot, args.height)
-    from .controller import Controller
+    from .wbc.controller import Controller
     from .schemes.stand import StandScheme
     try:
         Controller(robot, StandScheme(height=args.height), dt=args.dt)
     except ValueError as exc:
         raise BadInput(f"--robot: cannot control '{robot.name}' ({_one_line(exc)})") from None
-    from .experiments import run_stand
+    from .sim.scenarios import run_stand
     extra = _extra_config(robot, "viip stand")
     return _execute(out, "stand", ("com_height_error_final_m", "com_xy_error_final_m", "zmp_margin_min_m",
                                    "max_com_horizontal_excursion_m", "recovered_time_after_push_s",
@@ -477,13 +480,14 @@ def cmd_jump(args):
         _check_video()
     out, robot = _prepare(args, "jump")
     _check_posture(robot, args.liftoff_height, "--liftoff-height")
-    from .feasibility import InfeasibleMotion, check_jump
+    from .errors import InfeasibleMotion
+    from .feasibility import check_jump
     try:
         plan = check_jump(robot, args.liftoff_height, args.stoop_depth, args.jump_height, landing_depth,
                           args.landing_height, args.ground_offset)
     except InfeasibleMotion as exc:
         raise BadInput(f"{exc.param or '--jump-height'}: {_one_line(exc)}") from None
-    from .experiments import run_jump
+    from .sim.scenarios import run_jump
     extra = _extra_config(robot, "viip jump")
     extra["plan"] = plan
 
@@ -520,7 +524,7 @@ def cmd_step(args):
         raise BadInput(f"--{'video' if args.video else 'viewer'}: the point-mass model is drawn in "
                        "snapshots.png, not rendered; these options are for --model hoap1")
     out = _step_out(args, increment)
-    from .pointmass import run_pointmass_step
+    from .sim.pointmass import run_pointmass_step
 
     def go():
         try:
@@ -537,7 +541,7 @@ def _step_out(args, increment):
     before any folder exists)."""
     out = Path(args.out) if args.out is not None else _default_out("step")
     _check_out(out)
-    from .mviip import StepDesign
+    from .laws.mviip.step_design import StepDesign
     try:
         StepDesign(increment=increment, increment_leg=args.increment_leg)
     except ValueError as exc:
@@ -551,7 +555,7 @@ STEP_SUMMARY = ("kick_liftoff", "liftoff_time_s", "swing_clearance_m", "touchdow
 
 
 def _cmd_step_hoap1(args, increment):
-    """The whole-body MVIIP step of hoap1 in MuJoCo (viip.experiments.run_step)."""
+    """The whole-body MVIIP step of hoap1 in MuJoCo (viip.sim.scenarios.run_step)."""
     if not abs(args.step_length) <= 0.05:
         raise BadInput(f"--step-length: got {args.step_length} m; must be within -0.05 … 0.05 m")
     if args.viewer:
@@ -559,15 +563,16 @@ def _cmd_step_hoap1(args, increment):
     if args.video:
         _check_video()
     out = _step_out(args, increment)
-    from .posture import PostureError, standing_posture
-    from .robot import load_robot
+    from .errors import PostureError
+    from .model.posture import standing_posture
+    from .model.robot import load_robot
     robot = load_robot("hoap1")
     try:
         standing_posture(robot, args.height, stance_width=args.stance)
     except (PostureError, ValueError) as exc:
         raise BadInput(f"--height: no standing posture of hoap1 at {args.height} m with the feet "
                        f"{args.stance} m apart ({_one_line(exc)}); try --height 0.20 --stance 0.10") from None
-    from .experiments import run_step
+    from .sim.scenarios import run_step
     extra = _extra_config(robot, "viip step --model hoap1")
     return _execute(out, "step (hoap1)", STEP_SUMMARY + ("zmp_margin_min_m", "com_final_offset_m", "realtime_factor"),
                     lambda: run_step(robot, out, increment=increment, increment_leg=args.increment_leg,

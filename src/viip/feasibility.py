@@ -13,22 +13,16 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from .posture import PostureError, standing_posture
-from .robot import SIDES, Robot
+from .errors import InfeasibleMotion, PostureError
+from .model.posture import standing_posture
+from .model.robot import SIDES, Robot
+from .wbc.solve import damped_solve
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 #: fraction of a limit a plan may use (tracking lag and the PD need the rest)
 TORQUE_MARGIN = 0.9
 SPEED_MARGIN = 0.9
-
-
-class InfeasibleMotion(ValueError):
-    """The requested motion exceeds a limit of the robot; ``param`` names the option."""
-
-    def __init__(self, message, param=None):
-        super().__init__(message)
-        self.param = param
 
 
 def _posture(robot, height, what, param):
@@ -67,32 +61,28 @@ def support_torques(robot: Robot, q: np.ndarray, force_bw: float) -> np.ndarray:
 
 def liftoff_joint_speeds(robot: Robot, q: np.ndarray, vz: float) -> np.ndarray:
     """Joint rates giving the COG a vertical speed vz with both soles planted and the base
-    upright (weighted minimum norm of the same blocks the controller uses)."""
-    from .controller import Controller
-    from .schemes.stand import StandScheme
+    upright: the controller's own blocks (soles held, COG SRV, torso attitude, upper-body
+    posture) with zero feedback gains, solved as each tick solves them."""
     from .interface import Measurement
+    from .schemes.stand import StandScheme
+    from .schemes.base import TaskGains
+    from .wbc.controller import Controller
 
-    ctrl = Controller(robot, StandScheme(height=0.2))
+    scheme = StandScheme(height=0.2, tasks=TaskGains(k_foot=0.0, k_attitude=0.0, k_posture=0.0))
+    ctrl = Controller(robot, scheme)
     m = Measurement(0.0, q[7:].copy(), np.zeros(robot.n_joints), q[:3].copy(), q[3:7].copy(),
                     np.zeros(3), np.zeros(3), np.zeros((2, 6)))
-    st = ctrl.state.update(m)
-    B, S = ctrl.blocks, ctrl.stack
-    B.eliminate(st, "left")
-    B.cog(st, "left", S.J("cog"))
-    S.v("cog")[:] = (0.0, 0.0, vz)
-    B.foot_relative(st, "left", "right", S.J("foot_rel"))
-    S.v("foot_rel")[:] = 0.0
-    B.base_attitude(S.J("attitude"))
-    S.v("attitude")[:] = 0.0
-    names = ["foot_rel", "cog", "attitude"]
-    if "upper_posture" in S.block_names:
-        J = S.J("upper_posture")
-        J[:] = 0.0
-        J[np.arange(len(ctrl.upper_body)), ctrl.upper_body] = 1.0
-        S.v("upper_posture")[:] = 0.0
-        names.append("upper_posture")
-    S.set_active(names)
-    return S.solve().copy()
+    ctrl.reset(m)
+    st, plan = ctrl.state, ctrl.plan
+    plan.set_support("left")
+    plan.targets["cog"].velocity[:] = (0.0, 0.0, vz)
+    plan.active = ("foot_rel", "cog", "attitude") + (("upper_posture",) if "upper_posture" in plan.targets else ())
+    S = ctrl.stack
+    S.set_active(plan.active)
+    for b in ctrl.blocks:
+        if b.name in plan.active:
+            b.write(st, plan, S.J(b.name), S.v(b.name))
+    return damped_solve(S, core=False).theta_dot.copy()
 
 
 def _check_torques(robot, tau, what, param):

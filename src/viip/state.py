@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from . import core as _core
 from .interface import Measurement
-from .robot import SIDES, Robot
+from .model.robot import SIDES, Robot
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _matmul = np.matmul
@@ -59,8 +59,7 @@ class RobotState:
     are views of pinocchio's own results in ``self.data`` (checked by
     tests/test_fast_paths.py), so reading them costs nothing. Copy what must outlive the
     tick. With the core, ``self.data`` (pinocchio's Python Data) is not updated: read the
-    attributes, not ``data``. ``Ag`` (6, nv), the centroidal momentum matrix, is the core's buffer (written by
-    ``Controller.compute_centroidal_map``); None on the Python path.
+    attributes, not ``data``. :meth:`centroidal_map` gives the centroidal momentum matrix.
     """
 
     def __init__(self, robot: Robot, contact_threshold: float | None = None, core: bool | None = None):
@@ -114,7 +113,6 @@ class RobotState:
             self.foot_rot = {s: data.oMf[f].rotation for s, f in zip(SIDES, self._foot_ids)}
             self.Ag = None
         self.Jj_com = self.Jcom[:, 6:]
-        self._Jcom_joints = self.Jcom[:, 6:]
         self._sensor_R = [data.oMf[f].rotation for f in self._sensor_ids]
         self._sensor_p = [data.oMf[f].translation for f in self._sensor_ids]
         self._sole_p = [self.foot_pos[s] for s in SIDES]
@@ -145,7 +143,7 @@ class RobotState:
         # generalized gravity, joint part: g(q) = -m J_com^T g_vec (the potential energy is
         # -m g_vec . p_G(q)), the same vector as pinocchio's computeGeneralizedGravity
         # without its second kinematics pass
-        _matmul(self._neg_m_gvec, self._Jcom_joints, out=self.gravity_torque)
+        _matmul(self._neg_m_gvec, self.Jj_com, out=self.gravity_torque)
         # v: base twist in the base frame (R_base is pinocchio's, from the quaternion above)
         self._RT.dot(m.base_linvel, self._v_lin)
         self._v_ang[:] = m.base_angvel
@@ -208,6 +206,10 @@ class RobotState:
         zmp[0] = (-my + zf * fx) / fz_tot
         zmp[1] = (mx + zf * fy) / fz_tot
 
-    @property
-    def n_contacts(self) -> int:
-        return int(self.in_contact.sum())
+    def centroidal_map(self) -> np.ndarray:
+        """The centroidal momentum matrix A_g (6 x nv, world axes at the COG) at this tick's
+        q: a second kinematics pass, so only the blocks that need it call it."""
+        if self.core is not None:
+            self.core.centroidal_map()
+            return self.Ag
+        return pin.computeCentroidalMap(self.model, self.data, self.q)

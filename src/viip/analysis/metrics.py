@@ -141,11 +141,11 @@ def _soles_at(log: Mapping, i: int) -> list[tuple[np.ndarray, float]]:
 def support_polygon_at(log: Mapping, i: int) -> np.ndarray:
     """Support polygon (m, 2) (CCW, world xy) of the soles in contact at tick ``i``.
 
-    Built by ``viip.support.support_polygon`` from sole_pos, sole_yaw (0 if absent),
+    Built by ``viip.laws.support.support_polygon`` from sole_pos, sole_yaw (0 if absent),
     contact and sole_half_extents; (0, 2) when no sole is in contact (soles with a
     non-finite position or yaw count as not in contact).
     """
-    from viip.support import support_polygon
+    from viip.laws.support import support_polygon
 
     soles = _soles_at(log, i)
     if not soles:
@@ -211,7 +211,7 @@ def zmp_margins(log: Mapping, mask=None, source: str = "true") -> np.ndarray:
     NaN where ``mask`` is False (default mask: any sole in contact), where no sole is in
     contact, or where the ZMP is NaN.
     """
-    from viip.support import signed_margin
+    from viip.laws.support import signed_margin
 
     zmp = zmp_series(log, source)
     n = zmp.shape[0]

@@ -60,7 +60,7 @@ def _fill(ticks: list[int], t: np.ndarray, k: int) -> list[int]:
     return sorted(out)
 
 
-def snapshot_ticks(log: Mapping, n: int = 8) -> tuple[list[int], dict[int, str]]:
+def jump_snapshot_ticks(log: Mapping, n: int = 8) -> tuple[list[int], dict[int, str]]:
     """Tick indices of ``snapshot_times`` and the event label of the ticks that are events."""
     t = np.asarray(log["t"], dtype=float)
     if t.size == 0:
@@ -96,7 +96,7 @@ def snapshot_times(log: Mapping, n: int = 8) -> list[float]:
     else the last tick), the rest spread evenly over the longest gaps. Other logs: evenly
     spread from the first to the last tick. Fewer than ``n`` if the log is that short.
     """
-    ticks, _ = snapshot_ticks(log, n)
+    ticks, _ = jump_snapshot_ticks(log, n)
     t = np.asarray(log["t"], dtype=float)
     return [float(t[i]) for i in ticks]
 
@@ -117,8 +117,8 @@ class _Replay:
         ensure_backend()  # before mujoco is imported
         import mujoco
 
-        from viip.robot import load_robot
-        from viip.sim.mujoco_sim import MujocoSim
+        from viip.model.robot import load_robot
+        from viip.sim.harness import MujocoSim
 
         name = robot_name or _config(log).get("robot") or "hoap1"
         robot = load_robot(name)
@@ -192,10 +192,10 @@ def render_snapshots(log: Mapping, path: str | os.PathLike, robot_name: str | No
         raise ValueError("render_snapshots: the log has no ticks")
     labels: dict[int, str] = {}
     if times is None:
-        ticks, labels = snapshot_ticks(log)
+        ticks, labels = jump_snapshot_ticks(log)
     else:
         ticks = _ticks_for(t, times)
-        _, labels = snapshot_ticks(log, n=len(_EVENT_PRIORITY) + 2)
+        _, labels = jump_snapshot_ticks(log, n=len(_EVENT_PRIORITY) + 2)
     if not ticks:
         raise ValueError("render_snapshots: no instants to render")
     rep = _Replay(log, robot_name, camera, size)

@@ -206,7 +206,7 @@ def plot_legs(log: Mapping, path: str | os.PathLike, title: str | None = None) -
     return _save(fig, path)
 
 
-def snapshot_ticks(log: Mapping, config: Mapping | None = None, n: int = 8) -> list[int]:
+def step_snapshot_ticks(log: Mapping, config: Mapping | None = None, n: int = 8) -> list[int]:
     """Up to ``n`` tick indices for the Fig. 10 snapshots: start, increment, mid-kick,
     lift-off, swing apex, touchdown, the landing's deepest point, the end (events that
     did not happen are replaced by evenly spaced ticks)."""
@@ -245,7 +245,7 @@ def snapshot_ticks(log: Mapping, config: Mapping | None = None, n: int = 8) -> l
 
 def plot_pointmass_snapshots(log: Mapping, path: str | os.PathLike, n: int = 8, title: str | None = None) -> Path:
     """The paper's Fig. 10 for the point-mass model: a mass on two telescopic legs at
-    ``snapshot_ticks`` instants, in the frontal plane (y horizontal, z up).
+    ``step_snapshot_ticks`` instants, in the frontal plane (y horizontal, z up).
 
     Leg K orange, leg S blue; a leg out of contact (foot in the air or unloaded) dashed;
     the COG path over the run as a thin grey line in every panel.
@@ -258,7 +258,7 @@ def plot_pointmass_snapshots(log: Mapping, path: str | os.PathLike, n: int = 8, 
     phase = np.asarray(log["phase"])
     names = [str(s) for s in np.atleast_1d(np.asarray(log["phase_names"]))] if "phase_names" in log else []
     iK, iS = leg_indices(config)
-    ticks = snapshot_ticks(log, config, n)
+    ticks = step_snapshot_ticks(log, config, n)
     cols = min(4, len(ticks))
     rows = int(np.ceil(len(ticks) / cols))
     fig = Figure(figsize=(3.0 * cols, 3.2 * rows), layout="constrained")

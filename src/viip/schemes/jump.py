@@ -23,13 +23,12 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
-from ..controller import Gains
-from ..pendulum import (VerticalImpedance, liftoff_gain_online, liftoff_impedance, standing_impedance,
-                        touchdown_impedance)
-from ..robot import SIDES
-from .base import ContactTasks, Scheme
+from ..errors import ParameterError
+from ..laws.vertical import (VerticalImpedance, liftoff_gain_online, liftoff_impedance, standing_impedance,
+                             touchdown_impedance)
+from ..wbc.gains import Gains
+from .base import Scheme, TaskGains
 
 STOOP, LIFTOFF, AERIAL, LANDING, STAND = range(5)
 
@@ -60,16 +59,16 @@ class JumpScheme(Scheme):
     def __init__(self, liftoff_height=0.22, stoop_depth=0.05, jump_height=0.05, landing_depth=None,
                  landing_height=0.22, stoop_time=0.6, online_gain=True, touchdown_force_ratio=0.15,
                  airborne_force_ratio=0.05,
-                 aerial_gains: Gains | None = None, tasks: ContactTasks | None = None,
+                 aerial_gains: Gains | None = None, tasks: TaskGains | None = None,
                  use_ang_mom=True, stand_omega=12.0, stand_zeta=1.2, landing_omega=20.0, landing_zeta=1.1,
-                 momentum_priority=("stoop", "liftoff", "landing"), momentum_weights=(1e-4, 1.0)):
-        super().__init__(tasks)
+                 momentum_priority=("stoop", "liftoff", "landing"), momentum_weights=(1e-4, 1.0), **kw):
+        super().__init__(tasks, **kw)
         self.z_lo = _pos("liftoff height z_lo", liftoff_height)
         self.z_d = _pos("stoop depth z_d", stoop_depth)
         if not self.z_d < self.z_lo:
-            raise ValueError(f"stoop depth z_d: got {stoop_depth} m; must be < the lift-off height {liftoff_height} m")
+            raise ParameterError(f"stoop depth z_d: got {stoop_depth} m; must be < the lift-off height {liftoff_height} m")
         if not (math.isfinite(jump_height) and jump_height >= 0):
-            raise ValueError(f"jump height z_H: got {jump_height} m; must be finite and >= 0")
+            raise ParameterError(f"jump height z_H: got {jump_height} m; must be finite and >= 0")
         self.z_H = float(jump_height)
         self.landing_depth = self.z_d if landing_depth is None else _pos("landing depth", landing_depth)
         self.landing_height = _pos("landing height", landing_height)
@@ -78,7 +77,7 @@ class JumpScheme(Scheme):
         self.touchdown_force_ratio = _pos("touchdown force ratio", touchdown_force_ratio)
         self.airborne_force_ratio = _pos("airborne force ratio", airborne_force_ratio)
         if not self.airborne_force_ratio < self.touchdown_force_ratio:
-            raise ValueError(f"airborne force ratio: got {airborne_force_ratio}; must be below the touchdown "
+            raise ParameterError(f"airborne force ratio: got {airborne_force_ratio}; must be below the touchdown "
                              f"force ratio {touchdown_force_ratio}")
         # soft legs from the apex to the end of the landing compression: stiff servos pull the
         # soles off the floor again and pass the impact straight into the joints
@@ -89,7 +88,7 @@ class JumpScheme(Scheme):
         self.landing_omega, self.landing_zeta = float(landing_omega), float(landing_zeta)
         unknown = set(momentum_priority) - set(self.phase_names)
         if unknown:
-            raise ValueError(f"momentum_priority: got {sorted(unknown)}; phases are {self.phase_names}")
+            raise ParameterError(f"momentum_priority: got {sorted(unknown)}; phases are {self.phase_names}")
         self.momentum_priority = tuple(momentum_priority)
         self.momentum_weights = tuple(float(w) for w in momentum_weights)
         # events (measured), for logs and tests
@@ -111,12 +110,11 @@ class JumpScheme(Scheme):
                 "momentum_weights_attitude_angmom": list(self.momentum_weights)}
 
     # -- set-up -------------------------------------------------------------------------------
-    def reset(self, ctrl):
-        st = ctrl.state
-        self._reset_common(ctrl)
+    def reset(self, st, plan, dt):
+        self._reset_common(st, plan, dt)
         m = st.robot.mass
         self.m, self.g = m, st.robot.gravity
-        self.contact_gains = ctrl.gains
+        self.contact_gains = plan.gains
         self.polygon = self.support_polygon(st)
         self.xy_ref = 0.5 * (st.foot_pos["left"][:2] + st.foot_pos["right"][:2])
         self.t0 = st.t
@@ -129,11 +127,11 @@ class JumpScheme(Scheme):
         self.apex_passed = False
         self.airborne = False
         self._unloaded_ticks = 0
-        self._set_priorities(ctrl)
+        self._set_priorities()
+        plan.phase = self.phase
 
     # -- the phase machine ----------------------------------------------------------------------
-    def step(self, ctrl):
-        st = ctrl.state
+    def step(self, st):
         h = st.com[2] - st.floor_z
         zd = st.com_vel[2]
         t = st.t - self.t0
@@ -143,17 +141,17 @@ class JumpScheme(Scheme):
             self.impedance.zd_ref = -(self.h0 - (self.z_lo - self.z_d)) * sd / self.stoop_time
             bottom = self.z_lo - self.z_d
             if t >= self.stoop_time and abs(h - bottom) < 2e-3 and abs(zd) < 0.02:
-                self._enter(ctrl, LIFTOFF)
+                self._enter(st, LIFTOFF)
         elif self.phase == LIFTOFF:
             if h >= self.z_lo:
                 # Detachment is commanded at z_lo (Section 2.2, I)
                 self.liftoff_velocity = zd
-                self._enter(ctrl, AERIAL)
+                self._enter(st, AERIAL)
         elif self.phase == AERIAL:
             if not self.apex_passed and zd <= 0.0:
                 self.apex_passed = True
                 self.events["apex"] = st.t
-                ctrl.set_gains(self.aerial_gains)
+                self.plan.gains = self.aerial_gains
             fz = st.fz.sum()
             mg = self.m * self.g
             # touchdown is armed once the sensors have seen the soles unloaded (they still
@@ -166,13 +164,15 @@ class JumpScheme(Scheme):
                 self.airborne = True
                 self.events["airborne"] = st.t
             if self.airborne and fz > self.touchdown_force_ratio * mg:
-                self._enter(ctrl, LANDING)
+                self._enter(st, LANDING)
         elif self.phase == LANDING:
             if zd >= 0.0:  # the compression stopped
-                self._enter(ctrl, STAND)
-        self._write(ctrl)
+                self._enter(st, STAND)
+        self._write(st)
+        self.plan.phase = self.phase
+        return self.plan
 
-    def _set_priorities(self, ctrl):
+    def _set_priorities(self):
         """Where the phase's name is in ``momentum_priority``, the centroidal angular
         momentum outranks the torso attitude (the fast squat and the landing would
         otherwise spin the robot: the paper's n_G ~ 0 does not hold by itself)."""
@@ -180,14 +180,13 @@ class JumpScheme(Scheme):
             w_att, w_am = self.momentum_weights
         else:
             w_att, w_am = self.tasks.w_attitude, self.tasks.w_ang_mom
-        ctrl.stack.set_task_weight("attitude", w_att)
+        self.plan.set_weight("attitude", w_att)
         self._w_ang_mom = w_am
 
-    def _enter(self, ctrl, phase):
-        st = ctrl.state
+    def _enter(self, st, phase):
         self.phase = phase
         self.events[self.phase_names[phase]] = st.t
-        self._set_priorities(ctrl)
+        self._set_priorities()
         if phase == LIFTOFF:
             self.impedance = VerticalImpedance(K_Pz=self.liftoff.K_Pz, K_Dz=0.0, z_ref=st.floor_z + self.z_lo)
         elif phase == AERIAL:
@@ -199,44 +198,33 @@ class JumpScheme(Scheme):
             # Eq. (12): the spring is neutral at the COG height measured at touchdown
             self.impedance = touchdown_impedance(st.com[2], st.com_vel[2], self.landing_depth)
             self.srv.reset(st.com_vel)
-            self._hold_feet(st)
+            self.hold_feet(st)
             self.polygon = self.support_polygon(st)
             self.xy_ref = 0.5 * (st.foot_pos["left"][:2] + st.foot_pos["right"][:2])
         elif phase == STAND:
             self.impedance = standing_impedance(st.floor_z + self.landing_height, omega=self.landing_omega,
                                                 zeta=self.landing_zeta, fz_min_ratio=0.1, m=self.m)
-            ctrl.set_gains(self.contact_gains)
+            self.plan.gains = self.contact_gains
 
-    def _write(self, ctrl):
-        st = ctrl.state
+    def _write(self, st):
         m, g = self.m, self.g
         if self.phase == AERIAL:
-            self.write_aerial(ctrl)
-            ctrl.ff_feet = ()
-            ctrl.zmp_ref[:] = np.nan
-            ctrl.fz_ref = math.nan
-            ctrl.com_ref[:] = math.nan
+            self.plan_aerial()
             return
         imp = self.impedance
         if self.phase == LIFTOFF and self.online_gain:
-            # energy balance over the remaining distance (issue note; Eq. 11 re-derived)
+            # Eq. (11) re-derived from the measured state over the remaining distance
             imp.K_Pz = liftoff_gain_online(st.com[2] - st.floor_z, st.com_vel[2], self.z_lo, self.z_H, g,
                                            z_d=self.z_d)
         fz = imp.fz_ref(st.com[2], st.com_vel[2], m, g)          # Eq. (8) with Eq. (7)/(15)
-        a = self.horizontal_accel(ctrl, fz, self.polygon, self.xy_ref)
-        self.write_double_support(ctrl, "left", use_ang_mom=self.use_ang_mom, w_ang_mom=self._w_ang_mom)
-        ax, ay, az = a.tolist()
-        ctrl.force_ref[:] = (m * ax, m * ay, m * (az + g))
-        ctrl.zmp_ref[:] = self.zmp_ref
-        ctrl.fz_ref = fz
-        ctrl.com_ref[:2] = self.xy_ref
-        ctrl.com_ref[2] = imp.z_ref
-        ctrl.ff_feet = SIDES
+        a = self.horizontal.step(st, fz, self.polygon, self.xy_ref)
+        self.plan_contact(st, a, "left", use_ang_mom=self.use_ang_mom, w_ang_mom=self._w_ang_mom)
+        self.contact_feedforward(a, m, g, fz, imp.z_ref)
 
 
 def _pos(name, x):
     if not (math.isfinite(x) and x > 0):
-        raise ValueError(f"{name}: got {x} m; must be finite and > 0")
+        raise ParameterError(f"{name}: got {x} m; must be finite and > 0")
     return float(x)
 
 

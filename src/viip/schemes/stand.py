@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from ..pendulum import standing_impedance
-from .base import ContactTasks, Scheme
+from ..errors import ParameterError
+from ..laws.vertical import standing_impedance
+from .base import Scheme, TaskGains
 
 
 class StandScheme(Scheme):
@@ -25,10 +26,10 @@ class StandScheme(Scheme):
     phase_names = ("stand",)
 
     def __init__(self, height=0.22, omega=12.0, zeta=1.2, fz_min_ratio=0.1,
-                 tasks: ContactTasks | None = None, use_ang_mom=False):
-        super().__init__(tasks)
-        if not (np.isfinite(height) and height > 0):
-            raise ValueError(f"height: got {height} m; must be finite and > 0")
+                 tasks: TaskGains | None = None, use_ang_mom=False, **kw):
+        super().__init__(tasks, **kw)
+        if not (math.isfinite(height) and height > 0):
+            raise ParameterError(f"height: got {height} m; must be finite and > 0")
         self.height = float(height)
         self.omega, self.zeta, self.fz_min_ratio = float(omega), float(zeta), float(fz_min_ratio)
         self.use_ang_mom = use_ang_mom
@@ -37,28 +38,20 @@ class StandScheme(Scheme):
         return {"height": self.height, "omega": self.omega, "zeta": self.zeta,
                 "fz_min_ratio": self.fz_min_ratio, "use_ang_mom": self.use_ang_mom}
 
-    def reset(self, ctrl):
-        st = ctrl.state
-        self._reset_common(ctrl)
-        m = st.robot.mass
+    def reset(self, st, plan, dt):
+        self._reset_common(st, plan, dt)
         self.impedance = standing_impedance(st.floor_z + self.height, omega=self.omega, zeta=self.zeta,
-                                            fz_min_ratio=self.fz_min_ratio, m=m)
+                                            fz_min_ratio=self.fz_min_ratio, m=st.robot.mass)
         self.polygon = self.support_polygon(st)
         self.xy_ref = 0.5 * (st.foot_pos["left"][:2] + st.foot_pos["right"][:2])
-        self.phase = 0
+        self.phase = plan.phase = 0
 
-    def step(self, ctrl):
-        st = ctrl.state
+    def step(self, st):
         m, g = st.robot.mass, st.robot.gravity
         # the floor under the robot may move: the referential height follows the soles
         self.impedance.z_ref = st.floor_z + self.height
         fz = self.impedance.fz_ref(st.com[2], st.com_vel[2], m, g)       # Eq. (8), (15)
-        a = self.horizontal_accel(ctrl, fz, self.polygon, self.xy_ref)   # Eq. (16)-(19)
-        self.write_double_support(ctrl, "left", use_ang_mom=self.use_ang_mom)
-        ax, ay, az = a.tolist()
-        ctrl.force_ref[:] = (m * ax, m * ay, m * (az + g))
-        ctrl.zmp_ref[:] = self.zmp_ref
-        ctrl.fz_ref = fz
-        ctrl.com_ref[:2] = self.xy_ref
-        ctrl.com_ref[2] = self.impedance.z_ref
-        ctrl.ff_feet = ("left", "right")
+        a = self.horizontal.step(st, fz, self.polygon, self.xy_ref)      # Eq. (16)-(19)
+        self.plan_contact(st, a, "left", use_ang_mom=self.use_ang_mom)
+        self.contact_feedforward(a, m, g, fz, self.impedance.z_ref)
+        return self.plan

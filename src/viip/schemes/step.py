@@ -1,8 +1,8 @@
 """Stepping on the whole robot by MVIIP model control (Section 5, Eq. 25-34).
 
-The leg law is ``viip.mviip.MviipStepper`` — the same object the point-mass model uses —
-fed with the measured COG, the sole centres as the feet and the ankle force sensors as
-the contact state. Its referential COG acceleration (Eq. 34) becomes the COG block
+The leg law is ``MviipStepper`` — the same object the point-mass model uses —
+(``viip.laws.mviip.stepper``) fed with the measured COG, the sole centres as the feet and
+the ankle force sensors as the contact state. Its referential COG acceleration (Eq. 34) becomes the COG block
 (Eq. 20) through the SRV, with the supporting sole eliminated (Eq. 42). Each tick:
 
     kicking sole in contact   -> 'foot_rel' holds it where it is (relative to S)
@@ -17,9 +17,8 @@ Leg K's contact flag: in contact before the swing (it leaves the floor when its 
 reaches zero, Eq. 25), from the ankle sensor during the swing, and latched in contact from
 the touchdown on (design II starts at zero force: reading the unloaded sole as 'in the
 air' would keep f_K at zero and the robot fell over K). At the touchdown the sagittal
-ZMP target moves to the landing stance. ``leg_arrays()`` returns the per-tick commanded
-leg forces and lengths for the log (run_step adds them to log.npz). Measured numbers:
-docs/step.md, "hoap1".
+ZMP target moves to the landing stance. The commanded leg forces and lengths go into
+the run log every tick (``log_fields``). Measured numbers: docs/step.md, "hoap1".
 """
 
 from __future__ import annotations
@@ -28,9 +27,11 @@ import math
 
 import numpy as np
 
-from ..constraints import rotation_error
-from ..mviip import LANDING, PHASES, SWING, MviipStepper, StepDesign, stance_point
-from .base import ContactTasks, Scheme
+from ..errors import ParameterError
+from ..laws.mviip.step_design import StepDesign
+from ..laws.mviip.stance import stance_point
+from ..laws.mviip.stepper import LANDING, STEP_PHASES, SWING, MviipStepper
+from .base import Scheme, TaskGains
 
 
 class StepScheme(Scheme):
@@ -39,15 +40,19 @@ class StepScheme(Scheme):
     ``step_length`` moves the landing point forward (+x) by that much.
     """
 
-    phase_names = tuple(PHASES)
+    phase_names = tuple(STEP_PHASES)
+    #: per tick, order (K, S): commanded leg forces (N), leg lengths (m; l_K to the foot
+    #: also in the air), neutral lengths (m; ref l_K NaN in the swing, ref l_S NaN when the
+    #: S law holds no length)
+    log_fields = {"leg_force": (2,), "leg_length": (2,), "leg_ref_length": (2,)}
 
     def __init__(self, design: StepDesign | None = None, support="right", step_length=0.0,
-                 touchdown_force_ratio=0.1, tasks: ContactTasks | None = None, sole_braking=True):
-        super().__init__(tasks)
+                 touchdown_force_ratio=0.1, tasks: TaskGains | None = None, sole_braking=True, **kw):
+        super().__init__(tasks, **kw)
         if support not in ("left", "right"):
-            raise ValueError(f"support: got {support!r}; must be 'left' or 'right'")
+            raise ParameterError(f"support: got {support!r}; must be 'left' or 'right'")
         if not math.isfinite(step_length):
-            raise ValueError(f"step length: got {step_length} m; must be finite")
+            raise ParameterError(f"step length: got {step_length} m; must be finite")
         self.support = support
         self.kick = "left" if support == "right" else "right"
         self.step_length = float(step_length)
@@ -65,88 +70,86 @@ class StepScheme(Scheme):
                 "design": self.design.as_dict(), "touchdown_force_ratio": self.touchdown_force_ratio,
                 "sole_braking": self.sole_braking}
 
-    def reset(self, ctrl):
-        st = ctrl.state
-        self._reset_common(ctrl)
+    def results(self):
+        sp = self.stepper
+        return {"events": dict(sp.events), "design_values": dict(sp.design_values)}
+
+    def reset(self, st, plan, dt):
+        self._reset_common(st, plan, dt)
         self.m, self.g = st.robot.mass, st.robot.gravity
         self.stepper = MviipStepper(self.design, m=self.m, g=self.g, floor_z=st.floor_z)
         self.stepper.reset(st.t, st.com, st.foot_pos[self.kick], st.foot_pos[self.support])
         self.R_kick = st.foot_rot[self.kick].copy()
         self.hold_pos = st.foot_pos[self.kick].copy()
         self.xy_ref = 0.5 * (st.foot_pos["left"][:2] + st.foot_pos["right"][:2])
-        self.phase = 0
+        self.phase = plan.phase = 0
         self._k_idx = 0 if self.kick == "left" else 1
-        self._s_idx = 1 - self._k_idx
         self._landed = False
-        self.legs_log = []  # per tick: (f_K, f_S, l_K, l_S, ref l_K, ref l_S), see leg_arrays()
+        self._acc = np.zeros(3)
+        plan.log = {name: np.full(shape, np.nan) for name, shape in self.log_fields.items()}
 
-    def step(self, ctrl):
-        st, S, B, tk = ctrl.state, ctrl.stack, ctrl.blocks, self.tasks
+    def step(self, st):
+        plan = self.plan
         m, g = self.m, self.g
         mg = m * g
-        # Leg S supports by definition (whether it really stays down is scored from truth);
-        # leg K leaves the floor when its force reaches zero (Eq. 25), so before the swing
-        # it counts as in contact, and from the swing on the ankle sensor says when it lands.
         # Leg S supports by definition (whether it really stays down is scored from truth).
         # Leg K leaves the floor when its force reaches zero (Eq. 25): before the swing it
         # counts as in contact; in the swing the ankle sensor says when it lands; from the
         # touchdown on it is in contact again (latched: a leg commanded to carry no load yet,
         # as at the start of design II, must not read as 'in the air' and so never be loaded).
-        in_swing = self.stepper.phase == SWING
-        contact_K = (not in_swing) or bool(st.fz[self._k_idx] > self.touchdown_force_ratio * mg)
-        contact_S = True
-        pK, pS = st.foot_pos[self.kick], st.foot_pos[self.support]
         sp = self.stepper
-        cmd = sp.step(st.t, st.com, st.com_vel, pK, pS, contact_K, contact_S)
+        in_swing = sp.phase == SWING
+        contact_K = (not in_swing) or bool(st.fz[self._k_idx] > self.touchdown_force_ratio * mg)
+        pK, pS = st.foot_pos[self.kick], st.foot_pos[self.support]
+        cmd = sp.step(st.t, st.com, st.com_vel, pK, pS, contact_K, True)
         if cmd.phase >= LANDING and not self._landed:  # touchdown: the new stance
             self._on_touchdown(st)
-        self.phase = cmd.phase
+        self.phase = plan.phase = cmd.phase
         self.f_K, self.f_S = cmd.f_K, cmd.f_S
-        self.legs_log.append((cmd.f_K, cmd.f_S, sp.l_K, sp.l_S, sp.l_ref_K,
-                              sp.l_ref_S if sp.holds_support_length else math.nan))
-        a = np.array(cmd.acc, dtype=float)  # Eq. (34)
+        log = plan.log
+        log["leg_force"][:] = (cmd.f_K, cmd.f_S)
+        log["leg_length"][:] = (sp.l_K, sp.l_S)
+        log["leg_ref_length"][:] = (sp.l_ref_K, sp.l_ref_S if sp.holds_support_length else math.nan)
+        a = self._acc
+        a[:] = cmd.acc  # Eq. (34)
         # sagittal direction: ZMP manipulation toward the soles' centre (the law is planar)
-        feet = (self.support,) if cmd.phase_name == "swing" else ("left", "right")
+        swing = cmd.phase_name == "swing"
+        feet = (self.support,) if swing else ("left", "right")
         poly = self.support_polygon(st, feet)
         fz = max(m * (a[2] + g), 0.05 * mg)
-        ax = self.horizontal_accel(ctrl, fz, poly, self.xy_ref)
+        ax = self.horizontal.step(st, fz, poly, self.xy_ref)
         a[0] = ax[0]
-        if cmd.phase_name == "swing" and self.sole_braking:
+        if swing and self.sole_braking:
             # a real sole is not the model's point foot: in single support the ZMP may sit
             # anywhere on S's sole, and manipulating it toward the stance centre brakes the
             # COG before it passes over S (which the point-mass law leaves to luck)
             a[1] = ax[1]
-        # ---- blocks: support sole eliminated (Eq. 42)
-        B.eliminate(st, self.support)
-        B.cog(st, self.support, S.J("cog"))
-        S.v("cog")[:] = self.srv.step(a, st.com_vel)
-        B.foot_relative(st, self.support, self.kick, S.J("foot_rel"))
-        v = S.v("foot_rel")
-        if cmd.phase_name == "swing" and cmd.swing_pos is not None:
-            v[:3] = cmd.swing_vel + tk.k_foot * (cmd.swing_pos - pK)
+        # ---- blocks: support sole eliminated (Eq. 42); leg K's sole relative to it
+        self.plan_contact(st, a, self.support)
+        sole = self._sole
+        Rs = st.foot_rot[self.support]
+        if swing and cmd.swing_pos is not None:
+            target = cmd.swing_pos
+            sole.v_ff[:] = cmd.swing_vel
             self.hold_pos = cmd.swing_pos.copy()
         else:  # on the floor: hold the start point, from the touchdown the touchdown point
-            v[:3] = tk.k_foot * (self.hold_pos - pK)
-        v[3:] = tk.k_foot * rotation_error(self.R_kick, st.foot_rot[self.kick])
-        self._write_attitude_posture(ctrl)
-        names = ["foot_rel", "cog", "attitude"]
-        if "upper_posture" in S.block_names:
-            names.append("upper_posture")
-        S.set_active(names)
+            target = self.hold_pos
+            sole.v_ff[:] = 0.0
+        sole.p[:] = Rs.T @ (target - pS)
+        sole.R[:] = Rs.T @ self.R_kick
         # ---- feed-forward: the leg forces at the ZMP they imply
-        fKv = cmd.f_K * self.stepper.d_K
-        fSv = cmd.f_S * self.stepper.d_S
+        fKv = cmd.f_K * sp.d_K
+        fSv = cmd.f_S * sp.d_S
         F = fKv + fSv
-        ctrl.force_ref[:] = F
         if F[2] > 1e-6:
             zmp = (fKv[2] * pK[:2] + fSv[2] * pS[:2]) / F[2]
         else:
             zmp = pS[:2].copy()
-        zmp[0] = self.zmp_ref[0]
-        ctrl.zmp_ref[:] = zmp
-        ctrl.fz_ref = F[2]
-        ctrl.com_ref[:] = np.nan
-        ctrl.ff_feet = feet
+        zmp[0] = self.horizontal.zmp_ref[0]
+        plan.set_feedforward(F, zmp, feet)
+        plan.fz_ref = F[2]
+        plan.com_ref[:] = np.nan
+        return plan
 
     def _on_touchdown(self, st):
         """Leg K is down at its landing point: hold it there, and aim the sagittal ZMP
@@ -161,14 +164,3 @@ class StepScheme(Scheme):
             self.xy_ref = p_land[:2].copy()
         except (ValueError, TypeError):
             self.xy_ref = 0.5 * (pK[:2] + pS[:2])
-
-    def leg_arrays(self, n: int | None = None) -> dict[str, np.ndarray]:
-        """The per-tick leg quantities as log fields (N x 2, order K, S): ``leg_force``
-        (commanded f_K, f_S, N), ``leg_length`` (l_K, l_S, m; l_K to the foot also in the
-        air) and ``leg_ref_length`` (ref l_K, NaN in the swing; ref l_S, NaN when the S law
-        does not hold a length). ``n`` trims to the first n ticks (the logged ones)."""
-        a = np.asarray(self.legs_log, dtype=float).reshape(-1, 6)
-        if n is not None:
-            a = a[:n]
-        return {"leg_force": a[:, 0:2].copy(), "leg_length": a[:, 2:4].copy(),
-                "leg_ref_length": a[:, 4:6].copy()}

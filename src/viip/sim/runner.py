@@ -1,7 +1,11 @@
-"""Closed-loop runs: controller + MuJoCo harness + log, with fall/divergence/Ctrl-C handling.
+"""Runs: the closed loop (controller + MuJoCo harness + log) and the one place a run
+folder is written.
 
-``run(...)`` always writes ``log.npz``, ``config.json`` and ``metrics.json`` into the output
-folder, also when the run ends early, and says why in ``metrics.json`` (status, reason).
+``run(...)`` drives a controller on the MuJoCo harness tick by tick, with fall,
+divergence and Ctrl-C handling; ``save_run(...)`` writes ``log.npz``, ``config.json`` and
+``metrics.json`` (and the pictures) into the output folder -- for every kind of run, the
+point-mass model's included -- also when the run ended early, and says why in
+``metrics.json`` (status, reason).
 """
 
 from __future__ import annotations
@@ -14,9 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controller import Controller
+from ..errors import ParameterError
 from ..log import RunLog, schema_fields, write_json, write_metrics
-from .mujoco_sim import Estimator, MujocoSim
+from ..wbc.controller import Controller
+from .harness import MujocoSim
+from .sensing import NoisyTruth
 
 PUSH_DIRECTIONS = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0), "-y": (0.0, -1.0, 0.0)}
 
@@ -35,13 +41,13 @@ class Push:
 
     def __post_init__(self):
         if not (math.isfinite(self.impulse) and self.impulse >= 0):
-            raise ValueError(f"push: got {self.impulse} N s; must be finite and >= 0")
+            raise ParameterError(f"push: got {self.impulse} N s; must be finite and >= 0")
         if not (math.isfinite(self.time) and self.time >= 0):
-            raise ValueError(f"push time: got {self.time} s; must be finite and >= 0")
+            raise ParameterError(f"push time: got {self.time} s; must be finite and >= 0")
         if self.direction not in PUSH_DIRECTIONS:
-            raise ValueError(f"push direction: got {self.direction!r}; must be one of {', '.join(PUSH_DIRECTIONS)}")
+            raise ParameterError(f"push direction: got {self.direction!r}; must be one of {', '.join(PUSH_DIRECTIONS)}")
         if not (math.isfinite(self.duration) and self.duration > 0):
-            raise ValueError(f"push duration: got {self.duration} s; must be finite and > 0")
+            raise ParameterError(f"push duration: got {self.duration} s; must be finite and > 0")
 
     def force(self, t: float) -> np.ndarray:
         if self.impulse > 0 and self.time <= t < self.time + self.duration - 1e-12:
@@ -93,18 +99,21 @@ def _all_finite(x: np.ndarray) -> bool:
 def _log_controller(B: dict, i: int, t: float, ctrl: Controller):
     """Write the tick's time and the controller's side of log row ``i`` (``B`` = ``RunLog.buf``;
     the simulator's truth is written by ``MujocoSim.truth``)."""
+    plan = ctrl.plan
     B["t"][i] = t
-    B["phase"][i] = ctrl.scheme.phase
+    B["phase"][i] = plan.phase
     B["zmp"][i] = ctrl.state.zmp
-    zmp_ref = ctrl.zmp_ref
+    zmp_ref = plan.zmp_ref
     B["zmp_ref"][i] = zmp_ref if math.isfinite(zmp_ref[0]) else np.nan
-    B["com_ref"][i] = ctrl.com_ref
-    B["fz_ref"][i] = ctrl.fz_ref
-    B["residual"][i] = ctrl.stack.residual_array
+    B["com_ref"][i] = plan.com_ref
+    B["fz_ref"][i] = plan.fz_ref
+    B["residual"][i] = ctrl.residual_array
+    for name, value in plan.log.items():
+        B[name][i] = value
 
 
 def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict, *,
-        pushes=(), estimator: Estimator | None = None, events=None, metrics_fn=None,
+        pushes=(), sensing: NoisyTruth | None = None, events=None, metrics_fn=None,
         progress: bool | None = None, plots_fn=None, viewer=None) -> RunResult:
     """Run ``ctrl`` on ``sim`` for ``duration`` s; log every control tick.
 
@@ -117,11 +126,12 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
     n_ticks = int(round(duration / dt))
     names = ctrl.stack.block_names
     fields = schema_fields(nq=robot.nq, nu=robot.n_joints, n_residual=len(names))
+    fields.update({name: (tuple(shape), np.float64) for name, shape in ctrl.scheme.log_fields.items()})
     log = RunLog(fields, capacity_hint=n_ticks + 2)
     status, reason = "ok", f"completed {duration:g} s"
     prog = Progress(duration, config.get("motion", "run"), progress)
     t_wall0 = time.perf_counter()
-    est = estimator or Estimator(dt)
+    est = sensing or NoisyTruth(dt)
     push_force = np.zeros(3)
     sim.push_force[:] = 0.0
     qpos, qvel = sim.data.qpos, sim.data.qvel
@@ -178,6 +188,16 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
     }
     config = dict(config)
     config.setdefault("sim_time_s", sim.time)
+    config.update(ctrl.scheme.results())
+    return save_run(out_dir, log, extra, config, status, reason, wall, dt, metrics_fn=metrics_fn, plots_fn=plots_fn)
+
+
+def save_run(out_dir, log: RunLog, extra: dict, config: dict, status: str, reason: str, wall: float, dt: float,
+             *, metrics_fn=None, plots_fn=None) -> RunResult:
+    """Write a run folder: ``log.npz`` (the recorder and its static fields ``extra``),
+    ``config.json``, ``metrics.json`` (``metrics_fn(log, config)``, the wall time and the
+    realtime factor, status and reason) and, with ``plots_fn(log, out_dir)``, the pictures."""
+    out_dir = Path(out_dir)
     log.save(out_dir, extra=extra)
     write_json(out_dir / "config.json", config)
     metrics = {}

@@ -212,7 +212,7 @@
   </sensor>
 
   <custom>
-    <!-- joint speed limits, rad/s (not enforced by MuJoCo; read by viip.robot, clipped by the controller).
+    <!-- joint speed limits, rad/s (not enforced by MuJoCo; read by viip.model.robot, clipped by the controller).
          5 rad/s = HOAP-2 Webots maxVelocity. Too slow for the 5 cm VIIP jump, which needs about
          16-20 rad/s at the knee and 8-10 at hip/ankle pitch at lift-off: see docs/robot-hoap1.md -->
     <numeric name="velocity_limit:l_hip_yaw" data="5"/>

@@ -1,19 +1,20 @@
-// viip._core — the compiled tick core (issue #5).
+// viip.core._core — the compiled twin of the controller's tick.
 //
 // The same computations as the Python reference path, on the same buffers:
-//   Core.update          = RobotState.update   (one kinematics pass, contacts, ZMP)
-//   Core.centroidal_map  = pin.computeCentroidalMap (A_g for the angular-momentum block)
-//   Core.double_support  = Scheme.write_double_support (blocks of Eq. 20, 39-42)
-//   Core.aerial          = Scheme.write_aerial
+//   Core.update          = viip.state.RobotState.update (one kinematics pass, contacts, ZMP)
+//   Core.centroidal_map  = pinocchio's computeCentroidalMap (A_g of the angular-momentum block)
+//   Core.write_blocks    = Block.write of each compiled block of an active set (viip.wbc.blocks)
+//   Core.horizontal      = viip.laws.zmp.HorizontalLaw.step, its common case
 //   Core.finish          = the end of Controller.tick (clip, integrate, feed-forward)
-//   Solver.solve         = ConstraintStack.solve for one active set (Eq. 22-23, damped)
+//   Solver.solve         = viip.wbc.solve.damped_solve of one active set (Eq. 22-23, damped)
 //
+// The Python side is the reference and defines every protocol; this file retypes none:
+// the joint types come as pinocchio's own type names (joint_types() lists what is
+// rebuilt here), the blocks are bound one by one with the name of their writer (writers()
+// lists them) and their rows and target buffers, the feed-forward reads the plan's two
+// sole flags, and the constants (gravity, the pendulum's smallest height) are passed in.
 // Every array is owned by Python (numpy, C order) and bound once; the core keeps a
-// reference and writes into it in place, so Python code that reads RobotState, the
-// constraint stack or the command sees the same objects as on the Python path.
-// Kinematics are pinocchio's C++ algorithms (header-only use) on a pinocchio Model
-// rebuilt here from the Python model's joints and inertias.
-// tests/test_core.py checks every output against the Python path.
+// reference and reads or writes it in place. tests/test_core.py holds both paths equal.
 
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
@@ -24,6 +25,7 @@
 
 #include <pybind11/pybind11.h>
 #include <pybind11/numpy.h>
+#include <pybind11/stl.h>
 
 #include <Eigen/Cholesky>
 
@@ -109,35 +111,91 @@ inline pin::SE3 se3_from(py::handle h) {
 
 }  // namespace
 
+namespace {
+
+// A bound int64 array (indices, the support sole).
+struct IBuf {
+  py::object ref;
+  long* p = nullptr;
+  py::ssize_t size = 0;
+};
+
+IBuf bind_int(py::handle obj, const char* name, py::ssize_t size) {
+  if (!py::isinstance<py::array>(obj)) throw std::invalid_argument(std::string(name) + ": must be a numpy array");
+  py::array a = py::reinterpret_borrow<py::array>(obj);
+  if (!a.dtype().is(py::dtype::of<long>()) || !(a.flags() & py::array::c_style) || !a.writeable())
+    throw std::invalid_argument(std::string(name) + ": must be a writable C-contiguous int64 array");
+  if (size >= 0 && a.size() != size)
+    throw std::invalid_argument(std::string(name) + ": got " + std::to_string(a.size()) + " entries; must have " +
+                                std::to_string(size));
+  IBuf b;
+  b.ref = a;
+  b.p = static_cast<long*>(a.mutable_data());
+  b.size = a.size();
+  return b;
+}
+
+py::handle item(py::dict d, const char* key, const std::string& block) {
+  if (!d.contains(key)) throw std::invalid_argument("block " + block + ": buffer '" + key + "' missing");
+  return d[key];
+}
+
+// the pinocchio joint types rebuilt here, by pinocchio's type name
+const std::vector<std::string> kJointTypes = {"JointModelFreeFlyer", "JointModelRX", "JointModelRY", "JointModelRZ",
+                                              "JointModelRevoluteUnaligned", "JointModelPX", "JointModelPY",
+                                              "JointModelPZ"};
+
+// the block writers compiled here (Block.twin names their Python reference's twin)
+enum class Kind { Cog, SoleRelative, Attitude, Posture, AngularMomentum, SoleToBase };
+const std::vector<std::pair<std::string, Kind>> kWriters = {
+    {"cog", Kind::Cog}, {"sole_relative", Kind::SoleRelative}, {"attitude", Kind::Attitude},
+    {"posture", Kind::Posture}, {"angular_momentum", Kind::AngularMomentum}, {"sole_to_base", Kind::SoleToBase}};
+
+std::vector<std::string> writer_names() {
+  std::vector<std::string> out;
+  for (const auto& w : kWriters) out.push_back(w.first);
+  return out;
+}
+
+struct BlockRec {
+  Kind kind;
+  std::string name;
+  long r0 = 0, rows = 0;
+  Buf a, b, c, gain, theta;
+  IBuf idx;
+  long side = 0;
+};
+
+}  // namespace
+
 // ------------------------------------------------------------------------------------------
 class Core {
  public:
-  // joints: list of (kind, parent, placement 4x4, axis 3, mass, lever 3, inertia 3x3) for
-  // pinocchio joints 1..njoints-1; kind 0 free flyer, 1-3 revolute x/y/z, 4 revolute about
-  // `axis`, 5-7 prismatic x/y/z. frames: [(joint, placement 4x4)] x 4: left sole, right
-  // sole, left sensor, right sensor.
-  Core(py::list joints, Arr gravity, py::list frames, double mass, double contact_threshold) {
+  // joints: list of (pinocchio type name, parent, placement 4x4, axis 3, mass, lever 3,
+  // inertia 3x3) for pinocchio joints 1..njoints-1. frames: [(joint, placement 4x4)] x 4:
+  // left sole, right sole, left sensor, right sensor. constants: {"g": gravity magnitude,
+  // "min_pendulum_height": m}.
+  Core(py::list joints, Arr gravity, py::list frames, double mass, double contact_threshold, py::dict constants) {
     model_.gravity.linear(Vec3(gravity.at(0), gravity.at(1), gravity.at(2)));
     for (py::handle j : joints) {
       py::tuple t = py::reinterpret_borrow<py::tuple>(j);
-      const int kind = t[0].cast<int>();
+      const std::string type = t[0].cast<std::string>();
       const auto parent = static_cast<pin::JointIndex>(t[1].cast<long>());
       const pin::SE3 M = se3_from(t[2]);
       Arr ax = Arr::ensure(t[3]);
       const Vec3 axis(ax.at(0), ax.at(1), ax.at(2));
       const std::string name = "j" + std::to_string(model_.njoints);
       pin::JointIndex id;
-      switch (kind) {
-        case 0: id = model_.addJoint(parent, pin::JointModelFreeFlyer(), M, name); break;
-        case 1: id = model_.addJoint(parent, pin::JointModelRX(), M, name); break;
-        case 2: id = model_.addJoint(parent, pin::JointModelRY(), M, name); break;
-        case 3: id = model_.addJoint(parent, pin::JointModelRZ(), M, name); break;
-        case 4: id = model_.addJoint(parent, pin::JointModelRevoluteUnaligned(axis), M, name); break;
-        case 5: id = model_.addJoint(parent, pin::JointModelPX(), M, name); break;
-        case 6: id = model_.addJoint(parent, pin::JointModelPY(), M, name); break;
-        case 7: id = model_.addJoint(parent, pin::JointModelPZ(), M, name); break;
-        default: throw std::invalid_argument("joint kind " + std::to_string(kind) + " is not supported");
-      }
+      if (type == "JointModelFreeFlyer") id = model_.addJoint(parent, pin::JointModelFreeFlyer(), M, name);
+      else if (type == "JointModelRX") id = model_.addJoint(parent, pin::JointModelRX(), M, name);
+      else if (type == "JointModelRY") id = model_.addJoint(parent, pin::JointModelRY(), M, name);
+      else if (type == "JointModelRZ") id = model_.addJoint(parent, pin::JointModelRZ(), M, name);
+      else if (type == "JointModelRevoluteUnaligned")
+        id = model_.addJoint(parent, pin::JointModelRevoluteUnaligned(axis), M, name);
+      else if (type == "JointModelPX") id = model_.addJoint(parent, pin::JointModelPX(), M, name);
+      else if (type == "JointModelPY") id = model_.addJoint(parent, pin::JointModelPY(), M, name);
+      else if (type == "JointModelPZ") id = model_.addJoint(parent, pin::JointModelPZ(), M, name);
+      else throw std::invalid_argument("joint type " + type + " is not rebuilt by the core");
       Arr lever = Arr::ensure(t[5]);
       Arr I = Arr::ensure(t[6]);
       Eigen::Map<const RMat3> Im(I.data());
@@ -152,6 +210,10 @@ class Core {
       frame_joint_[k] = static_cast<pin::JointIndex>(f[0].cast<long>());
       frame_place_[k] = se3_from(f[1]);
     }
+    if (!constants.contains("g") || !constants.contains("min_pendulum_height"))
+      throw std::invalid_argument("constants: must give 'g' and 'min_pendulum_height'");
+    g_ = constants["g"].cast<double>();
+    min_height_ = constants["min_pendulum_height"].cast<double>();
     data_ = pin::Data(model_);
     nq_ = model_.nq;
     nv_ = model_.nv;
@@ -184,45 +246,20 @@ class Core {
     state_bound_ = true;
   }
 
-  // M: the stack's rows [J | v]; rows: block name -> (first row, number of rows). The
-  // blocks the core writes must have their sizes; absent ones are -1 (not written).
-  void bind_stack(py::object M, py::dict rows) {
-    const py::ssize_t R = py::reinterpret_borrow<py::array>(M).shape(0);
-    M_ = bind(M, "stack rows", R * (n_ + 1));
-    rows_M_ = R;
-    auto row = [&](const char* k, long size) {
-      if (!rows.contains(k)) return -1L;
-      py::tuple t = rows[k].cast<py::tuple>();
-      const long r0 = t[0].cast<long>(), r = t[1].cast<long>();
-      if (r0 < 0 || r0 + r > R || (size > 0 && r != size))
-        throw std::invalid_argument(std::string("stack block ") + k + ": rows " + std::to_string(r0) + "+" +
-                                    std::to_string(r) + " do not fit (expected " + std::to_string(size) + " rows)");
-      return r0;
-    };
-    r_foot_rel_ = row("foot_rel", 6);
-    r_cog_ = row("cog", 3);
-    r_att_ = row("attitude", 3);
-    r_post_ = row("upper_posture", -1);
-    post_rows_ = rows.contains("upper_posture") ? rows["upper_posture"].cast<py::tuple>()[1].cast<long>() : 0;
-    r_am_ = row("ang_mom", 3);
-    r_fl_ = row("foot_left_base", 6);
-    r_fr_ = row("foot_right_base", 6);
+  // M: the stack's rows [J | v] (every block writes its own rows of it)
+  void bind_stack(py::object M) {
+    rows_M_ = py::reinterpret_borrow<py::array>(M).shape(0);
+    M_ = bind(M, "stack rows", rows_M_ * (n_ + 1));
   }
 
-  // what the scheme holds fixed between ticks (updated in place by the scheme)
-  void bind_targets(py::dict b) {
-    rel_R_ = bind(b["rel_R"], "rel_R", 18);
-    rel_p_ = bind(b["rel_p"], "rel_p", 6);
-    R_att_ = bind(b["R_attitude"], "R_attitude", 9);
-    air_R_ = bind(b["air_R"], "air_R", 18);
-    air_d_ = bind(b["air_d"], "air_d", 6);
-    theta_ref_post_ = bind(b["theta_ref"], "theta_ref", n_);
-    py::array_t<long> idx = py::array_t<long, py::array::c_style | py::array::forcecast>::ensure(b["upper_idx"]);
-    upper_idx_.assign(idx.data(), idx.data() + idx.size());
-    for (long i : upper_idx_)
-      if (i < 0 || i >= n_) throw std::invalid_argument("upper_idx: joint index out of range");
-    nominal_ = bind(b["upper_nominal"], "upper_nominal", static_cast<py::ssize_t>(upper_idx_.size()));
-    targets_bound_ = true;
+  // the plan's buffers the blocks and the feed-forward read: the support sole (0 left,
+  // 1 right), the soles carrying the feed-forward wrench, the wrench's force and ZMP
+  void bind_plan(py::dict b) {
+    support_ = bind_int(b["support"], "support", 1);
+    ff_ = bind_bool(b["ff_soles"], "ff_soles", 2, ff_ref_);
+    force_ref_ = bind(b["force_ref"], "force_ref", 3);
+    zmp_ref_ = bind(b["zmp_ref"], "zmp_ref", 2);
+    plan_bound_ = true;
   }
 
   void bind_command(py::dict b) {
@@ -232,9 +269,79 @@ class Core {
     lo_ = bind(b["lower"], "lower", n_);
     hi_ = bind(b["upper"], "upper", n_);
     vlim_ = bind(b["vlim"], "vlim", n_);
-    force_ref_ = bind(b["force_ref"], "force_ref", 3);
-    zmp_ref_ = bind(b["zmp_ref"], "zmp_ref", 2);
     command_bound_ = true;
+  }
+
+  // One block: the writer's name, its first row and row count in the stack, its buffers.
+  // Returns the block's index (for block_set).
+  int bind_block(const std::string& writer, long first_row, long rows, py::dict buf) {
+    if (M_.p == nullptr) throw std::runtime_error("Core.bind_block: bind_stack first");
+    BlockRec r;
+    bool found = false;
+    for (const auto& w : kWriters)
+      if (w.first == writer) { r.kind = w.second; found = true; }
+    if (!found) throw std::invalid_argument("block writer '" + writer + "' is not compiled");
+    r.name = writer;
+    if (first_row < 0 || first_row + rows > rows_M_)
+      throw std::invalid_argument("block " + writer + ": rows " + std::to_string(first_row) + "+" +
+                                  std::to_string(rows) + " do not fit the stack");
+    r.r0 = first_row;
+    r.rows = rows;
+    auto need = [&](long want) {
+      if (rows != want)
+        throw std::invalid_argument("block " + writer + ": got " + std::to_string(rows) + " rows; must have " +
+                                    std::to_string(want));
+    };
+    switch (r.kind) {
+      case Kind::Cog:
+        need(3);
+        r.a = bind(item(buf, "velocity", writer), "velocity", 3);
+        break;
+      case Kind::SoleRelative:
+        need(6);
+        r.a = bind(item(buf, "R", writer), "R", 9);
+        r.b = bind(item(buf, "p", writer), "p", 3);
+        r.c = bind(item(buf, "v_ff", writer), "v_ff", 3);
+        r.gain = bind(item(buf, "gain", writer), "gain", 1);
+        break;
+      case Kind::Attitude:
+        need(3);
+        r.a = bind(item(buf, "R", writer), "R", 9);
+        r.gain = bind(item(buf, "gain", writer), "gain", 1);
+        break;
+      case Kind::Posture:
+        r.a = bind(item(buf, "nominal", writer), "nominal", rows);
+        r.gain = bind(item(buf, "gain", writer), "gain", 1);
+        r.idx = bind_int(item(buf, "joints", writer), "joints", rows);
+        for (long k = 0; k < rows; ++k)
+          if (r.idx.p[k] < 0 || r.idx.p[k] >= n_) throw std::invalid_argument("joints: index out of range");
+        r.theta = bind(item(buf, "theta_ref", writer), "theta_ref", n_);
+        break;
+      case Kind::AngularMomentum:
+        need(3);
+        r.gain = bind(item(buf, "gain", writer), "gain", 1);
+        break;
+      case Kind::SoleToBase: {
+        need(6);
+        r.a = bind(item(buf, "R", writer), "R", 9);
+        r.b = bind(item(buf, "d", writer), "d", 3);
+        r.gain = bind(item(buf, "gain", writer), "gain", 1);
+        IBuf side = bind_int(item(buf, "side", writer), "side", 1);
+        if (side.p[0] != 0 && side.p[0] != 1) throw std::invalid_argument("side: must be 0 (left) or 1 (right)");
+        r.side = side.p[0];
+        break;
+      }
+    }
+    blocks_.push_back(r);
+    return static_cast<int>(blocks_.size()) - 1;
+  }
+
+  // A list of bound blocks written together (an active set); returns its handle.
+  int block_set(std::vector<int> ids) {
+    for (int i : ids)
+      if (i < 0 || i >= static_cast<int>(blocks_.size())) throw std::invalid_argument("block_set: unknown block");
+    sets_.push_back(ids);
+    return static_cast<int>(sets_.size()) - 1;
   }
 
   // -- the state (RobotState.update) -------------------------------------------------------
@@ -291,93 +398,27 @@ class Core {
     MapRMatX(Ag_.p, 6, nv_) = data_.Ag;
   }
 
-  // -- the blocks (Scheme.write_double_support / write_aerial) ------------------------------
-  void double_support(int support, double vx, double vy, double vz, double k_foot, double k_att,
-                      double k_post, bool ang_mom, double k_ang_mom) {
-    check_blocks();
-    if (support != 0 && support != 1) throw std::invalid_argument("support: must be 0 (left) or 1 (right)");
-    if (r_cog_ < 0 || r_foot_rel_ < 0 || r_att_ < 0)
-      throw std::runtime_error("Core.double_support: the stack needs the cog, foot_rel and attitude blocks");
-    const int s = support, o = 1 - support;
-    MapRMatX M(M_.p, rows_M_, n_ + 1);
-    MapRMatX Jf(J_feet_.p, 12, nv_);
-    MapRMatX Jcom(Jcom_.p, 3, nv_);
-    const Vec3 ps = MapVec3(foot_pos_.p + 3 * s), po = MapVec3(foot_pos_.p + 3 * o);
-    const Mat3 Rs = MapRMat3(foot_rot_.p + 9 * s), Ro = MapRMat3(foot_rot_.p + 9 * o);
-    auto JL = [&](int k) { return Jf.block(6 * k, 6, 3, n_); };
-    auto JA = [&](int k) { return Jf.block(6 * k + 3, 6, 3, n_); };
-    // COG SRV, Eq. (20) with J_G of Eq. (42): J_com - J_F + [(p_G - p_F) x] J_wF
-    {
-      auto J = M.block(r_cog_, 0, 3, n_);
-      J.noalias() = skew(MapVec3(com_.p) - ps) * JA(s);
-      J += Jcom.rightCols(n_) - JL(s);
-      M(r_cog_, n_) = vx; M(r_cog_ + 1, n_) = vy; M(r_cog_ + 2, n_) = vz;
-    }
-    // the other sole relative to the support sole, held at the stored relative pose
-    {
-      auto J = M.block(r_foot_rel_, 0, 6, n_);
-      J.topRows(3).noalias() = skew(po - ps) * JA(s);
-      J.topRows(3) += JL(o) - JL(s);
-      J.bottomRows(3) = JA(o) - JA(s);
-      const Mat3 Rrel = MapRMat3(rel_R_.p + 9 * s);
-      const Vec3 prel = MapVec3(rel_p_.p + 3 * s);
-      const Vec3 e = k_foot * (ps + Rs * prel - po);
-      const Vec3 w = k_foot * pin::log3(Mat3((Rs * Rrel) * Ro.transpose()));
-      for (int i = 0; i < 3; ++i) { M(r_foot_rel_ + i, n_) = e[i]; M(r_foot_rel_ + 3 + i, n_) = w[i]; }
-    }
-    attitude_posture(s, k_att, k_post);
-    if (ang_mom) {
-      if (r_am_ < 0) throw std::runtime_error("Core.double_support: the stack has no ang_mom block");
-      centroidal_map();
-      MapRMatX Ag(Ag_.p, 6, nv_);
-      const Mat3 RT = MapRMat3(R_base_.p).transpose();
-      Eigen::Matrix<double, 6, 6> G = Eigen::Matrix<double, 6, 6>::Zero();
-      G.topLeftCorner<3, 3>() = RT;
-      G.bottomRightCorner<3, 3>() = RT;
-      G.topRightCorner<3, 3>() = RT * skew(ps - MapVec3(q_.p));
-      const Eigen::Matrix<double, 3, 6> C = Ag.block<3, 6>(3, 0) * G;
-      auto J = M.block(r_am_, 0, 3, n_);
-      J.noalias() = -C * Jf.block(6 * s, 6, 6, n_);
-      J += Ag.block(3, 6, 3, n_);
-      const Vec3 h = Ag.bottomRows(3) * MapVecX(v_.p, nv_);
-      for (int i = 0; i < 3; ++i) M(r_am_ + i, n_) = -k_ang_mom * h[i];
-    }
+  // -- the blocks (viip.wbc.blocks) ---------------------------------------------------------
+  void write_blocks(int handle) {
+    if (!state_bound_ || !plan_bound_ || M_.p == nullptr) throw std::runtime_error("Core: bind state, stack, plan first");
+    if (handle < 0 || handle >= static_cast<int>(sets_.size())) throw std::invalid_argument("write_blocks: bad handle");
+    const long s = support_.p[0];
+    if (s != 0 && s != 1) throw std::invalid_argument("plan support: must be 0 (left) or 1 (right)");
+    for (int i : sets_[handle]) write(blocks_[i], static_cast<int>(s));
   }
 
-  void aerial(double k_foot, double k_post) {
-    check_blocks();
-    MapRMatX M(M_.p, rows_M_, n_ + 1);
-    MapRMatX Jf(J_feet_.p, 12, nv_);
-    const Mat3 R = MapRMat3(R_base_.p);
-    const double* v = v_.p;
-    const Vec3 w = R * MapVec3(const_cast<double*>(v) + 3);
-    const Vec3 vb = R * MapVec3(const_cast<double*>(v));
-    const Vec3 b = MapVec3(q_.p), c = MapVec3(com_.p), cv = MapVec3(com_vel_.p);
-    const long rows[2] = {r_fl_, r_fr_};
-    for (int k = 0; k < 2; ++k) {
-      if (rows[k] < 0) throw std::runtime_error("Core.aerial: the stack has no foot_*_base block");
-      M.block(rows[k], 0, 6, n_) = Jf.block(6 * k, 6, 6, n_);
-      const Vec3 p = MapVec3(foot_pos_.p + 3 * k), d = MapVec3(air_d_.p + 3 * k);
-      const Vec3 lin = cv + k_foot * (c + d - p) - vb - w.cross(p - b);
-      const Mat3 Rt = MapRMat3(air_R_.p + 9 * k), Rk = MapRMat3(foot_rot_.p + 9 * k);
-      const Vec3 ang = k_foot * pin::log3(Mat3(Rt * Rk.transpose())) - w;
-      for (int i = 0; i < 3; ++i) { M(rows[k] + i, n_) = lin[i]; M(rows[k] + 3 + i, n_) = ang[i]; }
-    }
-    posture(k_post);
-  }
-
-  // -- the horizontal law (Scheme.horizontal_accel), its common case ------------------------
+  // -- the horizontal law (HorizontalLaw.step), its common case ------------------------------
   // ZMP manipulation x_Z = x_ref + k1 (x - x_ref) + (qsum / omega) x', omega from Eq. (19)
   // with ref f_z; the ZMP inside the support polygon shrunk by `margin` (edges: rows
   // (ax, ay, ex, ey, |e|), counter-clockwise); then the ref COG acceleration of Eq. (16-18)
   // with n_x = n_y = 0. Returns false, writing nothing, when the ZMP must be clamped or an
   // input is out of the law's domain: the Python path then clamps (or raises).
   bool horizontal(double fz_ref, double floor_z, double xr, double yr, double k1, double qsum, double margin,
-                  py::handle edges_obj, int n_vertices, double g, py::handle zmp_obj, py::handle acc_obj) {
+                  py::handle edges_obj, int n_vertices, py::handle zmp_obj, py::handle acc_obj) {
     if (!state_bound_) throw std::runtime_error("Core.horizontal: bind_state first");
     const double xG = com_.p[0], yG = com_.p[1], zG = com_.p[2];
     const double h = zG - floor_z;
-    if (!(h >= 1e-3) || !(fz_ref >= 0.0) || !std::isfinite(fz_ref) || n_vertices < 3) return false;
+    if (!(h >= min_height_) || !(fz_ref >= 0.0) || !std::isfinite(fz_ref) || n_vertices < 3) return false;
     const double omega = std::sqrt(std::max(fz_ref, 1e-9) / (mass_ * h));
     if (!(omega > 0.0)) return false;
     const double k2 = qsum / omega;
@@ -391,49 +432,103 @@ class Core {
     Buf zmp = bind(zmp_obj, "zmp", 2), acc = bind(acc_obj, "accel", 3);
     zmp.p[0] = zx;
     zmp.p[1] = zy;
-    const double mh = mass_ * h, w2 = fz_ref / mh;
-    acc.p[0] = w2 * (xG - zx) - 0.0 / mh;  // Eq. (16)
-    acc.p[1] = w2 * (yG - zy) + 0.0 / mh;  // Eq. (17)
-    acc.p[2] = fz_ref / mass_ - g;         // Eq. (18)
+    const double w2 = fz_ref / (mass_ * h);
+    acc.p[0] = w2 * (xG - zx);   // Eq. (16)
+    acc.p[1] = w2 * (yG - zy);   // Eq. (17)
+    acc.p[2] = fz_ref / mass_ - g_;  // Eq. (18)
     return true;
   }
 
   // -- the end of the tick (Controller.tick after the solve) --------------------------------
-  // ff_mode: 0 none (in the air), 1 left sole, 2 right sole, 3 both soles
-  void finish(double dt, int ff_mode) {
-    if (!command_bound_ || !state_bound_) throw std::runtime_error("Core.finish: bind_command first");
+  void finish(double dt) {
+    if (!command_bound_ || !state_bound_ || !plan_bound_) throw std::runtime_error("Core.finish: bind_command first");
     double *qd = theta_dot_ref_.p, *th = theta_ref_.p;
     const double *lo = lo_.p, *hi = hi_.p, *vl = vlim_.p;
     for (int i = 0; i < n_; ++i) {
       qd[i] = std::min(std::max(qd[i], -vl[i]), vl[i]);
       th[i] = std::min(std::max(th[i] + qd[i] * dt, lo[i]), hi[i]);
     }
-    feedforward(ff_mode);
+    feedforward();
   }
 
  private:
-  void check_blocks() const {
-    if (!state_bound_ || M_.p == nullptr || !targets_bound_)
-      throw std::runtime_error("Core: bind_state, bind_stack and bind_targets first");
-  }
-
-  void attitude_posture(int s, double k_att, double k_post) {
+  void write(const BlockRec& r, int s) {
     MapRMatX M(M_.p, rows_M_, n_ + 1);
     MapRMatX Jf(J_feet_.p, 12, nv_);
-    // base attitude, Eq. (39): omega_0 = -J_wF theta_dot
-    M.block(r_att_, 0, 3, n_) = -Jf.block(6 * s + 3, 6, 3, n_);
-    const Vec3 e = k_att * pin::log3(Mat3(MapRMat3(R_att_.p) * MapRMat3(R_base_.p).transpose()));
-    for (int i = 0; i < 3; ++i) M(r_att_ + i, n_) = e[i];
-    posture(k_post);
-  }
-
-  void posture(double k_post) {
-    if (r_post_ < 0) return;
-    if (static_cast<long>(upper_idx_.size()) != post_rows_)
-      throw std::runtime_error("Core: upper_posture rows and upper_idx differ in size");
-    MapRMatX M(M_.p, rows_M_, n_ + 1);
-    const double *nom = nominal_.p, *th = theta_ref_post_.p;
-    for (size_t i = 0; i < upper_idx_.size(); ++i) M(r_post_ + i, n_) = k_post * (nom[i] - th[upper_idx_[i]]);
+    auto JL = [&](int k) { return Jf.block(6 * k, 6, 3, n_); };
+    auto JA = [&](int k) { return Jf.block(6 * k + 3, 6, 3, n_); };
+    const long r0 = r.r0;
+    switch (r.kind) {
+      case Kind::Cog: {  // Eq. (20) with J_G of Eq. (42): J_com - J_F + [(p_G - p_F) x] J_wF
+        MapRMatX Jcom(Jcom_.p, 3, nv_);
+        const Vec3 ps = MapVec3(foot_pos_.p + 3 * s);
+        auto J = M.block(r0, 0, 3, n_);
+        J.noalias() = skew(MapVec3(com_.p) - ps) * JA(s);
+        J += Jcom.rightCols(n_) - JL(s);
+        for (int i = 0; i < 3; ++i) M(r0 + i, n_) = r.a.p[i];
+        break;
+      }
+      case Kind::SoleRelative: {  // the other sole relative to the support sole
+        const int o = 1 - s;
+        const Vec3 ps = MapVec3(foot_pos_.p + 3 * s), po = MapVec3(foot_pos_.p + 3 * o);
+        const Mat3 Rs = MapRMat3(foot_rot_.p + 9 * s), Ro = MapRMat3(foot_rot_.p + 9 * o);
+        auto J = M.block(r0, 0, 6, n_);
+        J.topRows(3).noalias() = skew(po - ps) * JA(s);
+        J.topRows(3) += JL(o) - JL(s);
+        J.bottomRows(3) = JA(o) - JA(s);
+        const double k = r.gain.p[0];
+        const Mat3 Rrel = MapRMat3(r.a.p);
+        const Vec3 prel = MapVec3(r.b.p);
+        const Vec3 e = k * (ps + Rs * prel - po);
+        const Vec3 w = k * pin::log3(Mat3((Rs * Rrel) * Ro.transpose()));
+        for (int i = 0; i < 3; ++i) { M(r0 + i, n_) = r.c.p[i] + e[i]; M(r0 + 3 + i, n_) = w[i]; }
+        break;
+      }
+      case Kind::Attitude: {  // base attitude, Eq. (39): omega_0 = -J_wF theta_dot
+        M.block(r0, 0, 3, n_) = -JA(s);
+        const Vec3 e = r.gain.p[0] * pin::log3(Mat3(MapRMat3(r.a.p) * MapRMat3(R_base_.p).transpose()));
+        for (int i = 0; i < 3; ++i) M(r0 + i, n_) = e[i];
+        break;
+      }
+      case Kind::Posture: {  // J is a constant selection, written once by Python
+        const double k = r.gain.p[0];
+        for (long i = 0; i < r.rows; ++i) M(r0 + i, n_) = k * (r.a.p[i] - r.theta.p[r.idx.p[i]]);
+        break;
+      }
+      case Kind::AngularMomentum: {  // centroidal angular momentum with the support sole at rest
+        centroidal_map();
+        MapRMatX Ag(Ag_.p, 6, nv_);
+        const Vec3 ps = MapVec3(foot_pos_.p + 3 * s);
+        const Mat3 RT = MapRMat3(R_base_.p).transpose();
+        Eigen::Matrix<double, 6, 6> G = Eigen::Matrix<double, 6, 6>::Zero();
+        G.topLeftCorner<3, 3>() = RT;
+        G.bottomRightCorner<3, 3>() = RT;
+        G.topRightCorner<3, 3>() = RT * skew(ps - MapVec3(q_.p));
+        const Eigen::Matrix<double, 3, 6> C = Ag.block<3, 6>(3, 0) * G;
+        auto J = M.block(r0, 0, 3, n_);
+        J.noalias() = -C * Jf.block(6 * s, 6, 6, n_);
+        J += Ag.block(3, 6, 3, n_);
+        const Vec3 h = Ag.bottomRows(3) * MapVecX(v_.p, nv_);
+        for (int i = 0; i < 3; ++i) M(r0 + i, n_) = -r.gain.p[0] * h[i];
+        break;
+      }
+      case Kind::SoleToBase: {  // a sole relative to the base, at its offset from the COG
+        const int k = static_cast<int>(r.side);
+        const Mat3 R = MapRMat3(R_base_.p);
+        const double* v = v_.p;
+        const Vec3 w = R * MapVec3(const_cast<double*>(v) + 3);
+        const Vec3 vb = R * MapVec3(const_cast<double*>(v));
+        const Vec3 b = MapVec3(q_.p), c = MapVec3(com_.p), cv = MapVec3(com_vel_.p);
+        const double kf = r.gain.p[0];
+        M.block(r0, 0, 6, n_) = Jf.block(6 * k, 6, 6, n_);
+        const Vec3 p = MapVec3(foot_pos_.p + 3 * k), d = MapVec3(r.b.p);
+        const Vec3 lin = cv + kf * (c + d - p) - vb - w.cross(p - b);
+        const Mat3 Rt = MapRMat3(r.a.p), Rk = MapRMat3(foot_rot_.p + 9 * k);
+        const Vec3 ang = kf * pin::log3(Mat3(Rt * Rk.transpose())) - w;
+        for (int i = 0; i < 3; ++i) { M(r0 + i, n_) = lin[i]; M(r0 + 3 + i, n_) = ang[i]; }
+        break;
+      }
+    }
   }
 
   double contacts(const double* aw, const pin::SE3* oMf, double floor_z) {
@@ -471,9 +566,12 @@ class Core {
     return zf;
   }
 
-  void feedforward(int mode) {
+  // tau_ff = g(q) - sum_i J_i^T F_i: the plan's ground force at its ZMP, split between the
+  // soles it names (none: in the air every body falls alike, no joint torque holds gravity)
+  void feedforward() {
     double* tau = tau_ff_.p;
-    if (mode == 0) {  // in the air every body falls alike: no joint torque holds gravity
+    const bool l = ff_[0], rr = ff_[1];
+    if (!l && !rr) {
       std::fill(tau, tau + n_, 0.0);
       return;
     }
@@ -486,8 +584,8 @@ class Core {
       w[at] = gx; w[at + 1] = gy; w[at + 2] = gz;
       w[at + 3] = oy * gz; w[at + 4] = -ox * gz; w[at + 5] = ox * gy - oy * gx;
     };
-    if (mode == 1 || mode == 2) {
-      const int k = mode - 1;
+    if (l != rr) {
+      const int k = l ? 0 : 1;
       const double cx = has_zmp ? zx - foot_pos_.p[3 * k] : 0.0, cy = has_zmp ? zy - foot_pos_.p[3 * k + 1] : 0.0;
       wrench_at(fx, fy, fz, cx, cy, 6 * k);
     } else {
@@ -510,20 +608,22 @@ class Core {
   pin::JointIndex frame_joint_[4];
   pin::SE3 frame_place_[4];
   int nq_ = 0, nv_ = 0, n_ = 0;
-  double mass_ = 0, threshold_ = 0;
+  double mass_ = 0, threshold_ = 0, g_ = 0, min_height_ = 0;
   Vec3 neg_m_g_;
   pin::Data::Matrix6x J6_;
-  bool state_bound_ = false, targets_bound_ = false, command_bound_ = false;
+  bool state_bound_ = false, plan_bound_ = false, command_bound_ = false;
   Buf q_, v_, com_, com_vel_, Jcom_, J_feet_, foot_pos_, foot_rot_, R_base_, wrench_, zmp_, grav_, Ag_;
   bool* contact_ = nullptr;
   py::object contact_ref_;
   Buf M_;
   py::ssize_t rows_M_ = 0;
-  long post_rows_ = 0;
-  long r_foot_rel_ = -1, r_cog_ = -1, r_att_ = -1, r_post_ = -1, r_am_ = -1, r_fl_ = -1, r_fr_ = -1;
-  Buf rel_R_, rel_p_, R_att_, air_R_, air_d_, theta_ref_post_, nominal_;
-  std::vector<long> upper_idx_;
-  Buf theta_ref_, theta_dot_ref_, tau_ff_, lo_, hi_, vlim_, force_ref_, zmp_ref_;
+  IBuf support_;
+  bool* ff_ = nullptr;
+  py::object ff_ref_;
+  Buf force_ref_, zmp_ref_;
+  Buf theta_ref_, theta_dot_ref_, tau_ff_, lo_, hi_, vlim_;
+  std::vector<BlockRec> blocks_;
+  std::vector<std::vector<int>> sets_;
 };
 
 // ------------------------------------------------------------------------------------------
@@ -608,7 +708,7 @@ class Solver {
   }
 
   // ||J_i theta_dot - v_i|| of each active block from the last solve's Ah and y, written
-  // at the blocks' indices of `out` (every other entry NaN): ConstraintStack.residual_array.
+  // at the blocks' indices of `out` (every other entry NaN): Workspace.residual_array.
   void residuals(py::object out_obj) {
     py::array a = py::reinterpret_borrow<py::array>(out_obj);
     Buf out = bind(out_obj, "out", a.size());
@@ -638,20 +738,23 @@ class Solver {
 };
 
 PYBIND11_MODULE(_core, mod) {
-  mod.doc() = "viip's compiled tick core (see src/viip/_core.cpp and docs/benchmarks.md)";
+  mod.doc() = "viip's compiled tick core (see src/viip/core/_core.cpp and docs/control.md)";
+  mod.def("joint_types", []() { return kJointTypes; }, "pinocchio joint type names the core rebuilds");
+  mod.def("writers", &writer_names, "names of the compiled block writers");
   py::class_<Core>(mod, "Core")
-      .def(py::init<py::list, Arr, py::list, double, double>(), py::arg("joints"), py::arg("gravity"),
-           py::arg("frames"), py::arg("mass"), py::arg("contact_threshold"))
+      .def(py::init<py::list, Arr, py::list, double, double, py::dict>(), py::arg("joints"), py::arg("gravity"),
+           py::arg("frames"), py::arg("mass"), py::arg("contact_threshold"), py::arg("constants"))
       .def_property_readonly("nq", &Core::nq)
       .def_property_readonly("nv", &Core::nv)
       .def("bind_state", &Core::bind_state)
       .def("bind_stack", &Core::bind_stack)
-      .def("bind_targets", &Core::bind_targets)
+      .def("bind_plan", &Core::bind_plan)
       .def("bind_command", &Core::bind_command)
+      .def("bind_block", &Core::bind_block)
+      .def("block_set", &Core::block_set)
       .def("update", &Core::update)
       .def("centroidal_map", &Core::centroidal_map)
-      .def("double_support", &Core::double_support)
-      .def("aerial", &Core::aerial)
+      .def("write_blocks", &Core::write_blocks)
       .def("horizontal", &Core::horizontal)
       .def("finish", &Core::finish);
   py::class_<Solver>(mod, "Solver")

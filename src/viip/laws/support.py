@@ -16,6 +16,8 @@ import math
 
 import numpy as np
 
+from ..errors import ParameterError
+
 #: Cross products (m^2) at or below this count as collinear / degenerate in the hull.
 COLLINEAR_EPS = 1e-12
 
@@ -24,14 +26,14 @@ def _corners(center_xy, yaw, half_extents) -> list:
     """Validated sole corners as a list of 4 (x, y) tuples, counter-clockwise."""
     a, b = float(half_extents[0]), float(half_extents[1])
     if not (a > 0.0 and math.isfinite(a)):
-        raise ValueError(f"sole half length half_extents[0]: got {a!r} m; must be finite and > 0")
+        raise ParameterError(f"sole half length half_extents[0]: got {a!r} m; must be finite and > 0")
     if not (b > 0.0 and math.isfinite(b)):
-        raise ValueError(f"sole half width half_extents[1]: got {b!r} m; must be finite and > 0")
+        raise ParameterError(f"sole half width half_extents[1]: got {b!r} m; must be finite and > 0")
     cx, cy, yaw = float(center_xy[0]), float(center_xy[1]), float(yaw)
     if not (math.isfinite(cx) and math.isfinite(cy)):
-        raise ValueError(f"sole centre center_xy: got ({cx!r}, {cy!r}) m; must be finite")
+        raise ParameterError(f"sole centre center_xy: got ({cx!r}, {cy!r}) m; must be finite")
     if not math.isfinite(yaw):
-        raise ValueError(f"sole yaw: got {yaw!r} rad; must be finite")
+        raise ParameterError(f"sole yaw: got {yaw!r} rad; must be finite")
     c, s = math.cos(yaw), math.sin(yaw)
     ca, sa, cb, sb = c * a, s * a, c * b, s * b
     # local (a, -b), (a, b), (-a, b), (-a, -b) rotated by yaw: counter-clockwise
@@ -89,10 +91,10 @@ def convex_hull(points) -> np.ndarray:
     """
     pts = [(float(p[0]), float(p[1])) for p in points]
     if not pts:
-        raise ValueError("points: got 0 points; need at least 1")
+        raise ParameterError("points: got 0 points; need at least 1")
     for x, y in pts:
         if not (math.isfinite(x) and math.isfinite(y)):
-            raise ValueError(f"points: got ({x!r}, {y!r}); coordinates must be finite")
+            raise ParameterError(f"points: got ({x!r}, {y!r}); coordinates must be finite")
     return np.array(_hull_list(pts), dtype=float).reshape(-1, 2)
 
 
@@ -110,7 +112,7 @@ def support_polygon(soles, half_extents) -> np.ndarray:
     """
     n = len(soles)
     if n == 0:
-        raise ValueError("soles: got 0 soles in contact; need at least 1")
+        raise ParameterError("soles: got 0 soles in contact; need at least 1")
     per_sole = len(half_extents) == n and hasattr(half_extents[0], "__len__")
     pts = []
     for i, (center, yaw) in enumerate(soles):
@@ -121,7 +123,7 @@ def support_polygon(soles, half_extents) -> np.ndarray:
 def _point(p) -> tuple[float, float]:
     px, py = p.tolist() if type(p) is np.ndarray and p.shape == (2,) else (float(p[0]), float(p[1]))
     if not (math.isfinite(px) and math.isfinite(py)):
-        raise ValueError(f"point p: got ({px!r}, {py!r}) m; must be finite")
+        raise ParameterError(f"point p: got ({px!r}, {py!r}) m; must be finite")
     return px, py
 
 
@@ -282,12 +284,12 @@ def clamp_to_polygon(p, poly, margin: float = 0.0, out: np.ndarray | None = None
         Inward margin (m), finite and >= 0.
     """
     if not (margin >= 0.0 and math.isfinite(margin)):
-        raise ValueError(f"polygon margin margin: got {margin!r} m; must be finite and >= 0")
+        raise ParameterError(f"polygon margin margin: got {margin!r} m; must be finite and >= 0")
     px, py = _point(p)
     vs, edges, _ = _polygon(poly)
     n = len(vs)
     if n == 0:
-        raise ValueError("polygon poly: got 0 vertices; need at least 1")
+        raise ParameterError("polygon poly: got 0 vertices; need at least 1")
     if out is None:
         out = np.empty(2)
     if n >= 3:

@@ -5,13 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ..errors import ParameterError, PostureError
 from .robot import SIDES, Robot
 
 LOCAL = pin.ReferenceFrame.LOCAL
-
-
-class PostureError(ValueError):
-    """No configuration satisfies the requested posture within the joint limits."""
 
 
 def standing_posture(robot: Robot, height: float, seed: np.ndarray | None = None,
@@ -26,7 +23,7 @@ def standing_posture(robot: Robot, height: float, seed: np.ndarray | None = None
     Raises ``PostureError`` naming the height when it cannot be reached.
     """
     if not (np.isfinite(height) and height > 0):
-        raise ValueError(f"height: got {height} m; must be finite and > 0")
+        raise ParameterError(f"height: got {height} m; must be finite and > 0")
     model, data = robot.model, robot.model.createData()
     q = (robot.default_seed() if seed is None else np.array(seed, dtype=float)).copy()
     pin.framesForwardKinematics(model, data, q)
@@ -40,7 +37,7 @@ def standing_posture(robot: Robot, height: float, seed: np.ndarray | None = None
         targets[side] = pin.SE3(R, p)
     if stance_width is not None:
         if not (np.isfinite(stance_width) and stance_width > 0):
-            raise ValueError(f"stance width: got {stance_width} m; must be finite and > 0")
+            raise ParameterError(f"stance width: got {stance_width} m; must be finite and > 0")
         mid = 0.5 * (targets["left"].translation + targets["right"].translation)
         for side, sgn in (("left", 1.0), ("right", -1.0)):
             p = targets[side].translation.copy()
@@ -50,9 +47,7 @@ def standing_posture(robot: Robot, height: float, seed: np.ndarray | None = None
     com_target = np.array([com_xy[0], com_xy[1], floor_z + height])
     R_base = pin.utils.rpyToMatrix(0.0, 0.0, pin.utils.matrixToRpy(data.oMi[1].rotation)[2])
     # joints not on a leg keep the seed
-    from .constraints import leg_joint_indices
-    legs = leg_joint_indices(robot)
-    upper = np.setdiff1d(np.arange(robot.n_joints), np.union1d(legs["left"], legs["right"]))
+    upper = robot.upper_joints
     upper_seed = q[7 + upper].copy()
     lo, hi = robot.lower, robot.upper
     nres = 6 + 6 + 3 + 3 + len(upper)

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import RobotModelError
+
 
 def quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     """Reorder a quaternion from MuJoCo's (w, x, y, z) to pinocchio's (x, y, z, w)."""
@@ -59,19 +61,19 @@ class StateConverter:
         import mujoco
 
         if mj_model.njnt < 1 or mj_model.jnt_type[0] != mujoco.mjtJoint.mjJNT_FREE:
-            raise ValueError("mj_model: the first joint must be a free joint (the floating base)")
+            raise RobotModelError("mj_model: the first joint must be a free joint (the floating base)")
         if pin_model.nq < 7 or pin_model.joints[1].shortname() != "JointModelFreeFlyer":
-            raise ValueError("pin_model: joint 1 must be a free flyer (the floating base)")
+            raise RobotModelError("pin_model: joint 1 must be a free flyer (the floating base)")
         # joint-space index maps: pinocchio joint k (k >= 2) <-> MuJoCo joint by name
         self.joint_names: list[str] = []
         pin_q_idx, mj_q_idx, pin_v_idx, mj_v_idx = [], [], [], []
         for jid in range(2, pin_model.njoints):
             name = pin_model.names[jid]
             if pin_model.nqs[jid] != 1 or pin_model.nvs[jid] != 1:
-                raise ValueError(f"pin_model: joint '{name}' is not a 1-DOF joint; only revolute/prismatic joints are supported below the base")
+                raise RobotModelError(f"pin_model: joint '{name}' is not a 1-DOF joint; only revolute/prismatic joints are supported below the base")
             mj_id = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, name)
             if mj_id < 0:
-                raise ValueError(f"joint '{name}' of the pinocchio model is missing from the MuJoCo model")
+                raise RobotModelError(f"joint '{name}' of the pinocchio model is missing from the MuJoCo model")
             self.joint_names.append(name)
             pin_q_idx.append(pin_model.idx_qs[jid])
             pin_v_idx.append(pin_model.idx_vs[jid])

@@ -1,22 +1,27 @@
-"""Ready-made closed-loop experiments (the CLI and the tests call the same functions)."""
+"""The ready-made scenarios: stand, the paper's jump (Section 4) and step (Section 5) on a
+robot in MuJoCo. The command line, the benchmarks and the tests call the same functions."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from .analysis.metrics import stand_metrics
-from .controller import Controller, Gains
-from .posture import standing_posture
-from .robot import Robot
-from .schemes.base import ContactTasks
-from .schemes.stand import StandScheme
-from .sim.mujoco_sim import Estimator, MujocoSim
-from .sim.runner import Push, RunResult, run
+from ..analysis.metrics import stand_metrics
+from ..model.posture import standing_posture
+from ..model.robot import Robot
+from ..schemes.base import TaskGains
+from ..schemes.jump import JumpScheme
+from ..schemes.stand import StandScheme
+from ..schemes.step import StepScheme
+from ..wbc.controller import Controller
+from ..wbc.gains import Gains
+from .harness import MujocoSim
+from .runner import Push, RunResult, run
+from .sensing import NoisyTruth
 
 
 def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, physics_dt=None,
               push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0, delay=0.0, seed=0,
-              tasks: ContactTasks | None = None, gains: Gains | None = None, plots=True,
+              tasks: TaskGains | None = None, gains: Gains | None = None, plots=True,
               progress=None, viewer_factory=None, config_extra=None) -> RunResult:
     """Stand ``robot`` at ``height`` (m above the floor) for ``duration`` s, optionally pushed.
 
@@ -28,7 +33,7 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
     scheme = StandScheme(height=height, tasks=tasks)
     ctrl = Controller(robot, scheme, dt=dt, gains=gains)
     pushes = [Push(push, push_time, push_dir)] if push > 0 else []
-    estimator = Estimator(dt, base_vel_noise, 0.0, delay, seed)
+    sensing = NoisyTruth(dt, base_vel_noise, 0.0, delay, seed)
     config = {
         "motion": "stand", "robot": robot.name, "robot_source": robot.source, "height": height,
         "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
@@ -39,11 +44,11 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
     }
     plots_fn = None
     if plots:
-        from .analysis.plots import plot_loci
+        from ..analysis.plots import plot_loci
         plots_fn = lambda log, d: plot_loci(log, Path(d) / "loci.png", title="viip stand")  # noqa: E731
     viewer = viewer_factory(sim) if viewer_factory is not None else None
     try:
-        return run(ctrl, sim, duration, out_dir, config, pushes=pushes, estimator=estimator,
+        return run(ctrl, sim, duration, out_dir, config, pushes=pushes, sensing=sensing,
                    metrics_fn=stand_metrics, plots_fn=plots_fn, progress=progress, viewer=viewer)
     finally:
         if viewer is not None:
@@ -78,15 +83,13 @@ class GroundOffset:
 def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, jump_height=0.05,
              landing_depth=None, landing_height=0.22, ground_offset=0.0, duration=None, dt=0.001,
              physics_dt=None, push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0, delay=0.0, seed=0,
-             tasks: ContactTasks | None = None, gains: Gains | None = None, aerial_gains: Gains | None = None,
+             tasks: TaskGains | None = None, gains: Gains | None = None, aerial_gains: Gains | None = None,
              scheme_kwargs=None, plots=True, snapshots=False, video=False, progress=None, viewer_factory=None,
              config_extra=None) -> RunResult:
     """The paper's Section 4 jump: stand at rest at z_lo, stoop, lift off, fly, land, stand.
 
     Writes log.npz, config.json, metrics.json, with ``plots`` loci.png and grf.png, with
     ``snapshots`` snapshots.png (rendered headless), with ``video`` jump.mp4."""
-    from .schemes.jump import JumpScheme
-
     landing_depth = stoop_depth if landing_depth is None else landing_depth
     q0 = standing_posture(robot, liftoff_height)
     sim = MujocoSim(robot, physics_dt=physics_dt)
@@ -97,7 +100,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
     if duration is None:  # stoop + lift-off + flight + 1.5 s to settle
         duration = scheme.stoop_time + 0.6 + 2 * (2 * jump_height / robot.gravity) ** 0.5 + 1.5
     pushes = [Push(push, push_time, push_dir)] if push > 0 else []
-    estimator = Estimator(dt, base_vel_noise, 0.0, delay, seed)
+    sensing = NoisyTruth(dt, base_vel_noise, 0.0, delay, seed)
     offset = GroundOffset(ground_offset)
     config = {
         "motion": "jump", "robot": robot.name, "robot_source": robot.source,
@@ -107,23 +110,23 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
         "push_time": push_time, "push_dir": push_dir, "base_vel_noise": base_vel_noise, "delay": delay,
         "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **(config_extra or {}),
     }
-    from .analysis.metrics import compute_metrics
+    from ..analysis.metrics import compute_metrics
 
     def plots_fn(log, d):
-        from .analysis.plots import plot_loci
+        from ..analysis.plots import plot_loci
         plot_loci(log, Path(d) / "loci.png", title="viip jump")
-        from .analysis.jump import plot_jump_grf
+        from ..analysis.jump import plot_jump_grf
         plot_jump_grf(log, Path(d) / "grf.png")
         if snapshots:
-            from .analysis.snapshots import render_snapshots
+            from ..analysis.snapshots import render_snapshots
             render_snapshots(log, Path(d) / "snapshots.png")
         if video:
-            from .analysis.snapshots import render_video
+            from ..analysis.snapshots import render_video
             render_video(log, Path(d) / "jump.mp4")
 
     viewer = viewer_factory(sim) if viewer_factory is not None else None
     try:
-        res = run(ctrl, sim, duration, out_dir, config, pushes=pushes, estimator=estimator, events=offset,
+        res = run(ctrl, sim, duration, out_dir, config, pushes=pushes, sensing=sensing, events=offset,
                   metrics_fn=compute_metrics, plots_fn=plots_fn if (plots or snapshots or video) else None,
                   progress=progress, viewer=viewer)
     finally:
@@ -134,7 +137,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
 
 
 def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stance=0.10, height=0.20,
-             step_length=0.0, duration=2.0, dt=0.001, physics_dt=None, tasks: ContactTasks | None = None,
+             step_length=0.0, duration=2.0, dt=0.001, physics_dt=None, tasks: TaskGains | None = None,
              gains: Gains | None = None, design_kwargs=None, scheme_kwargs=None, plots=True, snapshots=False,
              video=False, progress=None, viewer_factory=None, config_extra=None) -> RunResult:
     """The paper's Section 5 step on the whole robot: right leg S, left leg K (docs/step.md).
@@ -142,22 +145,20 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
     Stands at rest with the COG ``height`` m above the floor, centred between the feet
     ``stance`` m apart; at ``increment_time`` the kick spring's neutral length is raised by
     ``increment`` m (default 0.012 m, not the paper's 0.02 m: docs/step.md, "hoap1").
-    ``design_kwargs`` pass through to :class:`viip.mviip.StepDesign` (default support law
+    ``design_kwargs`` pass through to :class:`viip.laws.mviip.step_design.StepDesign` (default support law
     ``centripetal+pid``), ``scheme_kwargs`` to :class:`viip.schemes.step.StepScheme`;
     ``gains`` default to kp_leg 60, kd_leg 2.0 (the other motions' kd_leg is 1.0).
 
     Writes log.npz (with ``leg_force``, ``leg_length``, ``leg_ref_length``, N x 2 in the
-    order K, S: the stepper's commanded forces and lengths, added after the run),
+    order K, S: the stepper's commanded forces and lengths, logged every tick),
     config.json (with the stepper's ``events`` and ``design_values``), metrics.json
     (:func:`viip.analysis.step.step_metrics`), with ``plots`` legs.png and loci.png, with
     ``snapshots`` snapshots.png (headless), with ``video`` step.mp4.
     """
     import numpy as np
 
-    from .analysis.step import step_metrics
-    from .log import LOG_FILE, _atomic_write, load_log, validate_arrays, write_json, write_metrics
-    from .mviip import StepDesign
-    from .schemes.step import StepScheme
+    from ..analysis.step import step_metrics
+    from ..laws.mviip.step_design import StepDesign
 
     q0 = standing_posture(robot, height, stance_width=stance)
     sim = MujocoSim(robot, physics_dt=physics_dt)
@@ -176,51 +177,31 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
         "increment_time": design.increment_time, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(),
         **(config_extra or {}),
     }
+
+    def plots_fn(log, out):
+        out = Path(out)
+        if plots:
+            from ..analysis.plots import plot_loci
+            from ..analysis.step import plot_legs
+            plot_legs(log, out / "legs.png", title="viip step (hoap1): MVIIP leg forces and lengths")
+            plot_loci(log, out / "loci.png", title="viip step (hoap1)")
+        if snapshots:  # the step's events (Fig. 10), seen from the front (the step is lateral)
+            from ..analysis.snapshots import render_snapshots
+            from ..analysis.step import step_snapshot_ticks
+            t = np.asarray(log["t"], dtype=float)
+            render_snapshots(log, out / "snapshots.png", camera="front",
+                             times=[float(t[i]) for i in step_snapshot_ticks(log, log.config)],
+                             title="viip step (hoap1), MVIIP: right leg S, left leg K")
+        if video:
+            from ..analysis.snapshots import render_video
+            render_video(log, out / "step.mp4", camera="front")
+
     viewer = viewer_factory(sim) if viewer_factory is not None else None
     try:
-        res = run(ctrl, sim, duration, out_dir, config, metrics_fn=None, plots_fn=None, progress=progress,
-                  viewer=viewer)
+        res = run(ctrl, sim, duration, out_dir, config, metrics_fn=step_metrics,
+                  plots_fn=plots_fn if (plots or snapshots or video) else None, progress=progress, viewer=viewer)
     finally:
         if viewer is not None:
             viewer.close()
     res.scheme = scheme
-    # post-processing: the leg quantities (kept by the scheme) into log.npz, the stepper's
-    # events and designs into config.json, then the step metrics and the pictures
-    out = Path(out_dir)
-    path = out / LOG_FILE
-    with np.load(path) as z:
-        arrays = {k: z[k] for k in z.files}
-    n = int(arrays["t"].shape[0])
-    legs = scheme.leg_arrays(n)
-    if legs["leg_force"].shape[0] == n:
-        arrays.update(legs)
-        validate_arrays(arrays, where="run_step")
-        _atomic_write(path, lambda f: np.savez_compressed(f, **arrays), binary=True)
-    sp = scheme.stepper
-    config = {**load_log(out).config, "events": dict(sp.events), "design_values": dict(sp.design_values)}
-    write_json(out / "config.json", config)
-    log = load_log(out)
-    metrics = step_metrics(log, config) if n > 0 else {}
-    for k in ("wall_time_s", "realtime_factor"):
-        metrics[k] = res.metrics.get(k)
-    write_metrics(out, metrics, status=res.status, reason=res.reason)
-    res.metrics = metrics
-    if n > 1 and (plots or snapshots or video):
-        log = load_log(out)
-        if plots:
-            from .analysis.plots import plot_loci
-            from .analysis.step import plot_legs
-            if "leg_force" in log:
-                plot_legs(log, out / "legs.png", title="viip step (hoap1): MVIIP leg forces and lengths")
-            plot_loci(log, out / "loci.png", title="viip step (hoap1)")
-        if snapshots:  # the step's events (Fig. 10), seen from the front (the step is lateral)
-            from .analysis.snapshots import render_snapshots
-            from .analysis.step import snapshot_ticks
-            t = np.asarray(log["t"], dtype=float)
-            render_snapshots(log, out / "snapshots.png", camera="front",
-                             times=[float(t[i]) for i in snapshot_ticks(log, config)],
-                             title="viip step (hoap1), MVIIP: right leg S, left leg K")
-        if video:
-            from .analysis.snapshots import render_video
-            render_video(log, out / "step.mp4", camera="front")
     return res

@@ -1,14 +1,19 @@
-"""The compiled tick core (``viip._core``, src/viip/_core.cpp) and when it is used.
+"""The compiled twin of the tick (``viip.core._core``, ``src/viip/core/_core.cpp``) and
+when it is used.
 
-The core computes what the Python reference path computes, on the same numpy buffers:
-the state update (``RobotState``), the contact and aerial blocks (``Scheme``), the damped
-resolution of one active set (``ConstraintStack``) and the end of the tick
-(``Controller``). It is built at install time (setup.py) and optional: without it, or
-with ``VIIP_NO_CORE=1`` in the environment, every object runs its Python path.
-``tests/test_core.py`` checks the two paths against each other.
+The Python path is the reference: every law and block is written there first,
+equation by equation. The core computes the same on the same numpy buffers -- the state
+update (``RobotState``), the compiled blocks (``viip.wbc.blocks``: each names its twin's
+writer, ``Block.twin``), the horizontal law's common case (``HorizontalLaw``), the damped
+solve (``damped_solve``) and the end of the tick (``Controller``) -- and is told at bind
+time, from Python, everything the two must agree on: the joint types (pinocchio's own
+names), the block table (writer, rows, target buffers), the plan's buffers and the
+constants. ``tests/test_core.py`` holds the two paths equal.
 
-Pass ``core=False`` to ``Controller``, ``RobotState`` or ``ConstraintStack`` to force the
-Python path for one object (``core=None``, the default, means "if available").
+The core is built at install time (setup.py) and optional: without it, or with
+``VIIP_NO_CORE=1`` in the environment, every object runs its Python path. Pass
+``core=False`` to ``Controller`` or ``RobotState`` to force the Python path for one
+object (``core=None``, the default, means "if available").
 """
 
 from __future__ import annotations
@@ -16,6 +21,8 @@ from __future__ import annotations
 import os
 
 import numpy as np
+
+from ..laws.constants import G, MIN_PENDULUM_HEIGHT
 
 try:
     from . import _core
@@ -27,20 +34,18 @@ except ImportError as exc:  # not built (no compiler, or a source checkout witho
 DISABLED = os.environ.get("VIIP_NO_CORE", "") not in ("", "0")
 AVAILABLE = _core is not None and not DISABLED
 
-#: pinocchio joint types the core rebuilds, by shortname -> the core's joint kind
-JOINT_KINDS = {
-    "JointModelFreeFlyer": 0, "JointModelRX": 1, "JointModelRY": 2, "JointModelRZ": 3,
-    "JointModelRevoluteUnaligned": 4, "JointModelPX": 5, "JointModelPY": 6, "JointModelPZ": 7,
-}
+#: the pinocchio joint types the core rebuilds (its own list), and its block writers
+JOINT_TYPES: tuple[str, ...] = tuple(_core.joint_types()) if _core is not None else ()
+WRITERS: tuple[str, ...] = tuple(_core.writers()) if _core is not None else ()
 
 
 def status() -> str:
     """One line for reports: which path the tick takes and why."""
     if AVAILABLE:
-        return "compiled core (viip._core)"
+        return "compiled core (viip.core._core)"
     if DISABLED:
         return "Python path (VIIP_NO_CORE is set)"
-    return f"Python path (viip._core not built: {IMPORT_ERROR})"
+    return f"Python path (viip.core._core not built: {IMPORT_ERROR})"
 
 
 def wanted(core: bool | None) -> bool:
@@ -58,15 +63,15 @@ def joint_spec(model) -> list | None:
     spec = []
     for j in range(1, model.njoints):
         jm = model.joints[j]
-        kind = JOINT_KINDS.get(jm.shortname())
-        if kind is None:
+        kind = jm.shortname()
+        if kind not in JOINT_TYPES:
             return None
-        axis = np.asarray(jm.extract().axis, dtype=float) if kind == 4 else np.zeros(3)
+        axis = np.asarray(jm.extract().axis, dtype=float) if kind == "JointModelRevoluteUnaligned" else np.zeros(3)
         inertia = model.inertias[j]
         spec.append((kind, int(model.parents[j]), np.asarray(model.jointPlacements[j].homogeneous, dtype=float),
                      axis, float(inertia.mass), np.asarray(inertia.lever, dtype=float),
                      np.asarray(inertia.inertia, dtype=float)))
-    if not spec or spec[0][0] != 0:
+    if not spec or spec[0][0] != "JointModelFreeFlyer":
         return None
     return spec
 
@@ -82,7 +87,7 @@ def make_core(robot, contact_threshold: float):
         f = model.frames[fid]
         frames.append((int(f.parentJoint), np.asarray(f.placement.homogeneous, dtype=float)))
     return _core.Core(spec, np.asarray(model.gravity.linear, dtype=float), frames, float(robot.mass),
-                      float(contact_threshold))
+                      float(contact_threshold), {"g": G, "min_pendulum_height": MIN_PENDULUM_HEIGHT})
 
 
 def make_solver(M, rows, scale, Ah, y, inv_sqrt_w, inv_sqrt_e, block_ids, block_sizes, n: int, inv_k: float):

@@ -19,7 +19,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-ROBOTS_DIR = Path(__file__).parent / "robots"
+from ..errors import ParameterError, RobotModelError
+from .kinematics import cog_coefficients, cog_jacobian_support
+
+ROBOTS_DIR = Path(__file__).resolve().parents[1] / "robots"
 
 #: Bundled robots: name -> (MJCF file, foot frames {side: sole frame name}).
 BUNDLED = {
@@ -28,25 +31,6 @@ BUNDLED = {
 }
 
 SIDES = ("left", "right")
-
-
-class RobotModelError(ValueError):
-    """A robot description that cannot be used (does not parse, lacks a free root, feet...)."""
-
-
-def skew(a: np.ndarray) -> np.ndarray:
-    """The outer-product (cross-product) matrix [a x] of a 3-vector: skew(a) @ b = a x b."""
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-
-
-def _skew_into(a: np.ndarray, out: np.ndarray) -> np.ndarray:
-    out[0, 1] = -a[2]
-    out[0, 2] = a[1]
-    out[1, 0] = a[2]
-    out[1, 2] = -a[0]
-    out[2, 0] = -a[1]
-    out[2, 1] = a[0]
-    return out
 
 
 class Robot:
@@ -123,8 +107,13 @@ class Robot:
         self.velocity_limit = vl
         self.sole_half_extents = None if sole_half_extents is None else np.asarray(sole_half_extents, float)
         self.gravity = float(np.linalg.norm(model.gravity.linear))
-        # scratch for cog_jacobian
-        self._S = np.zeros((3, 3))
+        # joint groups: the chain from the base to each sole, the rest (upper body)
+        self.leg_joints = {side: self._chain(self.foot_frame_ids[side]) for side in SIDES}
+        legs = np.union1d(self.leg_joints["left"], self.leg_joints["right"])
+        self.upper_joints = np.setdiff1d(np.arange(self.n_joints), legs)
+        #: the last two joints of each leg (ankle pitch and roll on a typical biped)
+        self.ankle_joints = np.array([self.leg_joints[s][-2:] for s in SIDES]).ravel()
+        self._C = cog_coefficients()  # scratch of cog_jacobian
 
     # -- construction ------------------------------------------------------------------
     @classmethod
@@ -212,21 +201,30 @@ class Robot:
             pin.updateFramePlacements(model, data)
         fid = self.foot_frame_ids[support]
         JF = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        r = data.com[0] - data.oMf[fid].translation  # R_0 (0p_G - 0p_F)
-        # Eq. (42): R0 0J_G - R0 0J_F + [r x] R0 0J_wF  (joint columns only)
-        return data.Jcom[:, 6:] - JF[:3, 6:] + _skew_into(r, self._S) @ JF[3:, 6:]
+        out = np.empty((3, self.n_joints))
+        return cog_jacobian_support(data.Jcom[:, 6:], JF[:, 6:], data.com[0], data.oMf[fid].translation, self._C, out)
 
     # -- helpers -------------------------------------------------------------------------
+    def _chain(self, frame_id) -> np.ndarray:
+        """Joint indices (0-based, in joint order) on the chain from the base to a frame."""
+        model = self.model
+        jid = model.frames[frame_id].parentJoint
+        idx = []
+        while jid > 1:
+            idx.append(model.idx_vs[jid] - 6)
+            jid = model.parents[jid]
+        return np.array(sorted(idx), dtype=int)
+
     def _check_side(self, side):
         if side not in self.foot_frame_ids:
-            raise ValueError(f"support: got {side!r}; must be 'left' or 'right'")
+            raise ParameterError(f"support: got {side!r}; must be 'left' or 'right'")
 
     def _check_q(self, q):
         q = np.asarray(q, dtype=float)
         if q.shape != (self.nq,):
-            raise ValueError(f"q: got shape {q.shape}; must be ({self.nq},) (pinocchio configuration)")
+            raise ParameterError(f"q: got shape {q.shape}; must be ({self.nq},) (pinocchio configuration)")
         if not np.all(np.isfinite(q)):
-            raise ValueError("q: contains NaN or infinite values; must be finite")
+            raise ParameterError("q: contains NaN or infinite values; must be finite")
         return q
 
     def __repr__(self):

@@ -2,7 +2,7 @@
 
 A mass ``m`` concentrated at the COG on two weightless telescopic legs with point feet
 (assumptions 1-4), in the frontal plane (world y-z; x = 0 throughout). Each leg pushes
-along the line foot -> COG with the force :class:`viip.mviip.MviipStepper` commands; a foot
+along the line foot -> COG with the force :class:`viip.laws.mviip.stepper.MviipStepper` commands; a foot
 on the floor cannot pull (a negative command exerts 0 and the foot counts as out of
 contact); a foot in the air is placed where the stepper says (assumption 4).
 
@@ -29,16 +29,21 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
+import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from viip import __version__
-from viip.log import RunLog, schema_fields, write_json, write_metrics
-from viip.mviip import KICK, PHASES, SWING, MviipStepper, StepDesign
-from viip.pendulum import G, _positive
+from ..errors import ParameterError
+from ..laws.checks import positive
+from ..laws.constants import G
+from ..laws.mviip.step_design import StepDesign
+from ..laws.mviip.stepper import KICK, STEP_PHASES, SWING, MviipStepper
+from ..log import RunLog, schema_fields
+from ..schemes.step import StepScheme
+from .runner import save_run
 
 #: default mass (kg): HOAP-1
 MASS = 6.0
@@ -47,12 +52,8 @@ POINT_FOOT_HALF = 1e-3
 #: bisection: stop when the bracket is below this (s)
 EVENT_TOL_S = 1e-9
 
-#: extra per-tick fields of a step log: (K, S) pairs
-STEP_FIELDS = {
-    "leg_force": ((2,), np.float64),
-    "leg_length": ((2,), np.float64),
-    "leg_ref_length": ((2,), np.float64),
-}
+#: extra per-tick fields of a step log: (K, S) pairs, as the whole-body step logs them
+STEP_FIELDS = {name: (tuple(shape), np.float64) for name, shape in StepScheme.log_fields.items()}
 
 
 @dataclass
@@ -67,7 +68,6 @@ class PointMassResult:
     events: dict[str, float | None]
     design_values: dict[str, float | None]
     run_dir: Path | None = None
-    files: dict[str, Path] = field(default_factory=dict)
 
 
 @dataclass
@@ -121,18 +121,18 @@ def simulate_pointmass_step(
     """
     zoh = bool(hold)
     design = design if design is not None else StepDesign()
-    stance = _positive("stance", stance, "m")
-    height = _positive("height", height, "m")
-    mass = _positive("mass", mass, "kg")
-    g = _positive("gravity g", g, "m/s^2")
-    duration = _positive("duration", duration, "s")
-    dt = _positive("dt", dt, "s")
+    stance = positive("stance", stance, "m")
+    height = positive("height", height, "m")
+    mass = positive("mass", mass, "kg")
+    g = positive("gravity g", g, "m/s^2")
+    duration = positive("duration", duration, "s")
+    dt = positive("dt", dt, "s")
     if not dt <= 1e-3:
-        raise ValueError(f"dt: got {dt!r} s; must be <= 1e-3 s (RK4 at 0.1-0.5 ms is the intended range)")
+        raise ParameterError(f"dt: got {dt!r} s; must be <= 1e-3 s (RK4 at 0.1-0.5 ms is the intended range)")
     if support not in ("right", "left"):
-        raise ValueError(f"support: got {support!r}; must be 'right' or 'left'")
+        raise ParameterError(f"support: got {support!r}; must be 'right' or 'left'")
     if design.increment_time >= duration:
-        raise ValueError(
+        raise ParameterError(
             f"increment_time: got {design.increment_time!r} s; must be < duration = {duration!r} s"
         )
     sgn = -1.0 if support == "right" else 1.0  # y of the S foot is sgn * stance / 2
@@ -271,7 +271,7 @@ def simulate_pointmass_step(
         t = round(t / dt) * dt if abs(t - round(t / dt) * dt) < 1e-9 else t
 
     extra = {
-        "phase_names": np.array(PHASES),
+        "phase_names": np.array(STEP_PHASES),
         "sole_half_extents": np.array([POINT_FOOT_HALF, POINT_FOOT_HALF]),
         "mass": float(mass),
         "g": float(g),
@@ -301,16 +301,18 @@ def run_pointmass_step(
 
     ``increment`` (m) raises the neutral length of leg ``increment_leg`` ("K", default,
     or "S", the paper's literal text) at ``increment_time`` (0.1 s); ``h`` (m) is the
-    design-I rise (default: the middle of :func:`viip.mviip.kick_rise_window`), ``k``
-    (N/m) overrides Eq. (30). Other :class:`viip.mviip.StepDesign` fields pass through
+    design-I rise (default: the middle of :func:`viip.laws.mviip.stance.kick_rise_window`), ``k``
+    (N/m) overrides Eq. (30). Other :class:`viip.laws.mviip.step_design.StepDesign` fields pass through
     ``design_kw`` (e.g. ``support_law="pid"``). With ``out_dir`` None nothing is written.
     Returns a :class:`PointMassResult` (``status`` "ok", "fell" or "diverged").
     """
-    from viip.analysis.step import step_metrics
+    from ..analysis.step import step_metrics
 
     design = StepDesign(increment=increment, increment_leg=_leg_name(increment_leg), h=h, k_kick=k, **design_kw)
+    t0 = time.perf_counter()
     sim = simulate_pointmass_step(
         design, stance=stance, height=height, mass=mass, g=g, duration=duration, dt=dt, support=support, hold=hold)
+    wall = time.perf_counter() - t0
     st, status, reason = sim.stepper, sim.status, sim.reason
     config = {
         "motion": "step",
@@ -330,29 +332,27 @@ def run_pointmass_step(
         "design_values": dict(st.design_values),
         "events": dict(st.events),
     }
-    config["viip_version"] = __version__
     log_c = sim.to_log(config)
-    metrics = step_metrics(log_c, config)
-    res = PointMassResult(status, reason, metrics, config, log_c, dict(st.events), dict(st.design_values))
     if out_dir is None:
-        return res
-    run_dir = Path(out_dir)
-    res.run_dir = run_dir
-    res.files["log"] = sim.runlog.save(run_dir, extra=sim.extra)
-    res.files["config"] = write_json(run_dir / "config.json", config)
-    res.files["metrics"] = write_metrics(run_dir, metrics, status=status, reason=reason)
-    if plots:
-        from viip.analysis.plots import plot_loci
-        from viip.analysis.step import plot_legs, plot_pointmass_snapshots
+        metrics = step_metrics(log_c, config)
+        return PointMassResult(status, reason, metrics, config, log_c, dict(st.events), dict(st.design_values))
 
-        res.files["legs"] = plot_legs(log_c, run_dir / "legs.png")
-        res.files["loci"] = plot_loci(log_c, run_dir / "loci.png", title="MVIIP step (point mass): CoG / ZMP loci")
-        res.files["snapshots"] = plot_pointmass_snapshots(log_c, run_dir / "snapshots.png")
-    return res
+    def plots_fn(log, d):
+        from ..analysis.plots import plot_loci
+        from ..analysis.step import plot_legs, plot_pointmass_snapshots
+
+        plot_legs(log, Path(d) / "legs.png")
+        plot_loci(log, Path(d) / "loci.png", title="MVIIP step (point mass): CoG / ZMP loci")
+        plot_pointmass_snapshots(log, Path(d) / "snapshots.png")
+
+    run = save_run(out_dir, sim.runlog, sim.extra, config, status, reason, wall, dt, metrics_fn=step_metrics,
+                   plots_fn=plots_fn if plots else None)
+    return PointMassResult(status, reason, run.metrics, config, log_c, dict(st.events), dict(st.design_values),
+                           run_dir=Path(out_dir))
 
 
 def _leg_name(leg: str) -> str:
     """Normalise the increment leg name ("K"/"k"/"S"/"s")."""
     if not isinstance(leg, str) or leg.upper() not in ("K", "S"):
-        raise ValueError(f"increment_leg: got {leg!r}; must be 'K' (kicking leg) or 'S' (supporting leg)")
+        raise ParameterError(f"increment_leg: got {leg!r}; must be 'K' (kicking leg) or 'S' (supporting leg)")
     return leg.upper()

@@ -15,14 +15,14 @@ clipped to the actuator force range (the joint torque limit).
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import mujoco
 import numpy as np
 
-from ..conventions import StateConverter
+from ..errors import ParameterError, SimError
 from ..interface import Command, Measurement
-from ..robot import SIDES, Robot
+from ..model.conventions import StateConverter
+from ..model.robot import SIDES, Robot
 
 #: MuJoCo's force/torque sensor reports the force the parent exerts on the child (the leg on
 #: the foot); the Measurement convention is the reverse (ground reaction seen at the sensor),
@@ -42,37 +42,6 @@ def _as_slice(ids: np.ndarray):
     return ids
 
 
-class SimError(ValueError):
-    """The simulator cannot be set up for this robot (missing geoms, sensors, actuators)."""
-
-
-class Estimator:
-    """Turns the true state into what the robot measures: ideal by default, optional
-    Gaussian noise on the base velocity / joint velocity and a pure delay."""
-
-    def __init__(self, dt: float, base_vel_noise: float = 0.0, joint_vel_noise: float = 0.0,
-                 delay: float = 0.0, seed: int = 0):
-        for name, val in (("base velocity noise", base_vel_noise), ("joint velocity noise", joint_vel_noise),
-                          ("sensing delay", delay)):
-            if not (np.isfinite(val) and val >= 0):
-                raise ValueError(f"{name}: got {val}; must be finite and >= 0")
-        self.base_vel_noise = float(base_vel_noise)
-        self.joint_vel_noise = float(joint_vel_noise)
-        self.delay_ticks = int(round(delay / dt))
-        self.rng = np.random.default_rng(seed)
-        self._buf: deque = deque(maxlen=self.delay_ticks + 1)
-
-    def __call__(self, m: Measurement) -> Measurement:
-        if self.base_vel_noise > 0:
-            m.base_linvel = m.base_linvel + self.rng.normal(0.0, self.base_vel_noise, 3)
-        if self.joint_vel_noise > 0:
-            m.v_joints = m.v_joints + self.rng.normal(0.0, self.joint_vel_noise, m.v_joints.shape)
-        if self.delay_ticks == 0:
-            return m
-        self._buf.append(m)
-        return self._buf[0]
-
-
 class MujocoSim:
     """A robot (``Robot`` built from an MJCF) in MuJoCo with a movable floor.
 
@@ -89,7 +58,7 @@ class MujocoSim:
         self.model = mujoco.MjModel.from_xml_path(str(robot.mjcf_path))
         if physics_dt is not None:
             if not (np.isfinite(physics_dt) and 0 < physics_dt <= 0.001):
-                raise ValueError(f"physics timestep: got {physics_dt} s; must be in (0, 0.001] s")
+                raise ParameterError(f"physics timestep: got {physics_dt} s; must be in (0, 0.001] s")
             self.model.opt.timestep = physics_dt
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -195,7 +164,8 @@ class MujocoSim:
 
     # -- sensing -------------------------------------------------------------------------------
     def measure(self) -> Measurement:
-        """What the robot's sensors read now (ideal estimator; see ``Estimator`` for noise).
+        """What the robot's sensors read now (the base from the simulator's truth; see
+        ``viip.sim.sensing.NoisyTruth`` for noise and delay).
 
         Every array of the Measurement is its own (an estimator may keep old ones): the base
         and joint entries are views of one fresh gather per MuJoCo array (qpos, qvel,

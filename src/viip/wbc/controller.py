@@ -1,0 +1,239 @@
+"""The contact-phase invariant whole-body controller (Sugihara & Nakamura, Section 3, Fig. 4).
+
+One tick, one direction:
+
+    Measurement -> RobotState (one kinematics pass)
+                -> scheme.step(state) -> TickPlan: the phase machine and the VIIP / ZMP /
+                   MVIIP laws decide the active blocks, their targets, the gains and the
+                   desired ground wrench; the scheme never touches the controller
+                -> the plan applied: gains, weights, active set, each active block writes
+                   its rows (Eq. (20), (24), (39)-(42))
+                -> damped_solve: weighted minimum norm, singularity-robust (Eq. (22)-(23))
+                -> theta_ref integrates theta_dot_ref (inside joint limits), feed-forward
+                   torque realizing the desired ground force, PD gains
+                -> Command
+
+The controller's structure never changes with the phase; only the active set of blocks,
+the impedance and the gains do.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..interface import Command, Measurement
+from ..model.robot import Robot
+from ..state import RobotState
+from .blocks import default_blocks
+from .gains import Gains
+from .plan import TickPlan
+from .solve import DEFAULT_DAMPING_FLOOR, DEFAULT_DAMPING_GAIN, damped_solve
+from .stack import ConstraintStack
+
+_clip = np._core.umath.clip if hasattr(np, "_core") and hasattr(np._core.umath, "clip") else np.clip
+_add, _multiply, _subtract, _matmul = np.add, np.multiply, np.subtract, np.matmul
+
+
+class _SetWriters:
+    """How one active set's blocks are written: a handle of the compiled ones, the rest in Python."""
+
+    __slots__ = ("native", "python")
+
+    def __init__(self, native, python):
+        self.native = native      # handle of core.block_set, or None
+        self.python = python      # [(block, J view, v view)]
+
+
+class Controller:
+    """Whole-body controller driven by a motion scheme.
+
+    Parameters
+    ----------
+    robot : Robot
+    scheme : a motion scheme (``viip.schemes``): ``phase_names``, ``reset(state, plan, dt)``,
+        ``step(state) -> TickPlan``
+    dt : float
+        Control period, s (default 1 ms).
+    gains : Gains
+        The joint PD gains the plan starts with (default :class:`Gains`).
+    core : bool or None
+        The compiled core (True), the Python path (False), or the core if available.
+    blocks : list of Block, optional
+        The block table (default :func:`viip.wbc.blocks.default_blocks`).
+    """
+
+    def __init__(self, robot: Robot, scheme, dt: float = 0.001, gains: Gains | None = None,
+                 core: bool | None = None, blocks=None):
+        if not (math.isfinite(dt) and dt > 0):
+            raise ParameterError(f"control period dt: got {dt}; must be finite and > 0 s")
+        self.robot = robot
+        self.dt = float(dt)
+        self.gains = gains or Gains()
+        self.scheme = scheme
+        n = self.n = robot.n_joints
+        self.state = RobotState(robot, core=core)
+        #: the compiled core (viip.core) when it serves this robot, else None (Python path)
+        self.core = self.state.core
+        # the command (preallocated)
+        self.theta_ref = np.zeros(n)
+        self.theta_dot_ref = np.zeros(n)
+        self.tau_ff = np.zeros(n)
+        self.kp = np.zeros(n)
+        self.kd = np.zeros(n)
+        self.command = Command(self.theta_ref, self.theta_dot_ref, self.tau_ff, self.kp, self.kd)
+        self.blocks = list(blocks) if blocks is not None else default_blocks(robot, self.theta_ref)
+        self.stack = ConstraintStack(n, {b.name: b.rows for b in self.blocks}, joint_weights=np.ones(n))
+        for b in self.blocks:
+            b.init_rows(self.stack.J(b.name))
+            if b.weight != 1.0:
+                self.stack.set_task_weight(b.name, float(b.weight))
+        self.plan = TickPlan(self.blocks, self.gains)
+        self.damping_floor = DEFAULT_DAMPING_FLOOR
+        self.damping_gain = DEFAULT_DAMPING_GAIN
+        self.tick_count = 0
+        #: the last solve (viip.wbc.solve.Workspace: damping, residuals), None before the first
+        self.solution = None
+        self._w6 = np.zeros(6)     # one sole's wrench, then both soles' (feed-forward)
+        self._w12 = np.zeros(12)
+        self._jtw = np.zeros(n)    # J^T w
+        self._dtheta = np.zeros(n)
+        self._lo = np.array(robot.lower, dtype=float)
+        self._hi = np.array(robot.upper, dtype=float)
+        self._vlim = np.where(np.isfinite(robot.velocity_limit), robot.velocity_limit, 1e3).astype(float)
+        self._neg_vlim = -self._vlim
+        self._gains_applied = None
+        self._weights_applied = -1
+        self._writers: dict[tuple, _SetWriters] = {}
+        self._twin_ids: dict[str, int] = {}
+        if self.core is not None:
+            self._bind_core()
+
+    def _bind_core(self):
+        """Tell the compiled core the stack, the plan's buffers, the command and every block
+        that has a compiled twin (its writer, rows and target buffers)."""
+        from .. import core as core_mod
+        core, S, plan = self.core, self.stack, self.plan
+        core.bind_stack(S.rows_array)
+        core.bind_plan({"support": plan.support, "ff_soles": plan.ff_soles, "force_ref": plan.force_ref,
+                        "zmp_ref": plan.zmp_ref})
+        core.bind_command({"theta_ref": self.theta_ref, "theta_dot_ref": self.theta_dot_ref, "tau_ff": self.tau_ff,
+                           "lower": self._lo, "upper": self._hi, "vlim": self._vlim})
+        for b in self.blocks:
+            if b.twin is not None and b.twin in core_mod.WRITERS:
+                self._twin_ids[b.name] = core.bind_block(b.twin, S.first_row(b.name), b.rows,
+                                                         b.twin_buffers(plan.targets[b.name], plan))
+
+    # -- set-up ----------------------------------------------------------------------------
+    def reset(self, m: Measurement):
+        """Start from the measured state: theta_ref = measured joints; the scheme resets."""
+        st = self.state.update(m)
+        self.theta_ref[:] = m.q_joints
+        self.theta_dot_ref[:] = 0.0
+        self.tick_count = 0
+        self.plan.gains = self.gains
+        self.scheme.reset(st, self.plan, self.dt)
+        self._apply_settings(self.plan)
+
+    def _apply_settings(self, plan: TickPlan):
+        """Gains and weights, when the plan changed them."""
+        if plan.gains is not self._gains_applied:
+            plan.gains.fill(self.robot, self.kp, self.kd)
+            self._gains_applied = plan.gains
+        if plan.weights_version != self._weights_applied:
+            for name, w in plan.weights.items():
+                self.stack.set_task_weight(name, w)
+            self._weights_applied = plan.weights_version
+
+    def _set_writers(self, active: tuple) -> _SetWriters:
+        w = self._writers.get(active)
+        if w is None:
+            S = self.stack
+            names = S.set_active(active).names
+            by_name = {b.name: b for b in self.blocks}
+            native_ids = [self._twin_ids[nm] for nm in names if nm in self._twin_ids]
+            python = [(by_name[nm], S.J(nm), S.v(nm)) for nm in names if nm not in self._twin_ids]
+            handle = self.core.block_set(native_ids) if (self.core is not None and native_ids) else None
+            w = self._writers[active] = _SetWriters(handle, python)
+        return w
+
+    # -- the tick --------------------------------------------------------------------------
+    def tick(self, m: Measurement) -> Command:
+        """Measurement in, joint command out (docs/controller-interface.md)."""
+        st = self.state.update(m)
+        plan = self.scheme.step(st)
+        if plan.gains is not self._gains_applied or plan.weights_version != self._weights_applied:
+            self._apply_settings(plan)
+        active = plan.active
+        self.stack.set_active(active)
+        w = self._set_writers(active)
+        if w.native is not None:
+            self.core.write_blocks(w.native)
+        for block, J, v in w.python:
+            block.write(st, plan, J, v)
+        self.solution = damped_solve(self.stack, self.theta_dot_ref, damping_floor=self.damping_floor,
+                                     damping_gain=self.damping_gain, core=self.core is not None)
+        if self.core is not None:  # the same steps as below, compiled
+            self.core.finish(self.dt)
+            self.tick_count += 1
+            return self.command
+        qd = self.theta_dot_ref
+        _clip(qd, self._neg_vlim, self._vlim, out=qd)
+        theta = self.theta_ref
+        _add(theta, _multiply(qd, self.dt, out=self._dtheta), out=theta)
+        _clip(theta, self._lo, self._hi, out=theta)
+        self._feedforward(st, plan)
+        self.tick_count += 1
+        return self.command
+
+    @property
+    def residual_array(self) -> np.ndarray:
+        """(n_blocks,) ‖J_i θ̇ − v_i‖ of the last solve in block order, NaN where inactive."""
+        if self.solution is None:
+            return np.full(len(self.stack.block_names), np.nan)
+        return self.solution.residual_array()
+
+    def _feedforward(self, st: RobotState, plan: TickPlan):
+        """tau_ff = g(q) - sum_i J_i^T F_i: the plan's ground force at its ZMP, split between
+        the soles it names. The soles' wrenches (force, moment about the sole centre; world
+        axes) are written into one 12-vector, so both feet cost one product with ``Jj_feet``."""
+        tau = self.tau_ff
+        left, right = plan.ff_soles.tolist()
+        if not (left or right):  # in the air every body falls alike: no joint torque holds gravity
+            tau.fill(0.0)
+            return
+        fx, fy, fz = plan.force_ref.tolist()
+        zx, zy = plan.zmp_ref.tolist()
+        has_zmp = math.isfinite(zx)
+        w = self._w12
+        if left != right:
+            side = "left" if left else "right"
+            px, py, _ = st.foot_pos[side].tolist()
+            cx, cy = (zx - px, zy - py) if has_zmp else (0.0, 0.0)
+            w6 = self._w6
+            w6[:] = _wrench_at(fx, fy, fz, cx, cy)
+            _matmul(w6, st.Jj_foot[side], out=self._jtw)
+            _subtract(st.gravity_torque, self._jtw, out=tau)
+            return
+        plx, ply, _ = st.foot_pos["left"].tolist()
+        prx, pry, _ = st.foot_pos["right"].tolist()
+        dx, dy = prx - plx, pry - ply
+        L2 = dx * dx + dy * dy
+        if L2 < 1e-12 or not has_zmp:
+            s = 0.5
+        else:  # where the ZMP lies between the soles, in [0, 1]
+            s = min(max(((zx - plx) * dx + (zy - ply) * dy) / L2, 0.0), 1.0)
+        cx, cy = (zx - (plx + s * dx), zy - (ply + s * dy)) if has_zmp else (0.0, 0.0)
+        sl, sr = 1.0 - s, s
+        w[:6] = _wrench_at(fx * sl, fy * sl, fz * sl, cx, cy)
+        w[6:] = _wrench_at(fx * sr, fy * sr, fz * sr, cx, cy)
+        _matmul(w, st.Jj_feet, out=self._jtw)
+        _subtract(st.gravity_torque, self._jtw, out=tau)
+
+
+def _wrench_at(fx, fy, fz, ox, oy):
+    """Wrench (force, moment about the sole centre) of force f applied at sole centre +
+    (ox, oy, 0), as a 6-tuple of floats."""
+    return (fx, fy, fz, oy * fz, -ox * fz, ox * fy - oy * fx)
