@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from viip.analysis import jump as J
+from viip.analysis import jump_plots as JP
 from viip.analysis.metrics import compute_metrics
 from viip.log import RunLog, schema_fields
 
@@ -387,9 +388,9 @@ def test_model_grf_curves(jump):
 
 def test_plot_jump_grf(jump, tmp_path):
     log, _ = jump
-    p = J.plot_jump_grf(log, tmp_path / "grf.png")
+    p = JP.plot_jump_grf(log, tmp_path / "grf.png")
     assert p.is_file() and p.stat().st_size > 10_000
     # a log that never took off still plots
     jp = Jump()
     log2, _ = make(t_end=jp.T2 - 0.01)
-    assert J.plot_jump_grf(log2, tmp_path / "grf2.png").is_file()
+    assert JP.plot_jump_grf(log2, tmp_path / "grf2.png").is_file()

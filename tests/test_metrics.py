@@ -3,86 +3,14 @@
 from __future__ import annotations
 
 import math
-import sys
-import types
 
 import numpy as np
 import pytest
 
 from viip.log import RunLog, load_log, schema_fields, write_metrics
-from viip.analysis import metrics as M
-
-# --------------------------------------------------------------------------------------
-# viip.support is written elsewhere; until it exists, the tests run on a tiny stand-in
-# with the same API (only installed for the duration of each test).
-# --------------------------------------------------------------------------------------
-_SUPPORT_API = ("sole_corners", "convex_hull", "support_polygon", "signed_margin", "clamp_to_polygon")
-
-
-def _fallback_support() -> types.ModuleType:
-    mod = types.ModuleType("viip.support")
-
-    def sole_corners(center_xy, yaw, half_extents):
-        a, b = half_extents
-        c, s = math.cos(yaw), math.sin(yaw)
-        local = np.array([[a, b], [-a, b], [-a, -b], [a, -b]])
-        return np.asarray(center_xy, float)[:2] + local @ np.array([[c, s], [-s, c]])
-
-    def convex_hull(points):
-        pts = sorted(map(tuple, np.asarray(points, float)))
-        if len(pts) <= 2:
-            return np.array(pts)
-
-        def cross(o, a, b):
-            return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-        lower, upper = [], []
-        for p in pts:
-            while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-                lower.pop()
-            lower.append(p)
-        for p in reversed(pts):
-            while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-                upper.pop()
-            upper.append(p)
-        return np.array(lower[:-1] + upper[:-1])
-
-    def support_polygon(soles, half_extents):
-        return convex_hull(np.vstack([sole_corners(c, y, half_extents) for c, y in soles]))
-
-    def signed_margin(p, poly):
-        p = np.asarray(p, float)
-        d, inside = np.inf, True
-        for k in range(len(poly)):
-            a, b = poly[k], poly[(k + 1) % len(poly)]
-            e = b - a
-            if e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0]) < 0:
-                inside = False
-            s = np.clip(np.dot(p - a, e) / np.dot(e, e), 0, 1)
-            d = min(d, float(np.linalg.norm(p - (a + s * e))))
-        return d if inside else -d
-
-    def clamp_to_polygon(p, poly, margin=0.0):  # not used by the metrics
-        raise NotImplementedError
-
-    for f in (sole_corners, convex_hull, support_polygon, signed_margin, clamp_to_polygon):
-        setattr(mod, f.__name__, f)
-    return mod
-
-
-@pytest.fixture(autouse=True)
-def support_module(monkeypatch):
-    try:
-        import viip.support as real
-
-        if all(hasattr(real, n) for n in _SUPPORT_API):
-            return real
-    except ImportError:
-        pass
-    mod = _fallback_support()
-    monkeypatch.setitem(sys.modules, "viip.support", mod)
-    return mod
-
+from viip.analysis import metrics as MET
+from viip.analysis import series as M
+from viip.analysis import stand as ST
 
 # --------------------------------------------------------------------------------------
 # synthetic stand run
@@ -237,8 +165,8 @@ def test_zmp_margin_known_points(pushed_log):
 
 
 def test_stand_metrics_pushed(pushed_log):
-    m = M.stand_metrics(pushed_log)
-    assert set(m) == set(M.STAND_KEYS) | set(M.STAND_PUSH_KEYS)
+    m = ST.stand_metrics(pushed_log)
+    assert set(m) == set(ST.STAND_KEYS) | set(ST.STAND_PUSH_KEYS)
     t_end = 4.0 - T_PUSH
     assert m["com_xy_error_final_m"] == pytest.approx(E0_X * math.exp(-t_end / TAU_X), rel=1e-9)
     assert m["com_height_error_final_m"] == pytest.approx(E0_Z * math.exp(-t_end / TAU_Z), rel=1e-6, abs=1e-12)
@@ -257,21 +185,21 @@ def test_stand_metrics_pushed(pushed_log):
 
 def test_recovery_time_follows_the_slower_error():
     # now the vertical error is the slower one: 0.8 ln(10 mm / 1 mm) = 1.84 s > 1.50 s
-    m = M.stand_metrics(stand_run(e0_z=0.01, tau_z=0.8).to_log(extra()), CONFIG)
+    m = ST.stand_metrics(stand_run(e0_z=0.01, tau_z=0.8).to_log(extra()), CONFIG)
     assert m["recovered_time_after_push_s"] == pytest.approx(0.8 * math.log(10), abs=1.01 * DT)
 
 
 def test_stand_metrics_not_recovered_and_short_run():
-    m = M.stand_metrics(stand_run(duration=2.0).to_log(extra()), CONFIG)
+    m = ST.stand_metrics(stand_run(duration=2.0).to_log(extra()), CONFIG)
     assert m["recovered_time_after_push_s"] is None   # still 2.7 mm off at the end
     assert m["com_error_2s_after_push_m"] is None     # run ends at push_time + 1 s
-    m = M.stand_metrics(stand_run(duration=3.0).to_log(extra()), CONFIG)
+    m = ST.stand_metrics(stand_run(duration=3.0).to_log(extra()), CONFIG)
     assert m["com_error_2s_after_push_m"] == pytest.approx(E0_X * math.exp(-2.0 / TAU_X), rel=1e-6)
 
 
 def test_stand_metrics_no_push():
-    m = M.stand_metrics(stand_run(duration=1.0, push=False).to_log(extra()), {"height": HEIGHT, "push": 0})
-    assert set(m) == set(M.STAND_KEYS)
+    m = ST.stand_metrics(stand_run(duration=1.0, push=False).to_log(extra()), {"height": HEIGHT, "push": 0})
+    assert set(m) == set(ST.STAND_KEYS)
     assert m["com_xy_error_final_m"] == pytest.approx(0.0, abs=1e-12)
     assert m["com_height_error_final_m"] == pytest.approx(0.0, abs=1e-12)
     assert m["max_com_horizontal_excursion_m"] == 0.0
@@ -279,8 +207,8 @@ def test_stand_metrics_no_push():
 
 def test_foot_lifted_3ms_vs_6ms():
     cfg = {"height": HEIGHT}
-    m3 = M.stand_metrics(stand_run(duration=3.0, push=False, gap_ticks=3).to_log(extra()), cfg)
-    m6 = M.stand_metrics(stand_run(duration=3.0, push=False, gap_ticks=6).to_log(extra()), cfg)
+    m3 = ST.stand_metrics(stand_run(duration=3.0, push=False, gap_ticks=3).to_log(extra()), cfg)
+    m6 = ST.stand_metrics(stand_run(duration=3.0, push=False, gap_ticks=6).to_log(extra()), cfg)
     assert m3["foot_lifted"] is False and m6["foot_lifted"] is True
 
 
@@ -288,25 +216,25 @@ def test_stand_metrics_without_body_fields():
     rl = stand_run(duration=0.5, push=False)
     log = rl.to_log(extra())
     d = {k: log[k] for k in log if k not in ("tau", "tau_limit", "tau_clipped", "sole_yaw", "torso_tilt")}
-    m = M.stand_metrics(d, {"height": HEIGHT})
+    m = ST.stand_metrics(d, {"height": HEIGHT})
     assert m["max_torso_tilt_rad"] is None and m["tau_clip_ticks"] is None and m["peak_torque_ratio"] is None
     assert m["zmp_margin_min_m"] == pytest.approx(0.05)
 
 
 def test_stand_metrics_config_errors(pushed_log):
     with pytest.raises(ValueError, match="'height'"):
-        M.stand_metrics(pushed_log, {"push": 0})
+        ST.stand_metrics(pushed_log, {"push": 0})
     with pytest.raises(ValueError, match="'push_time'"):
-        M.stand_metrics(pushed_log, {"height": HEIGHT, "push": 1.0})
+        ST.stand_metrics(pushed_log, {"height": HEIGHT, "push": 1.0})
     with pytest.raises(ValueError, match="unknown motion"):
-        M.compute_metrics(pushed_log, {"motion": "cartwheel"})
-    assert M.compute_metrics(pushed_log) == M.stand_metrics(pushed_log, CONFIG)
+        MET.compute_metrics(pushed_log, {"motion": "cartwheel"})
+    assert MET.compute_metrics(pushed_log) == ST.stand_metrics(pushed_log, CONFIG)
 
 
 def test_metrics_json_round_trip(tmp_path):
     rl = stand_run(duration=1.5)
     rl.save(tmp_path, extra=extra())
-    m = M.stand_metrics(load_log(tmp_path), CONFIG)
+    m = ST.stand_metrics(load_log(tmp_path), CONFIG)
     write_metrics(tmp_path, m, status="ok")
     back = load_log(tmp_path).metrics
     assert back.pop("status") == "ok" and back.pop("reason") == ""

@@ -14,7 +14,7 @@ import json
 import numpy as np
 import pytest
 
-from viip.analysis.metrics import stand_errors
+from viip.analysis.stand import stand_errors
 from viip.log import load_log
 from viip.sim.scenarios import run_stand
 from viip.model.robot import load_robot

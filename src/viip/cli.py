@@ -602,7 +602,7 @@ def cmd_plot(args):
     motion = log.config.get("motion", "")
     jobs = [("loci.png", lambda p: plot_loci(log, p, title=f"viip {motion}"))]
     if motion == "jump":
-        from .analysis.jump import plot_jump_grf
+        from .analysis.jump_plots import plot_jump_grf
         from .analysis.snapshots import render_snapshots
         jobs += [("grf.png", lambda p: plot_jump_grf(log, p)), ("snapshots.png", lambda p: render_snapshots(log, p))]
     for name, job in jobs:

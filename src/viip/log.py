@@ -34,13 +34,15 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
 
 import numpy as np
+
+from .errors import LogFormatError, ParameterError
+from .files import atomic_write, ensure_dir
 
 SCHEMA_VERSION = 1
 
@@ -134,7 +136,7 @@ def schema_fields(nq: int | None = None, nu: int | None = None, n_residual: int 
         for d in spec.shape:
             if isinstance(d, str):
                 if sizes[d] is None:
-                    raise ValueError(f"schema_fields: field {name!r} needs size {d!r}")
+                    raise ParameterError(f"schema_fields: field {name!r} needs size {d!r}")
                 d = int(sizes[d])
             shape.append(d)
         out[name] = (tuple(shape), _KIND_DTYPE[spec.kind])
@@ -173,24 +175,24 @@ class RunLog:
 
     def __init__(self, fields: Mapping[str, Any], capacity_hint: int = 1024):
         if not fields:
-            raise ValueError("RunLog: no fields given")
+            raise ParameterError("RunLog: no fields given")
         self._cap = max(1, int(capacity_hint))
         self._n = 0
         self._specs: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
         self.buf: dict[str, np.ndarray] = {}
         for name, spec in fields.items():
             if not isinstance(name, str) or not name.isidentifier():
-                raise ValueError(f"RunLog: field name {name!r} is not a Python identifier")
+                raise ParameterError(f"RunLog: field name {name!r} is not a Python identifier")
             if isinstance(spec, tuple) and len(spec) == 2 and isinstance(spec[0], tuple):
                 shape, dtype = spec
             elif isinstance(spec, tuple) and all(isinstance(d, (int, np.integer)) for d in spec):
                 shape, dtype = spec, np.float64
             else:
-                raise ValueError(f"RunLog: field {name!r}: expected (shape tuple, dtype) or a shape tuple, got {spec!r}")
+                raise ParameterError(f"RunLog: field {name!r}: expected (shape tuple, dtype) or a shape tuple, got {spec!r}")
             shape = tuple(int(d) for d in shape)
             dtype = np.dtype(dtype)
             if dtype.kind not in "fbiu":
-                raise ValueError(f"RunLog: field {name!r}: dtype {dtype} is not numeric or bool")
+                raise ParameterError(f"RunLog: field {name!r}: dtype {dtype} is not numeric or bool")
             self._specs[name] = (shape, dtype)
             self.buf[name] = np.full((self._cap, *shape), _fill_value(dtype), dtype=dtype)
 
@@ -249,12 +251,12 @@ class RunLog:
         out.update(self.arrays())
         for name, v in (extra or {}).items():
             if name in out:
-                raise ValueError(f"RunLog.save: extra key {name!r} collides with a logged field")
+                raise ParameterError(f"RunLog.save: extra key {name!r} collides with a logged field")
             if not isinstance(name, str) or not name.isidentifier():
-                raise ValueError(f"RunLog.save: extra key {name!r} is not a Python identifier")
+                raise ParameterError(f"RunLog.save: extra key {name!r} is not a Python identifier")
             a = np.asarray(v)
             if a.dtype.kind == "O":
-                raise ValueError(f"RunLog.save: extra {name!r} is an object array (only numbers, bools and str can be stored)")
+                raise ParameterError(f"RunLog.save: extra {name!r} is an object array (only numbers, bools and str can be stored)")
             out[name] = a
         if validate:
             validate_arrays(out, where="RunLog.save")
@@ -272,8 +274,8 @@ class RunLog:
         arrays = self._assemble(extra, validate)
         run_dir = Path(run_dir)
         path = run_dir / LOG_FILE
-        _ensure_dir(run_dir, what="run log")
-        _atomic_write(path, lambda f: np.savez_compressed(f, **arrays), binary=True)
+        ensure_dir(run_dir, what="run log")
+        atomic_write(path, lambda f: np.savez_compressed(f, **arrays), binary=True)
         return path
 
     def to_log(self, extra: Mapping[str, Any] | None = None, config: Mapping | None = None,
@@ -297,18 +299,18 @@ def validate_arrays(arrays: Mapping[str, np.ndarray], where: str = "log", strict
     """
     problems: list[str] = []
     if "schema_version" not in arrays:
-        raise ValueError(f"{where}: no 'schema_version' (not a viip run log)")
+        raise LogFormatError(f"{where}: no 'schema_version' (not a viip run log)")
     try:
         ver = int(np.asarray(arrays["schema_version"]))
     except (TypeError, ValueError):
-        raise ValueError(f"{where}: 'schema_version' is not an integer scalar") from None
+        raise LogFormatError(f"{where}: 'schema_version' is not an integer scalar") from None
     if ver != SCHEMA_VERSION:
-        raise ValueError(f"{where}: unknown schema_version {ver}; this viip reads version {SCHEMA_VERSION}")
+        raise LogFormatError(f"{where}: unknown schema_version {ver}; this viip reads version {SCHEMA_VERSION}")
     if "t" not in arrays:
-        raise ValueError(f"{where}: no 't' field")
+        raise LogFormatError(f"{where}: no 't' field")
     n = np.asarray(arrays["t"]).shape[0] if np.asarray(arrays["t"]).ndim == 1 else None
     if n is None:
-        raise ValueError(f"{where}: 't' must be 1-D, has shape {np.asarray(arrays['t']).shape}")
+        raise LogFormatError(f"{where}: 't' must be 1-D, has shape {np.asarray(arrays['t']).shape}")
     if strict:
         missing = [k for k, s in SCHEMA.items() if s.required and k not in arrays]
         if missing:
@@ -338,7 +340,7 @@ def validate_arrays(arrays: Mapping[str, np.ndarray], where: str = "log", strict
         if a.dtype.kind not in ok:
             problems.append(f"'{name}' has dtype {a.dtype}, expected kind {spec.kind!r}")
     if problems:
-        raise ValueError(f"{where}: invalid run log: " + "; ".join(problems))
+        raise LogFormatError(f"{where}: invalid run log: " + "; ".join(problems))
 
 
 # ---------------------------------------------------------------------------------------
@@ -428,7 +430,7 @@ def load_log(run_dir: str | os.PathLike, strict: bool = True) -> Log:
         with np.load(npz, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
     except Exception as e:  # zipfile.BadZipFile, pickle refusal, truncated file, ...
-        raise ValueError(f"{npz}: not a readable run log ({type(e).__name__}: {e})") from e
+        raise LogFormatError(f"{npz}: not a readable run log ({type(e).__name__}: {e})") from e
     validate_arrays(arrays, where=str(npz), strict=strict)
     config = _read_json(p / CONFIG_FILE)
     metrics = _read_json(p / METRICS_FILE)
@@ -442,9 +444,9 @@ def _read_json(path: Path) -> dict:
         with open(path, encoding="utf-8") as f:
             obj = json.load(f)
     except json.JSONDecodeError as e:
-        raise ValueError(f"{path}: invalid JSON ({e})") from e
+        raise LogFormatError(f"{path}: invalid JSON ({e})") from e
     if not isinstance(obj, dict):
-        raise ValueError(f"{path}: expected a JSON object, got {type(obj).__name__}")
+        raise LogFormatError(f"{path}: expected a JSON object, got {type(obj).__name__}")
     return obj
 
 
@@ -476,8 +478,8 @@ def write_json(path: str | os.PathLike, obj: Any) -> Path:
     """Write ``obj`` as JSON (numpy converted, NaN -> null, sorted keys, indent 2), atomically."""
     path = Path(path)
     text = json.dumps(to_jsonable(obj), sort_keys=True, indent=2, allow_nan=False) + "\n"
-    _ensure_dir(path.parent, what="JSON")
-    _atomic_write(path, lambda f: f.write(text), binary=False)
+    ensure_dir(path.parent, what="JSON")
+    atomic_write(path, lambda f: f.write(text), binary=False)
     return path
 
 
@@ -485,43 +487,8 @@ def write_metrics(run_dir: str | os.PathLike, metrics: Mapping[str, Any], status
                   reason: str = "") -> Path:
     """Write ``run_dir/metrics.json``: the metrics plus ``status`` (one of STATUSES) and ``reason``."""
     if status not in STATUSES:
-        raise ValueError(f"status must be one of {STATUSES}, got {status!r}")
+        raise ParameterError(f"status must be one of {STATUSES}, got {status!r}")
     for k in ("status", "reason"):
         if k in metrics:
-            raise ValueError(f"metrics already contain key {k!r}; pass it as an argument")
+            raise ParameterError(f"metrics already contain key {k!r}; pass it as an argument")
     return write_json(Path(run_dir) / METRICS_FILE, {**metrics, "status": status, "reason": str(reason)})
-
-
-# ---------------------------------------------------------------------------------------
-# file helpers
-# ---------------------------------------------------------------------------------------
-
-
-def _ensure_dir(d: Path, what: str) -> None:
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise type(e)(e.errno, f"cannot create the folder for the {what} ({e.strerror})", str(d)) from e
-    if not os.access(d, os.W_OK):
-        raise PermissionError(13, f"the folder for the {what} is not writable", str(d))
-
-
-def _atomic_write(path: Path, write, binary: bool) -> None:
-    """Write to a temp file in the same folder, then rename over ``path``."""
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as e:
-        raise type(e)(e.errno, f"cannot write into the folder ({e.strerror})", str(path.parent)) from e
-    try:
-        with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8"})) as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise

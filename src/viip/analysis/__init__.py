@@ -1,39 +1,8 @@
-"""Analysis of run logs: metrics (``viip.analysis.metrics``) and plots (``viip.analysis.plots``).
+"""Analysis of run logs, from simulator truth:
 
-The metric functions are re-exported here; the plots are imported on first use so that
-computing metrics does not import matplotlib.
+* :mod:`.series`   helpers every motion shares (intervals, moving averages, ZMP margins)
+* :mod:`.stand`, :mod:`.jump`, :mod:`.step`  each motion's events and metrics
+* :mod:`.metrics`  the table of metrics per motion, :func:`compute_metrics`
+* :mod:`.plots`, :mod:`.jump_plots`, :mod:`.step_plots`, :mod:`.snapshots`  the pictures
+  (matplotlib and MuJoCo's renderer are only imported by these)
 """
-
-from viip.analysis.metrics import (
-    MOTION_METRICS,
-    compute_metrics,
-    first_time,
-    interval_durations,
-    intervals,
-    moving_average,
-    off_for_at_least,
-    peak_torque_ratio,
-    phase_intervals,
-    stand_errors,
-    stand_metrics,
-    support_centre,
-    support_extents,
-    support_polygon_at,
-    zmp_margin_min,
-    zmp_margins,
-)
-
-__all__ = [
-    "MOTION_METRICS", "compute_metrics", "first_time", "interval_durations", "intervals",
-    "moving_average", "off_for_at_least", "peak_torque_ratio", "phase_intervals",
-    "stand_errors", "stand_metrics", "support_centre", "support_extents",
-    "support_polygon_at", "zmp_margin_min", "zmp_margins", "plot_loci", "plot_grf",
-]
-
-
-def __getattr__(name):
-    if name in ("plot_loci", "plot_grf"):
-        from viip.analysis import plots
-
-        return getattr(plots, name)
-    raise AttributeError(f"module 'viip.analysis' has no attribute {name!r}")

@@ -17,15 +17,13 @@ heights are taken above the take-off floor, landing heights above the touchdown 
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from viip.analysis import metrics as _m
+from . import series as _m
 
 #: the phases of a jump log, by name
 PHASES = ("stoop", "liftoff", "aerial", "landing", "stand")
@@ -93,7 +91,7 @@ class JumpEvents:
                                               "max_compression", "settled")}
 
 
-def _phase_mask(log: Mapping, names) -> np.ndarray:
+def phase_mask(log: Mapping, names) -> np.ndarray:
     """Ticks whose phase name is one of ``names``."""
     ph = np.asarray(log["phase"])
     all_names = [str(s) for s in np.atleast_1d(np.asarray(log["phase_names"]))] if "phase_names" in log else []
@@ -148,11 +146,11 @@ def jump_events(log: Mapping, config: Mapping | None = None) -> JumpEvents:
     if n == 0:
         return JumpEvents(None, None, None, None, None, None, None, None)
 
-    stoop = _phase_mask(log, ("stoop",))
+    stoop = phase_mask(log, ("stoop",))
     stoop_start = _first(stoop)
     if stoop_start is None:
         stoop_start = 0
-    aerial_mask = _phase_mask(log, ("aerial",))
+    aerial_mask = phase_mask(log, ("aerial",))
     i_air = _first(aerial_mask)
     end_pre = i_air if i_air is not None else n
     stoop_bottom = _argmin(h[stoop_start:end_pre]) if end_pre > stoop_start else None
@@ -173,7 +171,7 @@ def jump_events(log: Mapping, config: Mapping | None = None) -> JumpEvents:
             s0, s1 = int(s0), int(s1)
             if s1 <= i_air:
                 continue
-            if t_ext[s1] - t_ext[s0] < LIFT_MIN_S - _m._T_EPS:
+            if t_ext[s1] - t_ext[s0] < LIFT_MIN_S - _m.T_EPS:
                 continue
             flight = (s0, s1 if s1 < n else None)
             break
@@ -191,7 +189,7 @@ def jump_events(log: Mapping, config: Mapping | None = None) -> JumpEvents:
 # ---------------------------------------------------------------------------------------
 
 
-def _weight(log: Mapping) -> tuple[float, float]:
+def weight(log: Mapping) -> tuple[float, float]:
     m = float(log["mass"])
     g = abs(float(log["g"]))
     if not (m > 0 and g > 0 and math.isfinite(m) and math.isfinite(g)):
@@ -203,7 +201,7 @@ def _dt(t: np.ndarray) -> float:
     return float(np.median(np.diff(t))) if t.size > 1 else float("nan")
 
 
-def _filtered_fz(log: Mapping) -> np.ndarray:
+def filtered_fz(log: Mapping) -> np.ndarray:
     t = np.asarray(log["t"], dtype=float)
     fz = np.asarray(log["grf"], dtype=float)[:, 2]
     dt = _dt(t)
@@ -235,24 +233,24 @@ def jump_metrics(log: Mapping, config: Mapping | None = None) -> dict[str, Any]:
     """
     if config is None:
         config = getattr(log, "config", None) or {}
-    z_lo = float(_m._cfg(config, "liftoff_height", "jump"))
-    z_d = float(_m._cfg(config, "stoop_depth", "jump"))
-    z_H = float(_m._cfg(config, "jump_height", "jump"))
-    depth = float(_m._cfg(config, "landing_depth", "jump"))
-    landing_height = float(_m._cfg(config, "landing_height", "jump"))
+    z_lo = float(_m.config_value(config, "liftoff_height", "jump"))
+    z_d = float(_m.config_value(config, "stoop_depth", "jump"))
+    z_H = float(_m.config_value(config, "jump_height", "jump"))
+    depth = float(_m.config_value(config, "landing_depth", "jump"))
+    landing_height = float(_m.config_value(config, "landing_height", "jump"))
     offset = float(config.get("ground_offset", 0.0) or 0.0)
     t = np.asarray(log["t"], dtype=float)
     n = t.size
     if n == 0:
         raise ValueError("jump_metrics: the log has no ticks")
-    m, g = _weight(log)
+    m, g = weight(log)
     mg = m * g
     com = np.asarray(log["com"], dtype=float)
     vz = np.asarray(log["com_vel"], dtype=float)[:, 2]
     floor = np.asarray(log["floor_z"], dtype=float)
     contact = np.asarray(log["contact"], dtype=bool)
     fz = np.asarray(log["grf"], dtype=float)[:, 2]
-    fz_f = _filtered_fz(log)
+    fz_f = filtered_fz(log)
     cfg = dict(config)
     cfg["landing_height"] = landing_height
     ev = jump_events(log, cfg)
@@ -265,32 +263,32 @@ def jump_metrics(log: Mapping, config: Mapping | None = None) -> dict[str, Any]:
     out["ground_offset_m"] = offset
 
     if ev.aerial is not None:
-        out["liftoff_velocity_mps"] = _m._num(vz[ev.aerial])
+        out["liftoff_velocity_mps"] = _m.num(vz[ev.aerial])
         if ev.apex is not None:
-            out["apex_m"] = _m._num(com[ev.apex, 2] - floor[ev.aerial])
+            out["apex_m"] = _m.num(com[ev.apex, 2] - floor[ev.aerial])
             if out["apex_m"] is not None:
                 out["apex_error_m"] = out["apex_m"] - out["planned_apex_m"]
 
-    liftoff = _phase_mask(log, ("liftoff",))
+    liftoff = phase_mask(log, ("liftoff",))
     if liftoff.any():
-        out["liftoff_peak_grf_filtered_bw"] = _m._nanmax(fz_f[liftoff] / mg)
+        out["liftoff_peak_grf_filtered_bw"] = _m.nanmax(fz_f[liftoff] / mg)
 
     if ev.touchdown is not None:
         i = ev.touchdown
         a = ev.flight[0]
         out["flight_time_s"] = float(t[i] - t[a])
-        v_td = _m._num(vz[i])
+        v_td = _m.num(vz[i])
         out["touchdown_velocity_mps"] = v_td
         first = [_first(contact[i:, k]) for k in range(contact.shape[1])]
         if all(f is not None for f in first):
             out["touchdown_sole_lag_s"] = float(t[i + max(first)] - t[i + min(first)])
         h_td = com[i, 2] - floor[i]
-        h_min = None if ev.max_compression is None else _m._num(com[ev.max_compression, 2] - floor[i])
+        h_min = None if ev.max_compression is None else _m.num(com[ev.max_compression, 2] - floor[i])
         out["min_com_after_touchdown_m"] = h_min
         if h_min is not None and np.isfinite(h_td):
             out["landing_depth_error_m"] = float((h_td - h_min) - depth)
-        out["peak_grf_bw"] = _m._nanmax(fz[i:] / mg)
-        out["peak_grf_filtered_bw"] = _m._nanmax(fz_f[i:] / mg)
+        out["peak_grf_bw"] = _m.nanmax(fz[i:] / mg)
+        out["peak_grf_filtered_bw"] = _m.nanmax(fz_f[i:] / mg)
         if v_td is not None and depth > 0:
             out["model_peak_grf_bw"] = 1.0 + v_td * v_td / (g * depth)
         airborne_after = ~contact[i:].any(axis=1)
@@ -299,20 +297,20 @@ def jump_metrics(log: Mapping, config: Mapping | None = None) -> dict[str, Any]:
                                                for k in range(contact.shape[1]))
         out["settle_time_s"] = None if ev.settled is None else float(t[ev.settled] - t[i])
 
-    mask = _phase_mask(log, CONTACT_PHASES)
+    mask = phase_mask(log, CONTACT_PHASES)
     if mask.any() and all(k in log for k in ("zmp", "sole_pos", "sole_half_extents")):
-        out["zmp_margin_min_m"] = _m._num(_m.zmp_margin_min(log, mask))
-        out["zmp_margin_min_raw_m"] = _m._num(_m.zmp_margin_min(log, mask, "true_raw"))
-        out["zmp_margin_min_measured_m"] = _m._num(_m.zmp_margin_min(log, mask, "measured"))
-    out["com_horizontal_drift_m"] = _m._num(np.linalg.norm(com[-1, :2] - com[0, :2]))
+        out["zmp_margin_min_m"] = _m.num(_m.zmp_margin_min(log, mask))
+        out["zmp_margin_min_raw_m"] = _m.num(_m.zmp_margin_min(log, mask, "true_raw"))
+        out["zmp_margin_min_measured_m"] = _m.num(_m.zmp_margin_min(log, mask, "measured"))
+    out["com_horizontal_drift_m"] = _m.num(np.linalg.norm(com[-1, :2] - com[0, :2]))
     out["peak_torque_ratio"] = _m.peak_torque_ratio(log)
     out["tau_clip_ticks"] = int(np.sum(log["tau_clipped"])) if "tau_clipped" in log else None
-    out["final_com_height_m"] = _m._num(com[-1, 2] - floor[-1])
+    out["final_com_height_m"] = _m.num(com[-1, 2] - floor[-1])
     return out
 
 
 # ---------------------------------------------------------------------------------------
-# plot
+# the model curves (plotted by viip.analysis.jump_plots)
 # ---------------------------------------------------------------------------------------
 
 
@@ -333,18 +331,18 @@ def model_grf_curves(log: Mapping, config: Mapping | None = None) -> dict[str, n
     floor = np.asarray(log["floor_z"], dtype=float)
     h = com[:, 2] - floor
     try:
-        _, g = _weight(log)
+        _, g = weight(log)
     except (KeyError, TypeError, ValueError):
         return out
     try:
         z_lo, z_d, z_H = (float(config[k]) for k in ("liftoff_height", "stoop_depth", "jump_height"))
     except (KeyError, TypeError, ValueError):
         z_lo = z_d = z_H = float("nan")
-    lo = _phase_mask(log, ("liftoff",))
+    lo = phase_mask(log, ("liftoff",))
     if lo.any() and z_d > 0 and np.isfinite(z_lo + z_H):
         K = 2.0 * g * z_H / (z_d * z_d)
         out["liftoff"] = np.where(lo, (K * (z_lo - h) + g) / g, np.nan)
-    land = _phase_mask(log, ("landing",))
+    land = phase_mask(log, ("landing",))
     try:
         depth = float(config["landing_depth"])
     except (KeyError, TypeError, ValueError):
@@ -358,58 +356,3 @@ def model_grf_curves(log: Mapping, config: Mapping | None = None) -> dict[str, n
             h_td = com[i, 2] - floor[i]
             out["landing"] = np.where(land, 1.0 + K * (h_td - (com[:, 2] - floor[i])) / g, np.nan)
     return out
-
-
-def plot_jump_grf(log: Mapping, path: str | os.PathLike, config: Mapping | None = None,
-                  title: str | None = None) -> Path:
-    """Vertical GRF of a jump in body weights, with the VIIP model's prediction; writes a PNG.
-
-    Raw (thin) and 20 ms centred moving average (bold) of grf_z / (m g), ``fz_ref``
-    dotted if logged, phases shaded; the model force along the logged COG height for
-    lift-off (Eq. (8) with the Eq. (11) spring) and landing (Eq. (12) spring), see
-    ``model_grf_curves``, and the model peaks (1 + 2 z_H / z_d at the stoop bottom,
-    1 + v_td^2 / (g landing_depth) at maximum compression) as short dashed lines.
-    """
-    from matplotlib.figure import Figure
-
-    from viip.analysis import plots as _p
-
-    if config is None:
-        config = getattr(log, "config", None) or {}
-    t = np.asarray(log["t"], dtype=float)
-    fz = np.asarray(log["grf"], dtype=float)[:, 2]
-    try:
-        m, g = _weight(log)
-        s, unit = m * g, "body weights"
-    except (KeyError, TypeError, ValueError):
-        m = g = float("nan")
-        s, unit = 1.0, "N"
-
-    fig = Figure(figsize=(10, 4.5), layout="constrained")
-    ax = fig.subplots()
-    handles = _p._shade_phases([ax], log, t)
-    _p._plot(ax, t, fz / s, "-", color="0.45", lw=0.6, alpha=0.7, label="GRF z (raw)")
-    if t.size > 1:
-        _p._plot(ax, t, _filtered_fz(log) / s, "-", color="C0", lw=1.8,
-                 label=f"GRF z ({GRF_WINDOW_S * 1e3:.0f} ms average)")
-    if "fz_ref" in log:
-        _p._plot(ax, t, np.asarray(log["fz_ref"], dtype=float) / s, ":", color="C1", lw=1.4, label="fz ref")
-    if unit == "body weights":
-        curves = model_grf_curves(log, config)
-        colours = {"liftoff": "C2", "landing": "C3"}
-        labels = {"liftoff": "model lift-off, Eq. (8) + (11)", "landing": "model landing, Eq. (12)"}
-        for key, y in curves.items():
-            _p._plot(ax, t, y, "--", color=colours[key], lw=1.6, label=labels[key])
-        try:
-            met = jump_metrics(log, config)
-        except (KeyError, TypeError, ValueError):
-            met = {}
-        for key, phase, colour in (("model_liftoff_grf_bw", "liftoff", "C2"), ("model_peak_grf_bw", "landing", "C3")):
-            v = met.get(key)
-            mask = _phase_mask(log, (phase,))
-            if v is not None and mask.any():
-                idx = np.flatnonzero(mask)
-                ax.hlines(v, t[idx[0]], t[idx[-1]], linestyles=(0, (1, 3)), colors=colour, lw=1.2,
-                          label=f"model peak {phase}: {v:.2f}")
-    return _p.finish_grf_figure(fig, ax, handles, t, unit, title if title is not None else
-                                "jump: vertical ground reaction force", path)

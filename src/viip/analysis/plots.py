@@ -1,7 +1,7 @@
 """Plots of a run log (headless: figures are drawn with the Agg canvas, no pyplot).
 
 Every plotted derived quantity (support extents, moving averages, phase spans) comes
-from ``viip.analysis.metrics`` so plots agree with metrics.json. Absent optional fields
+from ``viip.analysis.series`` so plots agree with metrics.json. Absent optional fields
 and NaN segments are skipped, not fatal.
 """
 
@@ -16,8 +16,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 import matplotlib
 
-from viip.analysis import metrics as _m
-from viip.log import _ensure_dir
+from ..files import ensure_dir
+from . import series as _m
 
 DPI = 120
 
@@ -36,7 +36,7 @@ def _phase_names(log: Mapping) -> list[str]:
     return [str(s) for s in np.atleast_1d(np.asarray(log["phase_names"]))]
 
 
-def _shade_phases(axes, log: Mapping, t: np.ndarray) -> list[Patch]:
+def shade_phases(axes, log: Mapping, t: np.ndarray) -> list[Patch]:
     """Shade each phase run on every axis (colour by phase id); returns legend handles."""
     runs = _m.phase_intervals(log)
     if not runs or t.size == 0:
@@ -56,16 +56,16 @@ def _shade_phases(axes, log: Mapping, t: np.ndarray) -> list[Patch]:
     return [seen[k] for k in sorted(seen)]
 
 
-def _plot(ax, t, y, *args, **kw) -> None:
+def plot_series(ax, t, y, *args, **kw) -> None:
     """Plot unless y is all NaN (NaN gaps break the line)."""
     y = np.asarray(y, dtype=float)
     if y.size and np.isfinite(y).any():
         ax.plot(t, y, *args, **kw)
 
 
-def _save(fig: Figure, path) -> Path:
+def save_figure(fig: Figure, path) -> Path:
     path = Path(path)
-    _ensure_dir(path.parent, what="plot")
+    ensure_dir(path.parent, what="plot")
     fig.savefig(path, dpi=DPI)
     fig.clear()
     return path
@@ -95,7 +95,7 @@ def plot_loci(log: Mapping, path: str | os.PathLike, title: str | None = None) -
 
     fig = Figure(figsize=(10, 8), layout="constrained")
     axes = fig.subplots(3, 1, sharex=True)
-    handles = _shade_phases(axes, log, t)
+    handles = shade_phases(axes, log, t)
     for k, (ax, axis) in enumerate(zip(axes[:2], "xy")):
         if ext is not None:
             lo, hi = ext[:, k, 0], ext[:, k, 1]
@@ -103,21 +103,21 @@ def plot_loci(log: Mapping, path: str | os.PathLike, title: str | None = None) -
             if ok.any():
                 ax.fill_between(t, np.where(ok, lo, 0.0), np.where(ok, hi, 0.0), where=ok,
                                 color="0.45", alpha=0.3, lw=0, label="support region extent", zorder=1)
-        _plot(ax, t, com[:, k], "-", color=_COG, lw=1.6, label="CoG", zorder=4)
+        plot_series(ax, t, com[:, k], "-", color=_COG, lw=1.6, label="CoG", zorder=4)
         if com_ref is not None:
-            _plot(ax, t, com_ref[:, k], "--", color=_COG, lw=1.2, label="CoG ref", zorder=4)
+            plot_series(ax, t, com_ref[:, k], "--", color=_COG, lw=1.2, label="CoG ref", zorder=4)
         if zmp is not None:
-            _plot(ax, t, zmp[:, k], "-", color=_ZMP, lw=0.8, label="ZMP (measured)", zorder=3)
+            plot_series(ax, t, zmp[:, k], "-", color=_ZMP, lw=0.8, label="ZMP (measured)", zorder=3)
         if zmp_ref is not None:
-            _plot(ax, t, zmp_ref[:, k], "--", color=_ZMP_REF, lw=1.0, label="ZMP ref", zorder=3)
+            plot_series(ax, t, zmp_ref[:, k], "--", color=_ZMP_REF, lw=1.0, label="ZMP ref", zorder=3)
         ax.set_ylabel(f"{axis} [m]")
     ax = axes[2]
     fz = floor if floor is not None else np.zeros(n)
-    _plot(ax, t, com[:, 2] - fz, "-", color=_COG, lw=1.6, label="CoG height above floor")
+    plot_series(ax, t, com[:, 2] - fz, "-", color=_COG, lw=1.6, label="CoG height above floor")
     if com_ref is not None:
-        _plot(ax, t, com_ref[:, 2] - fz, "--", color=_COG, lw=1.2, label="CoG ref height above floor")
+        plot_series(ax, t, com_ref[:, 2] - fz, "--", color=_COG, lw=1.2, label="CoG ref height above floor")
     if floor is not None:
-        _plot(ax, t, floor, ":", color="k", lw=1.0, label="floor z")
+        plot_series(ax, t, floor, ":", color="k", lw=1.0, label="floor z")
     ax.set_ylabel("z [m]")
     ax.set_xlabel("time [s]")
     for a in axes:
@@ -130,7 +130,7 @@ def plot_loci(log: Mapping, path: str | os.PathLike, title: str | None = None) -
     if n:
         axes[0].set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1e-3)
     fig.suptitle(title if title is not None else "CoG / ZMP loci")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _model_items(model: Mapping | None):
@@ -164,15 +164,15 @@ def plot_grf(log: Mapping, path: str | os.PathLike, model: Mapping | None = None
 
     fig = Figure(figsize=(10, 4.5), layout="constrained")
     ax = fig.subplots()
-    handles = _shade_phases([ax], log, t)
-    _plot(ax, t, fz / s, "-", color="0.45", lw=0.6, alpha=0.7, label="GRF z (raw)")
+    handles = shade_phases([ax], log, t)
+    plot_series(ax, t, fz / s, "-", color="0.45", lw=0.6, alpha=0.7, label="GRF z (raw)")
     if t.size > 1:
         dt = float(np.median(np.diff(t)))
         if dt > 0:
-            _plot(ax, t, _m.moving_average(fz, window_s, dt) / s, "-", color="C0", lw=1.8,
+            plot_series(ax, t, _m.moving_average(fz, window_s, dt) / s, "-", color="C0", lw=1.8,
                   label=f"GRF z ({window_s * 1e3:.0f} ms average)")
     if "fz_ref" in log:
-        _plot(ax, t, np.asarray(log["fz_ref"], dtype=float) / s, ":", color="C1", lw=1.4, label="fz ref")
+        plot_series(ax, t, np.asarray(log["fz_ref"], dtype=float) / s, ":", color="C1", lw=1.4, label="fz ref")
     for j, (label, segs) in enumerate(_model_items(model)):
         c = f"C{(j + 2) % 10}"
         for k, (a, b, v) in enumerate(segs):
@@ -197,4 +197,4 @@ def finish_grf_figure(fig, ax, handles, t, unit, title, path) -> Path:
     if t.size:
         ax.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1e-3)
     fig.suptitle(title)
-    return _save(fig, path)
+    return save_figure(fig, path)

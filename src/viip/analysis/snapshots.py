@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from viip.log import _ensure_dir
+from ..files import ensure_dir
 
 #: jump events shown on the sheet, most important first (kept when n is small)
 _EVENT_PRIORITY = ("aerial", "apex", "touchdown", "max_compression", "stoop_bottom", "settled", "stoop_start")
@@ -38,7 +38,7 @@ def _events(log: Mapping) -> dict[str, int]:
     names = [str(s) for s in np.atleast_1d(np.asarray(log["phase_names"]))] if "phase_names" in log else []
     if "aerial" not in names and "stoop" not in names:
         return {}
-    from viip.analysis.jump import jump_events
+    from .jump import jump_events
 
     ev = jump_events(log, _config(log))
     return {k: v for k, v in ev.as_dict().items() if v is not None}
@@ -223,7 +223,7 @@ def render_snapshots(log: Mapping, path: str | os.PathLike, robot_name: str | No
     if title:
         fig.suptitle(title)
     path = Path(path)
-    _ensure_dir(path.parent, what="snapshot sheet")
+    ensure_dir(path.parent, what="snapshot sheet")
     fig.savefig(path, dpi=dpi)
     fig.clear()
     return path
@@ -268,7 +268,7 @@ def render_video(log: Mapping, path: str | os.PathLike, fps: int = 50, camera: s
     nf = int(math.floor((t[-1] - t[0]) * fps + 1e-9)) + 1
     ticks = _ticks_for(t, t[0] + np.arange(nf) / fps)
     path = Path(path)
-    _ensure_dir(path.parent, what="video")
+    ensure_dir(path.parent, what="video")
     rep = _Replay(log, robot_name, camera, (w, h))
     tty = sys.stderr.isatty()
     step = max(1, nf // 10)

@@ -339,7 +339,7 @@ def run_pointmass_step(
 
     def plots_fn(log, d):
         from ..analysis.plots import plot_loci
-        from ..analysis.step import plot_legs, plot_pointmass_snapshots
+        from ..analysis.step_plots import plot_legs, plot_pointmass_snapshots
 
         plot_legs(log, Path(d) / "legs.png")
         plot_loci(log, Path(d) / "loci.png", title="MVIIP step (point mass): CoG / ZMP loci")

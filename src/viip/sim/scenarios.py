@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..analysis.metrics import stand_metrics
+from ..analysis.stand import stand_metrics
 from ..model.posture import standing_posture
 from ..model.robot import Robot
 from ..schemes.base import TaskGains
@@ -115,7 +115,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
     def plots_fn(log, d):
         from ..analysis.plots import plot_loci
         plot_loci(log, Path(d) / "loci.png", title="viip jump")
-        from ..analysis.jump import plot_jump_grf
+        from ..analysis.jump_plots import plot_jump_grf
         plot_jump_grf(log, Path(d) / "grf.png")
         if snapshots:
             from ..analysis.snapshots import render_snapshots
@@ -182,7 +182,7 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
         out = Path(out)
         if plots:
             from ..analysis.plots import plot_loci
-            from ..analysis.step import plot_legs
+            from ..analysis.step_plots import plot_legs
             plot_legs(log, out / "legs.png", title="viip step (hoap1): MVIIP leg forces and lengths")
             plot_loci(log, out / "loci.png", title="viip step (hoap1)")
         if snapshots:  # the step's events (Fig. 10), seen from the front (the step is lateral)
