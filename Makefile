@@ -21,6 +21,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
+	VIIP_NO_CORE=1 $(BIN)/python -m pytest -m closed_loop
 
 bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e ".[bench]"

@@ -1,4 +1,4 @@
-"""Timing of ConstraintStack.solve for humanoid-sized stacks (plain script, no pytest).
+"""Timing of the damped solve (viip.wbc.solve.damped_solve) for humanoid-sized stacks (plain script, no pytest).
 
     .venv/bin/python bench/bench_resolver.py [--solves 5000]
 
@@ -20,8 +20,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "src"))
 
-import viip.resolver as resolver  # noqa: E402
-from viip.resolver import ConstraintStack  # noqa: E402
+from viip.wbc import solve as resolver  # noqa: E402
+from viip.wbc.solve import damped_solve  # noqa: E402
+from viip.wbc.lapack import LINEAR_SOLVER  # noqa: E402
+from viip.wbc.stack import ConstraintStack  # noqa: E402
 
 CASES = {
     # name: (n, blocks in order, active blocks)
@@ -80,7 +82,7 @@ def bench_case(n: int, blocks: dict, active: tuple, solves: int, seed: int = 0) 
 
     for k in range(500):  # warm-up
         fill(k % pool)
-        st.solve(out)
+        damped_solve(st, out)
 
     solve_ns = np.empty(solves)
     tick_ns = np.empty(solves)
@@ -92,15 +94,15 @@ def bench_case(n: int, blocks: dict, active: tuple, solves: int, seed: int = 0) 
         for i in range(solves):
             fill(i % pool)
             t0 = perf()
-            st.solve(out)
+            damped_solve(st, out)
             solve_ns[i] = perf() - t0
         for i in range(solves):
             k = i % pool
             t0 = perf()
             fill(k)
             st.set_active(active)
-            st.solve(out)
-            st.residual_array  # noqa: B018 - lazily computed logging read
+            damped_solve(st, out)
+            st.active_set.workspace.residual_array()  # the lazily computed logging read
             tick_ns[i] = perf() - t0
         for i in range(solves):  # Eq. (23)/(normal equations) through np.linalg, fresh arrays
             k = i % pool
@@ -143,22 +145,22 @@ def main() -> None:
                     help="also time the numpy-LU fallback of the SPD solve")
     args = ap.parse_args()
     print(f"numpy {np.__version__}, python {sys.version.split()[0]}, {args.solves} solves each")
-    backends = [resolver.LINEAR_SOLVER]
-    if args.lu_too and resolver._DPOSV is not None:
+    backends = [LINEAR_SOLVER]
+    if args.lu_too and resolver.DPOSV is not None:
         backends.append("numpy LU fallback")
-    dposv = resolver._DPOSV
+    dposv = resolver.DPOSV
     for backend in backends:
-        resolver._DPOSV = dposv if backend == resolver.LINEAR_SOLVER else None
+        resolver.DPOSV = dposv if backend == LINEAR_SOLVER else None
         print(f"-- SPD solve: {backend}")
         for name, (n, blocks, active) in CASES.items():
             r = bench_case(n, blocks, active, args.solves)
             print(f"{name:22s} solve: {_stats(r['solve'])}")
-            if backend == resolver.LINEAR_SOLVER:
+            if backend == LINEAR_SOLVER:
                 print(f"{'':22s} tick : {_stats(r['tick'])}   "
                       "(block writes + set_active + solve + residual_array)")
                 print(f"{'':22s} ref  : {_stats(r['ref'])}   "
                       "(Eq. (23) via np.linalg, fresh arrays)")
-    resolver._DPOSV = dposv
+    resolver.DPOSV = dposv
     print(f"{'set_active (switch)':22s}       {_stats(bench_switch(args.solves))}")
 
 

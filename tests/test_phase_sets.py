@@ -16,6 +16,9 @@ from viip.schemes.base import Scheme
 from viip.schemes.stand import StandScheme
 from viip.sim.harness import MujocoSim
 
+#: a closed loop in MuJoCo: run on both tick paths (make test also runs it with VIIP_NO_CORE=1)
+pytestmark = pytest.mark.closed_loop
+
 
 class AerialHold(Scheme):
     """Test scheme: in the air, move the soles to targets relative to the base."""

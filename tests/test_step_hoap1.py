@@ -17,6 +17,9 @@ from viip.log import load_log
 from viip.laws.mviip import STEP_PHASES as PHASES
 from viip.model.robot import load_robot
 
+#: a closed loop in MuJoCo: run on both tick paths (make test also runs it with VIIP_NO_CORE=1)
+pytestmark = pytest.mark.closed_loop
+
 
 @pytest.fixture(scope="module")
 def robot():

@@ -60,8 +60,3 @@ class Command:
     kp: np.ndarray
     kd: np.ndarray
     info: dict = field(default_factory=dict)
-
-    @classmethod
-    def zeros(cls, n: int) -> "Command":
-        z = np.zeros(n)
-        return cls(z.copy(), z.copy(), z.copy(), z.copy(), z.copy())
