@@ -126,3 +126,36 @@ def test_floor_moves_with_its_mocap_body(robot, q_stand):
     settle(sim, robot, q, seconds=0.3, floor_z=0.01)
     sole_z = sim.data.site_xpos[sim.sole_site[0], 2]
     assert sole_z == pytest.approx(0.01, abs=2e-3)
+
+
+def _sole_contact_fz(sim, side):
+    """Truth: the floor's vertical force on one sole box, summed over its contacts."""
+    gid = sim.sole_geom[side]
+    cf = np.zeros(6)
+    fz = 0.0
+    for i in range(sim.data.ncon):
+        c = sim.data.contact[i]
+        if gid not in (c.geom1, c.geom2):
+            continue
+        mujoco.mj_contactForce(sim.model, sim.data, i, cf)
+        fz += abs((c.frame.reshape(3, 3).T @ cf[:3])[2])
+    return fz
+
+
+@pytest.mark.parametrize("shift", [0.02, -0.02])
+def test_each_ankle_sensor_reads_its_own_sole_under_an_asymmetric_load(robot, shift):
+    """The COG held 2 cm toward one sole: each side's sensor (in the controller's world
+    frame) carries that sole's contact force less that foot's weight, and the measured
+    ZMP sits on the loaded side -- left and right cannot be swapped unnoticed."""
+    q = standing_posture(robot, 0.22, com_offset_xy=(0.0, shift))
+    sim = MujocoSim(robot)
+    settle(sim, robot, q)
+    st = RobotState(robot).update(sim.measure())
+    for k, side in enumerate(("left", "right")):
+        body = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, f"{side[0]}_foot")
+        foot_weight = sim.model.body_subtreemass[body] * robot.gravity
+        assert st.fz[k] == pytest.approx(_sole_contact_fz(sim, side) - foot_weight, rel=0.02, abs=0.05), side
+    loaded, light = (0, 1) if shift > 0 else (1, 0)
+    assert st.fz[loaded] > 1.1 * st.fz[light]  # (stiff legs on two soles share it unevenly)
+    mid = 0.5 * (st.foot_pos["left"][1] + st.foot_pos["right"][1])
+    assert (st.zmp[1] - mid) * shift > 0.0

@@ -24,6 +24,33 @@ from viip.sim.pointmass import run_pointmass_step, simulate_pointmass_step
 CFG = {"increment_time": 0.1, "support_side": "right", "model": "pointmass"}
 DT = 5e-4  # the event times agree to 1e-5 s between 0.1 and 1 ms (test_dt_independence)
 
+M, G_ = 6.0, 9.81
+P_G0, P_S, P_K = np.array([0.0, 0.0, 0.2]), np.array([0.0, -0.05, 0.0]), np.array([0.0, 0.05, 0.0])
+
+#: regression data: numbers only a run of this implementation gives (recorded from it, not
+#: derived); a change that moves them on purpose updates them here, with the reason
+REGRESSION = {
+    "liftoff_time_s (0.02 m, default k)": (0.6, 0.75),
+    "liftoff_time_s (0.012 m) below": 0.25,
+    "final_com_height_m (S reading, fast swing)": 0.2205,
+}
+
+
+def rise_window(increment):
+    """Design I's rise window, computed here from the circles of Fig. 9: leg S keeps its
+    length (a circle about the S foot), leg K detaches at its length + increment; h_lo is
+    where the two circles meet, h_top the top of S (both above the start)."""
+    D = float(P_K[1] - P_S[1])
+    l_S = float(np.linalg.norm(P_G0 - P_S))
+    r_K = float(np.linalg.norm(P_G0 - P_K)) + increment
+    a = (l_S ** 2 - r_K ** 2 + D ** 2) / (2 * D)  # along +y from the S foot
+    return math.sqrt(l_S ** 2 - a ** 2) - P_G0[2], l_S - P_G0[2]
+
+
+def eq30(h, increment):
+    """Eq. (30): k = 2 m g h / (ref l_K - min l_K)^2, the stroke being the increment."""
+    return 2 * M * G_ * h / increment ** 2
+
 
 def _run(dt=DT, hold=False, duration=2.0, **kw):
     sim = simulate_pointmass_step(StepDesign(**kw), dt=dt, hold=hold, duration=duration)
@@ -63,8 +90,9 @@ def test_default_paper_scenario_meets_every_target_but_the_03s_kick(default_run)
     sim, log, m = default_run
     assert set(m) == set(STEP_KEYS)
     assert _target_failures(sim, log, m) == ["kick later than 0.3 s"]
-    # the kick emerges from the impedance alone, 0.62-0.74 s after the increment
-    assert 0.6 < m["liftoff_time_s"] < 0.75
+    # the kick emerges from the impedance alone (when: regression data)
+    lo, hi = REGRESSION["liftoff_time_s (0.02 m, default k)"]
+    assert lo < m["liftoff_time_s"] < hi
     assert m["swing_clearance_m"] == pytest.approx(0.01, abs=1e-9)
     assert m["settle_time_s"] < 0.5
     assert m["final_com_height_m"] == pytest.approx(0.20, abs=1e-5)
@@ -72,8 +100,10 @@ def test_default_paper_scenario_meets_every_target_but_the_03s_kick(default_run)
     assert m["min_leg_force_bw_S"] > 0.15
     assert m["support_length_drift_m"] < 1e-9  # Eq. (26) with the centripetal term
     dv = sim.stepper.design_values
-    assert dv["h_lo"] < dv["h"] < dv["h_top"]
-    assert dv["k_kick"] == pytest.approx(1795.1, abs=0.5)  # "k about 1.8 kN/m by Eq. (30)"
+    h_lo, h_top = rise_window(0.02)
+    assert dv["h_lo"] == pytest.approx(h_lo, abs=1e-12) and dv["h_top"] == pytest.approx(h_top, abs=1e-12)
+    assert dv["h"] == pytest.approx(0.5 * (h_lo + h_top), abs=1e-12)  # the window's middle (default)
+    assert dv["k_kick"] == pytest.approx(eq30(dv["h"], 0.02), rel=1e-12)  # the paper: "about 1.8 kN/m"
 
 
 def test_default_events_are_located_exactly(default_run):
@@ -134,42 +164,30 @@ def test_smaller_increment_meets_every_target():
     of the top."""
     sim, log, m = _run(increment=0.012)
     assert _target_failures(sim, log, m) == []
-    assert m["liftoff_time_s"] < 0.25
+    assert m["liftoff_time_s"] < REGRESSION["liftoff_time_s (0.012 m) below"]
 
 
-@pytest.mark.parametrize(
-    "increment, k, expect",
-    [
-        # paper's 0.02 m: the window of Eq. (30)'s rise is 6.04-6.16 mm, k 1779-1811 N/m
-        (0.02, 1770.0, "no lift-off"),
-        (0.02, 1785.0, "kick later than 0.3 s"),
-        (0.02, 1805.0, "kick later than 0.3 s"),
-        (0.02, 1815.0, "status fell"),  # over the peak of S (Eq. 31), falls outwards
-        # 0.012 m: all targets for k in [3.9, 5.0] kN/m
-        (0.012, 3800.0, "no lift-off"),
-        (0.012, 3900.0, None),
-        (0.012, 4400.0, None),
-        (0.012, 5000.0, None),
-        (0.012, 5050.0, "status fell"),
-    ],
-)
-def test_k_margin(increment, k, expect):
-    sim, log, m = _run(increment=increment, k_kick=k)
-    fails = _target_failures(sim, log, m)
-    if expect is None:
-        assert fails == []
-    else:
-        assert fails and fails[0] == expect, fails
-        if expect == "kick later than 0.3 s":
-            assert fails == [expect]
+@pytest.mark.parametrize("increment", [0.02, 0.012])
+def test_k_margin_is_eq30_at_the_ends_of_the_rise_window(increment):
+    """Below Eq. (30) at h_lo the spring's energy runs out before leg K detaches; above it
+    at h_top the COG goes over the top of leg S (Eq. (31)) and falls; inside, it lifts off
+    and steps in place (the paper's 0.02 m leaves a window of under 2 %)."""
+    h_lo, h_top = rise_window(increment)
+    k_lo, k_top = eq30(h_lo, increment), eq30(h_top, increment)
+    assert (k_top - k_lo) / k_lo < (0.02 if increment == 0.02 else 0.5)
+    for k, expect in ((0.995 * k_lo, "no lift-off"), (1.005 * k_top, "status fell")):
+        fails = _target_failures(*_run(increment=increment, k_kick=k))
+        assert fails and fails[0] == expect, (k, fails)
+    for frac in (0.1, 0.5, 0.9):
+        sim, log, m = _run(increment=increment, k_kick=k_lo + frac * (k_top - k_lo))
+        fails = _target_failures(sim, log, m)
+        assert m["kick_liftoff"] and sim.status == "ok", (frac, fails)
+        assert not m["support_foot_lifted"]
 
 
-def test_k_window_matches_the_rise_window():
-    """The k margin is Eq. (30) evaluated at the ends of kick_rise_window."""
-    p_G, p_S, p_K = np.array([0, 0, 0.2]), np.array([0, -0.05, 0]), np.array([0, 0.05, 0])
-    h_lo, h_top = kick_rise_window(p_G, p_S, p_K, 0.02)
-    k = lambda h: 2 * 6.0 * 9.81 * h / 0.02 ** 2  # noqa: E731
-    assert 1775 < k(h_lo) < 1785 and 1805 < k(h_top) < 1815
+def test_rise_window_of_the_stepper_is_the_geometric_one():
+    for inc in (0.005, 0.012, 0.02):
+        np.testing.assert_allclose(kick_rise_window(P_G0, P_S, P_K, inc), rise_window(inc), atol=1e-12)
 
 
 def test_preload_reading_kicks_fast_but_goes_over_the_peak():
@@ -194,8 +212,9 @@ def test_increment_leg_S_reading():
     # a 60 ms swing catches it: it settles 2 cm higher, but S unloads after the touchdown
     sim, log, m = _run(increment_leg="S", swing_rise_time=0.03, swing_descent_time=0.03, clearance=0.006)
     assert sim.status == "ok"
-    assert m["final_com_height_m"] == pytest.approx(0.2205, abs=5e-4)
-    assert m["support_foot_lifted"]
+    # it settles about the increment higher (regression data: where exactly)
+    assert m["final_com_height_m"] == pytest.approx(REGRESSION["final_com_height_m (S reading, fast swing)"], abs=5e-4)
+    assert m["support_foot_lifted"]  # (S, at its new length, leaves K the weight)
 
 
 @pytest.mark.parametrize(
