@@ -725,7 +725,7 @@ def _check_json_path(path: str) -> Path:
 
 
 def _bad_input(msg):
-    from .cli import BadInput
+    from .errors import BadInput
     return BadInput(msg)
 
 
