@@ -1,0 +1,46 @@
+"""The ``viip`` command line.
+
+Every bad input ends with one line on stderr naming the parameter, the value and what is
+allowed, and exit code 2 — never a traceback. A run that starts but does not end well
+(fell, diverged, interrupted) still writes its log and exits with 1.
+
+Order of work in ``viip stand``: check the options, the display (``--viewer``) and that
+``--out`` can be created, load the robot, set up the simulator, solve the initial posture —
+and only then create the output folder and run. Bad input therefore never leaves a
+half-created run folder behind.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from ..errors import BadInput
+from .exits import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_RUN_NOT_OK, one_line
+from .parser import build_parser, join_push_dir
+
+__all__ = ["main", "build_parser", "BadInput", "EXIT_BAD_INPUT", "EXIT_RUN_NOT_OK", "EXIT_INTERRUPTED"]
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    argv = join_push_dir(list(sys.argv[1:] if argv is None else argv))
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error (2, one line already printed)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_BAD_INPUT)
+    try:
+        return int(args.func(args) or 0)
+    except BadInput as exc:
+        print(f"viip {args.command}: {one_line(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except BrokenPipeError:  # e.g. `viip jump | head`: the reader left; nothing more to say
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return 0
+    except KeyboardInterrupt:  # outside a run (a run catches it itself and writes its log)
+        print(f"viip {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+

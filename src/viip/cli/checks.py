@@ -1,0 +1,326 @@
+"""The checks of a run's options before anything is loaded, simulated or written: the
+output folder, the display, the robot, the simulator, the times, the posture, the video.
+Each failure is a BadInput naming the option."""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import time
+from pathlib import Path
+
+from ..errors import BadInput
+from .exits import one_line
+
+
+#: the run log is held in memory (~0.8 kB per control tick, copied for metrics and plots)
+MAX_TICKS = 600_000
+
+
+def default_out(motion):
+    return Path("runs") / f"{motion}-{time.strftime('%Y%m%d-%H%M%S')}"
+
+
+def check_out(out: Path) -> None:
+    """Can ``out`` be created / written into? Checks only; creates nothing."""
+    if str(out) in ("", "."):
+        raise BadInput(f"--out: got {str(out)!r}; must be a folder path")
+    try:
+        _check_out_path(out)
+    except OSError as exc:  # e.g. a parent that may not be searched
+        raise BadInput(f"--out: cannot use '{out}' ({exc.strerror or exc}); give a writable folder") from None
+
+
+def _check_out_path(out: Path) -> None:
+    if out.exists():
+        if not out.is_dir():
+            raise BadInput(f"--out: '{out}' exists and is not a folder; give a folder path")
+        if not os.access(out, os.W_OK | os.X_OK):
+            raise BadInput(f"--out: folder '{out}' is not writable; give a writable folder")
+        return
+    a = out.absolute()
+    while not a.exists() and a.parent != a:
+        a = a.parent
+    if not a.is_dir():
+        raise BadInput(f"--out: cannot create '{out}': '{a}' is a file, not a folder; give a writable folder")
+    if not os.access(a, os.W_OK | os.X_OK):
+        raise BadInput(f"--out: cannot create '{out}': folder '{a}' is not writable; give a writable folder")
+
+
+def make_out(out: Path) -> list[Path]:
+    """Create ``out`` (and missing parents) and probe a write; returns the folders created
+    (deepest first), for ``remove_if_empty``. Raises BadInput naming --out."""
+    created = []
+    p = out.absolute()
+    while not p.exists() and p.parent != p:
+        created.append(p)
+        p = p.parent
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        remove_if_empty(created)
+        raise BadInput(f"--out: cannot write into '{out}' ({exc.strerror or exc}); give a writable folder") from None
+    return created
+
+
+def remove_if_empty(created):
+    for d in created:  # deepest first
+        try:
+            d.rmdir()
+        except OSError:
+            return
+
+
+def _has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def check_viewer() -> None:
+    """--viewer needs a display GLFW can open. Probed here because MuJoCo's viewer ends the
+    whole process (a C-level error, no exception) when GLFW does not initialize."""
+    if not _has_display():
+        raise BadInput("--viewer: no display here (DISPLAY and WAYLAND_DISPLAY are unset); "
+                       "run without --viewer and look at the saved plots")
+    where = os.environ.get("WAYLAND_DISPLAY") or os.environ.get("DISPLAY")
+    try:
+        import glfw
+    except Exception as exc:
+        raise BadInput(f"--viewer: the glfw package does not load ({one_line(exc)[:160]}); "
+                       "run without --viewer") from None
+    saved = getattr(glfw, "ERROR_REPORTING", None)
+    glfw.ERROR_REPORTING = "ignore"
+    try:
+        ok = glfw.init()
+    except Exception:
+        ok = False
+    finally:
+        glfw.ERROR_REPORTING = saved
+    if not ok:
+        raise BadInput(f"--viewer: cannot open the display {where!r} (GLFW does not initialize); "
+                       "run without --viewer and look at the saved plots")
+    glfw.terminate()
+
+
+def open_viewer(sim):
+    try:
+        import mujoco.viewer
+        return mujoco.viewer.launch_passive(sim.model, sim.data)
+    except Exception as exc:
+        raise BadInput(f"--viewer: cannot open MuJoCo's viewer ({one_line(exc)[:200]}); "
+                       "run without --viewer") from None
+
+
+def _robot_error(exc) -> BadInput:
+    """Map a RobotModelError to the option it is about."""
+    msg = one_line(exc)
+    m = re.match(r"(foot|sensor)_frames\['(\w+)'\]: (.*)", msg)
+    if m:
+        opt = "--feet" if m.group(1) == "foot" else "--sensors"
+        what = "sole" if m.group(1) == "foot" else "ankle sensor"
+        return BadInput(f"{opt}: {m.group(2)} {what} {m.group(3)}")
+    for prefix in ("robot model: ", "robot: "):
+        if msg.startswith(prefix):
+            msg = msg[len(prefix):]
+            break
+    return BadInput(f"--robot: {msg}")
+
+
+def _mjcf_sensor_sites(path: Path):
+    """Parse an MJCF with MuJoCo; return {side: site name} of its ankle force sensors
+    (``l_ankle_force`` / ``r_ankle_force``) where present."""
+    import mujoco
+    try:
+        m = mujoco.MjModel.from_xml_path(str(path))
+    except Exception as exc:  # ValueError with MuJoCo's multi-line XML error
+        raise BadInput(f"--robot: '{path}' does not load as an MJCF model ({one_line(exc)[:240]})") from None
+    sites = {}
+    for side in ("left", "right"):
+        sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{side[0]}_ankle_force")
+        if sid >= 0 and m.sensor_objtype[sid] == mujoco.mjtObj.mjOBJ_SITE:
+            sites[side] = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SITE, m.sensor_objid[sid])
+    return sites
+
+
+def load_robot_option(args):
+    """The robot of --robot / --feet / --sensors, or BadInput naming the option."""
+    from ..errors import RobotModelError
+    from ..model.robot import BUNDLED, load_robot
+    name = args.robot
+    feet, sensors = args.feet, args.sensors
+    if name not in BUNDLED:
+        p = Path(name)
+        if p.suffix.lower() not in (".xml", ".urdf"):
+            raise BadInput(f"--robot: got {name!r}; must be one of {', '.join(sorted(BUNDLED))} "
+                           "or a path to an .xml (MJCF) or .urdf file")
+        try:
+            is_file = p.is_file()
+        except OSError as exc:
+            raise BadInput(f"--robot: cannot read '{p}' ({exc.strerror or exc})") from None
+        if not is_file:
+            raise BadInput(f"--robot: file '{p}' does not exist")
+        if feet is None:
+            raise BadInput(f"--feet: required for a robot loaded from a file ('{p}'); "
+                           "give the sole frames as --feet LEFT,RIGHT")
+        if p.suffix.lower() == ".xml":
+            sites = _mjcf_sensor_sites(p)
+            if sensors is None and set(sites) == {"left", "right"}:
+                sensors = sites  # where the simulator measures the ankle wrench
+    try:
+        return load_robot(name, foot_frames=feet, sensor_frames=sensors)
+    except RobotModelError as exc:
+        raise _robot_error(exc) from None
+
+
+def check_sim(sim, robot, args):
+    """What the harness does not check itself: the feet are MJCF sites, the controller's
+    ankle sensor frames are where MuJoCo's F/T sensors sit, --dt is whole physics steps."""
+    import mujoco
+    from ..model.robot import SIDES
+    m = sim.model
+    for side, sid in zip(SIDES, sim.sole_site):
+        if sid < 0:
+            raise BadInput(f"--feet: {side} sole frame '{robot.foot_frames[side]}' is not a <site> of "
+                           f"'{robot.mjcf_path}'; the simulator needs the soles as sites")
+    for side in SIDES:
+        fs = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{side[0]}_ankle_force")
+        if m.sensor_objtype[fs] != mujoco.mjtObj.mjOBJ_SITE:
+            continue
+        site = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SITE, m.sensor_objid[fs])
+        if robot.sensor_frames[side] != site:
+            given = ",".join(robot.sensor_frames[s] for s in SIDES)
+            raise BadInput(f"--sensors: got {given}; the simulator's ankle F/T sensors of '{robot.mjcf_path}' "
+                           f"sit at sites {site!r} ({side}); the controller must use the same frames "
+                           "(omit --sensors to use them)")
+    ts = float(m.opt.timestep)
+    ratio = args.dt / ts
+    if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+        src = "--physics-dt" if args.physics_dt is not None else "the model's timestep"
+        raise BadInput(f"--dt: got {args.dt:g} s; must be a whole multiple of the physics timestep "
+                       f"{ts:g} s ({src})")
+
+
+def check_times(args):
+    """Options that depend on each other (not on the robot)."""
+    if args.physics_dt is not None:
+        ratio = args.dt / args.physics_dt
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            raise BadInput(f"--dt: got {args.dt:g} s; must be a whole multiple of --physics-dt {args.physics_dt:g} s")
+    n_ticks = 1 if args.duration is None else round(args.duration / args.dt)
+    if n_ticks < 1:
+        raise BadInput(f"--duration: got {args.duration:g} s; must be at least one control period (--dt {args.dt:g} s)")
+    if n_ticks > MAX_TICKS:
+        raise BadInput(f"--duration: got {args.duration:g} s; at --dt {args.dt:g} s that is {n_ticks} control ticks, "
+                       f"at most {MAX_TICKS} are allowed (the log is held in memory)")
+    k = args.delay / args.dt
+    if abs(k - round(k)) > 1e-6:
+        raise BadInput(f"--delay: got {args.delay:g} s; must be a whole number of control periods (--dt {args.dt:g} s)")
+    if args.push > 0 and args.duration is not None:
+        from ..sim.runner import Push
+        pd = Push(args.push, args.push_time, args.push_dir).duration
+        if args.push_time + pd > args.duration + 1e-12:
+            raise BadInput(f"--push-time: got {args.push_time:g} s; the {pd * 1e3:g} ms push must end within "
+                           f"--duration {args.duration:g} s, so --push-time must be <= {args.duration - pd:g} s")
+
+
+def _height_error(robot, height, exc) -> BadInput:
+    """--height unreachable: say which heights the posture solver does reach (bisection,
+    a few dozen solves, only on this error path)."""
+    import numpy as np
+
+    from ..errors import PostureError
+    from ..model.posture import standing_posture
+    seed = robot.default_seed()
+
+    def ok(h):
+        try:
+            standing_posture(robot, h, seed=seed)
+            return True
+        except PostureError:
+            return False
+
+    # a reachable height: fractions of the seed posture's COG height above its soles
+    soles = np.mean([robot.foot_pose(seed, s).translation[2] for s in ("left", "right")])
+    h0 = float(robot.com(seed)[2] - soles)
+    good = None
+    if h0 > 0:
+        for f in (0.95, 0.9, 0.8, 0.7, 0.6, 0.5, 1.0):
+            if ok(f * h0):
+                good = f * h0
+                break
+    base = f"--height: got {height:g} m; {robot.name!r} cannot stand with its COG there within the joint limits"
+    if good is None:
+        return BadInput(f"{base} ({one_line(exc)})")
+
+    def edge(reach, miss, tol=1e-3):  # reach is reachable, miss is not
+        while abs(miss - reach) > tol:
+            mid = 0.5 * (reach + miss)
+            if ok(mid):
+                reach = mid
+            else:
+                miss = mid
+        return reach
+
+    hi_miss = min(height, 2.0 * good) if height > good else 2.0 * good  # bounded bisection
+    hi = edge(good, hi_miss) if not ok(hi_miss) else None
+    lo = edge(good, height if height < good else 0.0)
+    lo_s = f"{math.ceil(lo * 1e3) / 1e3:.3f}"
+    if hi is None:
+        return BadInput(f"{base}; reachable: from about {lo_s} m to at least {hi_miss:.3f} m")
+    hi_s = f"{math.floor(hi * 1e3) / 1e3:.3f}"
+    if lo <= height <= hi:
+        return BadInput(f"--height: got {height:g} m; the posture solver found no standing posture there "
+                        f"(it does from about {lo_s} to {hi_s} m)")
+    return BadInput(f"{base}; reachable: about {lo_s} to {hi_s} m")
+
+
+def check_posture(robot, height, option="--height"):
+    import numpy as np
+
+    from ..errors import PostureError
+    from ..model.posture import standing_posture
+    try:
+        with np.errstate(all="ignore"):  # an absurd height overflows inside the solver
+            standing_posture(robot, height)
+    except PostureError as exc:
+        with np.errstate(all="ignore"):
+            err = _height_error(robot, height, exc)
+        raise BadInput(str(err).replace("--height", option, 1)) from None
+    except ValueError as exc:  # the model lacks what the posture solver needs (legs, ...)
+        raise BadInput(f"--robot: no standing posture for '{robot.name}' ({one_line(exc)})") from None
+
+
+def check_video() -> None:
+    """--video needs a headless OpenGL backend and imageio-ffmpeg (checked before any run)."""
+    from ..render import RenderError, ensure_backend
+    try:
+        ensure_backend()
+    except RenderError as exc:
+        raise BadInput(f"--video: {one_line(exc)}") from None
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        raise BadInput("--video: needs the package imageio-ffmpeg (pip install imageio-ffmpeg)") from None
+
+
+def prepare(args, motion):
+    """Checks shared by every motion: nothing is loaded, simulated or written before they pass.
+    Returns (out folder, robot)."""
+    if args.viewer:
+        check_viewer()
+    out = Path(args.out) if args.out is not None else default_out(motion)
+    check_out(out)
+    check_times(args)
+    from ..errors import SimError
+    from ..sim.harness import MujocoSim
+    robot = load_robot_option(args)
+    try:
+        sim = MujocoSim(robot, physics_dt=args.physics_dt)  # physics_dt is checked by argparse
+    except (SimError, ValueError) as exc:
+        raise BadInput(f"--robot: {one_line(exc)}") from None
+    check_sim(sim, robot, args)
+    return out, robot
+

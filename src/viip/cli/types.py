@@ -1,0 +1,68 @@
+"""The argparse value types of the options, and the parser whose errors are one line.
+
+argparse prefixes a type's message with "argument --NAME: ".
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+
+from .exits import EXIT_BAD_INPUT, one_line
+
+
+class Parser(argparse.ArgumentParser):
+    def __init__(self, *a, **k):
+        super().__init__(*a, **k)
+        # "--push -1e-3", "--height -inf" are values, not options: the value is then
+        # refused by its type with a message naming it (argparse only knows -1 and -.5)
+        self._negative_number_matcher = re.compile(
+            r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+    def error(self, message):  # one line, exit 2 (argparse prints usage + error otherwise)
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: {one_line(message)} (see '{self.prog} --help')\n")
+
+
+def finite(unit, lo=None, lo_open=False, hi=None):
+    """argparse type: a finite float with optional bounds."""
+    u = f" {unit}" if unit else ""
+
+    def allowed():
+        parts = []
+        if lo is not None:
+            parts.append(f"{'>' if lo_open else '>='} {lo:g}{u}")
+        if hi is not None:
+            parts.append(f"<= {hi:g}{u}")
+        return "a finite number" + (" " + " and ".join(parts) if parts else "")
+
+    def parse(text):
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"got {text!r}; must be {allowed()}") from None
+        if (not math.isfinite(x) or (lo is not None and (x <= lo if lo_open else x < lo))
+                or (hi is not None and x > hi)):
+            raise argparse.ArgumentTypeError(f"got {text}; must be {allowed()}")
+        return x
+    parse.__name__ = "number"
+    return parse
+
+
+def nonneg_int(text):
+    try:
+        x = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"got {text!r}; must be an integer >= 0") from None
+    if x < 0:
+        raise argparse.ArgumentTypeError(f"got {text}; must be an integer >= 0")
+    return x
+
+
+def frame_pair(text):
+    """argparse type: 'LEFT,RIGHT' -> {'left': LEFT, 'right': RIGHT}."""
+    parts = [s.strip() for s in text.split(",")]
+    if len(parts) != 2 or not all(parts):
+        raise argparse.ArgumentTypeError(f"got {text!r}; must be two frame names LEFT,RIGHT separated by a comma")
+    return {"left": parts[0], "right": parts[1]}
+
