@@ -1,13 +1,15 @@
-"""The ``viip`` command line.
+"""The ``viip`` command line: ``viip stand``, ``viip jump`` and ``viip step`` run a motion and
+write a run folder; ``viip plot`` and ``viip metrics`` redo the pictures and metrics.json of
+a saved run; ``viip bench`` times the controller.
 
 Every bad input ends with one line on stderr naming the parameter, the value and what is
 allowed, and exit code 2 — never a traceback. A run that starts but does not end well
 (fell, diverged, interrupted) still writes its log and exits with 1.
 
-Order of work in ``viip stand``: check the options, the display (``--viewer``) and that
-``--out`` can be created, load the robot, set up the simulator, solve the initial posture —
-and only then create the output folder and run. Bad input therefore never leaves a
-half-created run folder behind.
+Order of work in a run (stand, jump, step): check the options, the display (``--viewer``,
+``--video``) and that ``--out`` can be created, load the robot, set up the simulator (stand,
+jump), solve the initial posture — and only then create the output folder and run. Bad
+input therefore never leaves a half-created run folder behind.
 """
 
 from __future__ import annotations

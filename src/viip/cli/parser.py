@@ -111,7 +111,8 @@ def build_parser():
     for name, fn, hlp in (("plot", cmd_plot, "redo the pictures of a saved run"),
                           ("metrics", cmd_metrics, "recompute metrics.json of a saved run")):
         q = sub.add_parser(name, help=hlp, description=hlp[0].upper() + hlp[1:] + ".")
-        q.add_argument("run_dir", metavar="RUN_DIR", help="a run folder written by 'viip stand' (holds log.npz)")
+        q.add_argument("run_dir", metavar="RUN_DIR",
+                       help="a run folder written by a viip run (stand, jump, step); it holds log.npz")
         q.set_defaults(func=fn)
     b = sub.add_parser("bench", help="time the controller tick (stand, lift-off, aerial; hoap1, Talos) beside "
                                        "pink and mink, the COG Jacobian, and the closed-loop jump",
