@@ -188,7 +188,7 @@ def _load_run(d):
     except OSError as exc:
         raise BadInput(f"run_dir: cannot read '{d}' ({exc.strerror or exc})") from None
     if not exists:
-        raise BadInput(f"run_dir: got '{d}'; no such folder (give a folder written by 'viip stand')")
+        raise BadInput(f"run_dir: got '{d}'; no such folder (give a run folder written by viip stand, jump or step)")
     try:
         return load_log(d)
     except (FileNotFoundError, ValueError, OSError) as exc:
