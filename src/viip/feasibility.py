@@ -16,6 +16,7 @@ import pinocchio as pin
 from .errors import InfeasibleMotion, PostureError
 from .model.posture import standing_posture
 from .model.robot import SIDES, Robot
+from .laws.vertical import liftoff_impedance
 from .wbc.solve import damped_solve
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -112,9 +113,7 @@ def check_jump(robot: Robot, liftoff_height, stoop_depth, jump_height, landing_d
     g = robot.gravity if g is None else g
     z_lo, z_d, z_H = liftoff_height, stoop_depth, jump_height
     bottom = z_lo - z_d
-    if bottom <= 0:
-        raise InfeasibleMotion(f"stoop depth {z_d} m: must be smaller than the lift-off height {z_lo} m",
-                               "--stoop-depth")
+    liftoff_impedance(z_lo, z_d, z_H, g)  # the design's own domain: z_d < z_lo (ParameterError)
     q_lo = _posture(robot, z_lo, f"lift-off height {z_lo} m", "--liftoff-height")
     q_bottom = _posture(robot, bottom, f"stoop depth {z_d} m from the lift-off height {z_lo} m", "--stoop-depth")
     _posture(robot, landing_height, f"landing height {landing_height} m", "--landing-height")

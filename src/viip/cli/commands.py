@@ -72,9 +72,11 @@ def cmd_stand(args):
 def cmd_jump(args):
     if not abs(args.ground_offset) <= 0.02:
         raise BadInput(f"--ground-offset: got {args.ground_offset} m; must be within -0.02 … 0.02 m")
-    if args.stoop_depth >= args.liftoff_height:
-        raise BadInput(f"--stoop-depth: got {args.stoop_depth} m; must be smaller than --liftoff-height "
-                       f"({args.liftoff_height} m)")
+    from ..laws.vertical import liftoff_impedance
+    try:  # the lift-off design's domain (Eq. 11): the stoop bottom above the floor
+        liftoff_impedance(args.liftoff_height, args.stoop_depth, args.jump_height)
+    except ValueError as exc:
+        raise BadInput(f"--stoop-depth: got {args.stoop_depth} m; {one_line(exc)}") from None
     landing_depth = args.stoop_depth if args.landing_depth is None else args.landing_depth
     if args.video:
         check_video()

@@ -65,11 +65,8 @@ class JumpScheme(Scheme):
         super().__init__(tasks, **kw)
         self.z_lo = _pos("liftoff height z_lo", liftoff_height)
         self.z_d = _pos("stoop depth z_d", stoop_depth)
-        if not self.z_d < self.z_lo:
-            raise ParameterError(f"stoop depth z_d: got {stoop_depth} m; must be < the lift-off height {liftoff_height} m")
-        if not (math.isfinite(jump_height) and jump_height >= 0):
-            raise ParameterError(f"jump height z_H: got {jump_height} m; must be finite and >= 0")
         self.z_H = float(jump_height)
+        liftoff_impedance(self.z_lo, self.z_d, self.z_H)  # validates z_d < z_lo and z_H >= 0 (Eq. 11)
         self.landing_depth = self.z_d if landing_depth is None else _pos("landing depth", landing_depth)
         self.landing_height = _pos("landing height", landing_height)
         self.stoop_time = _pos("stoop time", stoop_time)
