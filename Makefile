@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
 
-.PHONY: demo test venv bench clean
+.PHONY: demo test mutants venv bench clean
 
 $(STAMP): pyproject.toml setup.py src/viip/core/_core.cpp
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -22,6 +22,9 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest
 	VIIP_NO_CORE=1 $(BIN)/python -m pytest -m closed_loop
+
+mutants: $(STAMP)
+	$(BIN)/python tools/mutants.py --jobs 2
 
 bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e ".[bench]"

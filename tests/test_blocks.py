@@ -152,11 +152,12 @@ def _error(robot, q, quantity, target, support):
 
 @pytest.mark.parametrize("support", SIDES)
 def test_right_hand_sides_drive_the_quantity_to_its_target(robot, ctrl, support):
-    """A target off by a small offset: J^+ v over dt closes the error by k dt (to 5 %)."""
+    """A target off by a small offset: J^+ v over dt closes the error by k dt (to 5 %; a
+    wrong sign would open it by k dt)."""
     plan = ctrl.plan
     plan.set_support(support)
     T = plan.targets
-    k, dt = 10.0, 1e-3
+    k, dt = 10.0, 0.02
     rng = np.random.default_rng(3)
     o = other(support)
     for q, _ in cases(robot, 5, 11):

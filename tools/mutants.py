@@ -1,0 +1,197 @@
+"""The mutation check: small bugs in what matters, each of which the suite must catch.
+
+    python tools/mutants.py [--jobs 2] [--only ID ...] [--list]
+
+Each mutation (:data:`MUTANTS`) replaces one exact piece of source text -- an equation's
+sign or factor, a frame, left and right, a phase-switch threshold, a range check, one of
+the two tick paths -- in a scratch copy of ``src/`` and ``tests/`` (a mutation of the
+compiled core rebuilds it there), then runs the tests that guard it (on the tick path it
+names). The mutant is *killed* when those tests
+fail; every mutant must be killed. A mutation whose text is not found exactly once is an
+error (the list has gone stale): the check fails rather than pass vacuously.
+
+Exit code 0 when every mutant is killed, 1 otherwise. docs/testing.md lists them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Mutant:
+    id: str
+    file: str          # under src/viip/
+    old: str           # exact text, found exactly once
+    new: str
+    tests: tuple       # test files (or node ids) under tests/
+    what: str
+    python_path: bool = False  # run the tests with VIIP_NO_CORE=1 (the mutant is in the Python path)
+
+
+MUTANTS = (
+    # --- MVIIP, Eq. (25)-(34)
+    Mutant("centripetal-ld", "laws/mviip/law.py", "vp2 = vx * vx + vy * vy + vz * vz - ld_S * ld_S",
+           "vp2 = vx * vx + vy * vy + vz * vz", ("test_mviip.py", "test_pointmass.py"),
+           "centripetal force: forget to subtract l_S'^2"),
+    Mutant("support-force-sign", "laws/mviip/law.py", "return m * g * d_S[-1] - f_K * dKdS - centripetal",
+           "return m * g * d_S[-1] + f_K * dKdS - centripetal", ("test_mviip.py", "test_pointmass.py"),
+           "Eq. (26): +f_K instead of -f_K"),
+    Mutant("kick-one-sided", "laws/mviip/law.py", "    if l >= l_ref:  # Eq. (25), second case\n        return 0.0\n",
+           "", ("test_mviip.py", "test_pointmass.py"), "Eq. (25): the kick spring pulls past its neutral length"),
+    Mutant("eq30-factor", "laws/mviip/designs.py", "return 2.0 * m * g * h / (s * s)  # Eq. (30)",
+           "return m * g * h / (s * s)  # Eq. (30)", ("test_mviip.py", "test_pointmass.py"), "Eq. (30): factor 2 lost"),
+    Mutant("eq32-factor", "laws/mviip/designs.py", "return m * v_minus * v_minus / (s * s)  # Eq. (32)",
+           "return 0.5 * m * v_minus * v_minus / (s * s)  # Eq. (32)", ("test_mviip.py",), "Eq. (32): halved"),
+    Mutant("eq34-gravity", "laws/mviip/law.py", "    out[n - 1] -= g\n", "    out[n - 1] += g\n",
+           ("test_mviip.py",), "Eq. (34): gravity with the wrong sign"),
+    # --- VIIP vertical law, Eq. (8)-(15)
+    Mutant("eq11-factor", "laws/vertical.py", "K_Pz=2.0 * g * z_H / (z_d * z_d)", "K_Pz=g * z_H / (z_d * z_d)",
+           ("test_pendulum.py", "test_jump.py"), "Eq. (11): K_Pz with the factor 2 lost"),
+    Mutant("touchdown-spring-half", "laws/vertical.py", "return VerticalImpedance(K_Pz=r * r, K_Dz=0.0, z_ref=z_td)",
+           "return VerticalImpedance(K_Pz=0.5 * r * r, K_Dz=0.0, z_ref=z_td)", ("test_jump.py",),
+           "Eq. (12): touchdown spring halved (only the closed loop sees it)"),
+    Mutant("eq8-damping-sign", "laws/vertical.py", "self.K_Dz * (self.zd_ref - zd)", "self.K_Dz * (zd - self.zd_ref)",
+           ("test_pendulum.py", "test_stand.py"), "Eq. (8): damping with the wrong sign"),
+    Mutant("eq15-floor", "laws/vertical.py", "        if r > floor:\n            floor = r\n", "",
+           ("test_pendulum.py",), "Eq. (15): the contact floor in body weights ignored"),
+    # --- horizontal law, Eq. (16)-(19), SRV
+    Mutant("zmp-gain-k1", "laws/zmp.py", "self.k1 = 1.0 + self.q1 * self.q2", "self.k1 = 1.0 - self.q1 * self.q2",
+           ("test_pendulum.py", "test_stand.py"), "ZMP manipulation: k1 = 1 - q1 q2 (unstable poles)"),
+    Mutant("eq16-sign", "laws/zmp.py", "a = (w2 * (xG - zx) - ny / mh,", "a = (w2 * (zx - xG) - ny / mh,",
+           ("test_pendulum.py",), "Eq. (16): x acceleration with the wrong sign"),
+    Mutant("srv-blend-sign", "laws/srv.py", "v0 += a * (m0 - v0)", "v0 += a * (v0 - m0)",
+           ("test_fast_paths.py", "test_stand.py"), "SRV blend pulls away from the measured velocity"),
+    # --- jump phase machine: thresholds and frames
+    Mutant("touchdown-frame", "schemes/jump.py",
+           "self.impedance = touchdown_impedance(st.com[2], st.com_vel[2], self.landing_depth)",
+           "self.impedance = touchdown_impedance(st.com[2] - st.floor_z, st.com_vel[2], self.landing_depth)",
+           ("test_jump.py",), "Eq. (12): touchdown neutral height in the wrong frame (above the floor)"),
+    Mutant("landing-end", "schemes/jump.py", "if zd >= 0.0:  # the compression stopped",
+           "if zd >= -0.1:  # the compression stopped", ("test_jump.py",),
+           "the landing spring handed over while the COG still falls at 0.1 m/s"),
+    Mutant("stoop-end", "schemes/jump.py", "abs(h - bottom) < 2e-3 and abs(zd) < 0.02",
+           "abs(h - bottom) < 2e-2 and abs(zd) < 0.2", ("test_jump.py",),
+           "lift-off started 2 cm above the stoop bottom, still moving"),
+    Mutant("detachment-height", "schemes/jump.py", "            if h >= self.z_lo:\n",
+           "            if h >= self.z_lo + 0.005:\n", ("test_jump.py",), "detachment commanded 5 mm above z_lo"),
+    # --- range checks
+    Mutant("ground-offset-range", "cli/commands.py", "if not abs(args.ground_offset) <= 0.02:", "if False:",
+           ("test_cli_motions.py",), "the --ground-offset range check removed"),
+    Mutant("step-length-range", "cli/commands.py", "if not abs(args.step_length) <= 0.05:", "if False:",
+           ("test_cli_motions.py",), "the --step-length range check removed"),
+    # --- kinematics, frames, left/right
+    Mutant("cog-lever-sign", "model/kinematics.py", "skew_diff_into(com, p_sole, C[:, 3:])",
+           "skew_diff_into(p_sole, com, C[:, 3:])", ("test_blocks.py", "test_cog_jacobian.py"),
+           "Eq. (42): the COG Jacobian's lever with the wrong sign"),
+    Mutant("base-velocity-frame", "model/conventions.py", "v[0:3] = R.T @ qvel[0:3]  # world -> base frame",
+           "v[0:3] = R @ qvel[0:3]  # world -> base frame", ("test_harness.py", "test_model_hoap1.py"),
+           "MuJoCo -> pinocchio base velocity left in the world frame"),
+    Mutant("ft-sides-swapped", "sim/harness.py", "for fa, ta in (self.ft_adr[s] for s in SIDES)])",
+           "for fa, ta in (self.ft_adr[s] for s in SIDES[::-1])])", ("test_harness.py",),
+           "the harness gives the left ankle F/T reading to the right and back"),
+    Mutant("measured-zmp-sign", "state.py", "zmp[0] = (-my + zf * fx) / fz_tot", "zmp[0] = (my + zf * fx) / fz_tot",
+           ("test_harness.py",), "measured ZMP x with the wrong moment sign (Python path)", python_path=True),
+    # --- the Python tick path
+    Mutant("damping-gain-x2", "wbc/solve.py", "lam = damping_floor * ws.inv_k * s + damping_gain * vv",
+           "lam = damping_floor * ws.inv_k * s + 2.0 * damping_gain * vv", ("test_resolver.py",),
+           "Python damped solve: damping gain doubled"),
+    Mutant("ff-shares-swapped", "wbc/controller.py", "sl, sr = 1.0 - s, s", "sl, sr = s, 1.0 - s",
+           ("test_feedforward.py", "test_stand.py"), "Python feed-forward: left/right shares swapped",
+           python_path=True),
+    Mutant("posture-sign", "wbc/blocks/posture.py", "np.subtract(t.nominal, self.theta_ref.take(self.joints), out=v)",
+           "np.subtract(self.theta_ref.take(self.joints), t.nominal, out=v)", ("test_blocks.py",),
+           "posture block drives away from the nominal posture"),
+    # --- the compiled twin (rebuilt in the scratch copy: about a minute each)
+    Mutant("core-ff-shares-swapped", "core/_core.cpp", "const double sl = 1.0 - s, sr = s;",
+           "const double sl = s, sr = 1.0 - s;", ("test_core.py", "test_feedforward.py"),
+           "compiled feed-forward: left/right shares swapped"),
+    Mutant("core-cog-lever-sign", "core/_core.cpp", "J.noalias() = skew(MapVec3(com_.p) - ps) * JA(s);",
+           "J.noalias() = skew(ps - MapVec3(com_.p)) * JA(s);", ("test_core.py",),
+           "compiled COG block: Eq. (42)'s lever with the wrong sign"),
+    Mutant("aerial-base-compensation", "wbc/blocks/aerial.py", "v[3:] = (k * ex - wx, k * ey - wy, k * ez - wz)",
+           "v[3:] = (k * ex + wx, k * ey + wy, k * ez + wz)", ("test_blocks.py",),
+           "aerial sole rows add the base's rotation instead of cancelling it"),
+)
+
+
+def _scratch(dest: Path) -> None:
+    for part in ("src", "tests", "tools"):
+        shutil.copytree(ROOT / part, dest / part, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"),
+                        symlinks=True)
+    for name in ("pyproject.toml", "setup.py"):
+        shutil.copy(ROOT / name, dest / name)
+
+
+def apply(mutant: Mutant, dest: Path) -> None:
+    path = dest / "src" / "viip" / mutant.file
+    text = path.read_text()
+    n = text.count(mutant.old)
+    if n != 1:
+        raise SystemExit(f"mutants: {mutant.id}: the text to replace is found {n} times in {mutant.file} "
+                         "(must be exactly once); update tools/mutants.py")
+    path.write_text(text.replace(mutant.old, mutant.new))
+
+
+def run(mutant: Mutant) -> tuple[Mutant, bool, float, str]:
+    """(mutant, killed, seconds, the failing test's line)."""
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix=f"viip-mutant-{mutant.id}-") as tmp:
+        dest = Path(tmp)
+        _scratch(dest)
+        apply(mutant, dest)
+        env = dict(os.environ, PYTHONPATH=str(dest / "src"), PYTHONDONTWRITEBYTECODE="1")
+        if mutant.file.endswith(".cpp"):  # rebuild the compiled core from the mutated source
+            b = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace", "--force"], cwd=dest,
+                               env=env, capture_output=True, text=True)
+            if b.returncode != 0:
+                return mutant, False, time.perf_counter() - t0, "the mutated core does not build: " + b.stderr[-200:]
+        env["VIIP_NO_CORE"] = "1" if mutant.python_path else env.get("VIIP_NO_CORE", "")
+        cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "--no-header",
+               *[f"tests/{t}" for t in mutant.tests]]
+        r = subprocess.run(cmd, cwd=dest, env=env, capture_output=True, text=True)
+    failed = [ln for ln in r.stdout.splitlines() if ln.startswith(("FAILED", "ERROR"))]
+    return mutant, r.returncode != 0, time.perf_counter() - t0, (failed[0] if failed else r.stdout[-200:])
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--jobs", type=int, default=2, help="mutants run at once [default: 2]")
+    p.add_argument("--only", nargs="*", default=None, metavar="ID", help="run these mutants only")
+    p.add_argument("--list", action="store_true", help="list the mutants and exit")
+    a = p.parse_args(argv)
+    mutants = [m for m in MUTANTS if a.only is None or m.id in a.only]
+    if a.list:
+        for m in mutants:
+            print(f"{m.id:26s} {m.file:24s} {m.what}")
+        return 0
+    if a.only and len(mutants) != len(a.only):
+        known = {m.id for m in MUTANTS}
+        print(f"mutants: --only: unknown {sorted(set(a.only) - known)}", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    survived = []
+    with ThreadPoolExecutor(max_workers=max(1, a.jobs)) as pool:
+        for m, killed, secs, line in pool.map(run, mutants):
+            verdict = "killed" if killed else "SURVIVED"
+            print(f"{verdict:8s} {m.id:26s} {secs:5.1f} s  {line.strip()[:110]}", flush=True)
+            if not killed:
+                survived.append(m.id)
+    print(f"{len(mutants) - len(survived)} of {len(mutants)} mutants killed in {time.perf_counter() - t0:.0f} s"
+          + (f"; survived: {', '.join(survived)}" if survived else ""))
+    return 1 if survived else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
