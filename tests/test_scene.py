@@ -288,6 +288,27 @@ def test_balanceinertia_reported(tmp_path):
     assert sc.model.body_mass.sum() == pytest.approx(sum(i.mass for i in pm.inertias), rel=1e-9)
 
 
+@needs_erd
+def test_inertias_mujoco_rejects_are_repaired(tmp_path):
+    # a massless link between two joints (left hip roll) and a singular inertia (left elbow):
+    # pinocchio takes both, MuJoCo refuses both
+    text = G1.read_text()
+    hip = ('<mass value="1.52"/>\n      <inertia ixx="0.0023773" ixy="-3.8E-06" ixz="-0.0003908" iyy="0.0024123" '
+           'iyz="1.84E-05" izz="0.0016595"/>')
+    elbow = '<inertia ixx="0.0002891" ixy="6.53E-05" ixz="1.72E-05" iyy="0.0004152" iyz="-5.6E-06" izz="0.0004197"/>'
+    assert text.count(hip) == 1 and text.count(elbow) == 1
+    text = text.replace(hip, '<mass value="0"/>\n      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>')
+    text = text.replace(elbow, '<inertia ixx="1e-4" ixy="1e-4" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/>')
+    urdf = tmp_path / "g1.urdf"
+    urdf.write_text(text)
+    sc = build_scene(urdf, mesh_dirs=[ERD.parent])
+    assert any("without mass or inertia (left_hip_roll_link" in c for c in sc.changes)
+    assert any("not positive definite (left_elbow_link" in c for c in sc.changes)
+    pm = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
+    assert sc.model.body_mass.sum() == pytest.approx(sum(i.mass for i in pm.inertias), rel=1e-9)
+    assert sc.model.body("left_elbow_link").mass == 0.6
+
+
 # -- 4. feet detection, hoap1 ----------------------------------------------------------------
 def test_detect_feet():
     assert detect_feet(HOAP1) == {"left": "l_sole_site", "right": "r_sole_site"}

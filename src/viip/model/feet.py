@@ -28,7 +28,8 @@ import mujoco
 import numpy as np
 
 from .frames import Frame, Tree, inverse
-from .source import SceneError, compile_spec, load_source
+from .inertia import compile_spec
+from .source import SceneError, load_source
 
 SIDES = ("left", "right")
 #: Points within this height (m) above the lowest point of a foot form its sole.

@@ -63,9 +63,11 @@ def actuate(spec, raw, tree: Tree, src, changes):
         if raw.dof_damping[dof] == 0:
             joint.damping = np.r_[damp, np.asarray(joint.damping)[1:]]
             n_damp += 1
-    if n_arm or n_damp:
-        changes.append(f"defaults for a {mass:.1f} kg robot: armature {arm:.4g} kg m^2 on {n_arm} joints, damping "
-                       f"{damp:.4g} N m s/rad on {n_damp} joints that had none (hoap1's, scaled; docs/robots.md)")
+    parts = ([f"armature {arm:.4g} kg m^2 on {n_arm} joints"] if n_arm else []) + \
+        ([f"damping {damp:.4g} N m s/rad on {n_damp} joints"] if n_damp else [])
+    if parts:
+        changes.append(f"defaults for a {mass:.1f} kg robot where the model has none: {', '.join(parts)} "
+                       "(hoap1's, scaled; docs/robots.md)")
     old = list(spec.actuators)
     for a in old:
         spec.delete(a)

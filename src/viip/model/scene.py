@@ -33,8 +33,9 @@ import numpy as np
 from . import world
 from .feet import SIDES, check_feet, detect, detect_feet, fit_sole, foot_points
 from .frames import Tree, pose, quat_of
+from .inertia import compile_spec
 from .joints import actuate, default_armature, default_damping
-from .source import SceneError, compile_spec, load_source
+from .source import SceneError, load_source
 
 __all__ = ["Scene", "SceneError", "build_scene", "detect_feet", "add_pinocchio_frames",
            "default_armature", "default_damping"]

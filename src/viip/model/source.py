@@ -1,6 +1,6 @@
 """Reading a robot description into a MuJoCo spec: the file kind (URDF or MJCF), the URDF
 checks MuJoCo does not make, the URDF data MuJoCo does not keep (velocity limits, mimic
-joints), the mesh files (``package://`` URIs, formats MuJoCo cannot read) and compiling.
+joints) and the mesh files (``package://`` URIs, formats MuJoCo cannot read).
 
 Everything the reader changed or assumed goes to ``Source.changes``; a mesh it could not
 use goes to ``Source.warnings`` and is dropped with the geoms that use it.
@@ -238,40 +238,3 @@ def _drop_mesh(source: Source, mesh, why: str):
         spec.delete(g)
     source.warnings.append(f"mesh '{mesh.file}': {why}; dropped with {len(users) - n_col} visual and {n_col} collision geoms")
     spec.delete(mesh)
-
-
-# -- compiling -----------------------------------------------------------------------------
-def unbalanced_bodies(spec) -> list[str]:
-    """Bodies whose explicit principal inertias violate A + B >= C."""
-    out = []
-    for body in spec.bodies:
-        if not body.explicitinertial or body.mass <= 0:
-            continue
-        full = np.asarray(body.fullinertia, float)
-        if np.isfinite(full[0]):
-            xx, yy, zz, xy, xz, yz = full
-            eig = np.linalg.eigvalsh(np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
-        else:
-            eig = np.sort(np.asarray(body.inertia, float))
-        if eig[0] + eig[1] < eig[2]:
-            out.append(body.name)
-    return out
-
-
-def compile_spec(spec, path: Path, changes: list) -> mujoco.MjModel:
-    """Compile; when MuJoCo rejects an inertia that violates the triangle inequality, turn
-    on ``balanceinertia`` (MuJoCo then rebalances it; masses and COMs stay) and say so."""
-    try:
-        return spec.compile()
-    except Exception as exc:
-        msg = str(exc)
-        if "balanceinertia" not in msg or spec.compiler.balanceinertia:
-            raise SceneError(f"path: MuJoCo cannot compile '{path}' ({one_line(msg)})") from None
-    bodies = unbalanced_bodies(spec)
-    spec.compiler.balanceinertia = True
-    changes.append(f"balanceinertia on: MuJoCo rebalances the inertia of {len(bodies)} bodies "
-                   f"({', '.join(bodies[:4])}) that violate A + B >= C; masses and COMs unchanged")
-    try:
-        return spec.compile()
-    except Exception as exc:
-        raise SceneError(f"path: MuJoCo cannot compile '{path}' ({one_line(exc)})") from None
