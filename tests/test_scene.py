@@ -351,12 +351,13 @@ def test_hoap1_through_the_builder_is_hoap1(scenes):
 
 def _stripped_hoap1(tmp_path) -> Path:
     """hoap1.xml without viip's conventions: no free joint, actuators, sensors, sites, sole
-    boxes or floor; collision foot boxes; the left hip link's inertia from its geom."""
+    boxes or floor body (a plain ground plane); collision foot boxes; the left hip link's
+    inertia from its geom."""
     text = HOAP1.read_text()
     text = re.sub(r"<actuator>.*?</actuator>|<sensor>.*?</sensor>|<custom>.*?</custom>", "", text, flags=re.S)
     text = re.sub(r'\s*<(site|freejoint|camera)[^>]*/>', "", text)
     text = re.sub(r'\s*<geom name="[lr]_sole"[^>]*/>', "", text)
-    text = re.sub(r'<body name="floor".*?</body>', "", text, flags=re.S)
+    text = re.sub(r'<body name="floor".*?</body>', '<geom name="ground" type="plane" size="5 5 0.1"/>', text, flags=re.S)
     text = text.replace('name="l_foot_geom" class="vis"', 'name="l_foot_geom" class="col"')
     text = text.replace('name="r_foot_geom" class="vis"', 'name="r_foot_geom" class="col"')
     text = text.replace('inertiafromgeom="false"', 'inertiafromgeom="auto"')
@@ -376,6 +377,8 @@ def test_mjcf_without_conventions(tmp_path):
     assert m.body_mass.sum() == pytest.approx(plain.body_mass.sum(), rel=1e-12)
     assert m.body("l_hip_yaw_link").mass == pytest.approx(plain.body("l_hip_yaw_link").mass, rel=1e-12)
     assert any("inertias MuJoCo computed from their geoms made explicit" in c for c in sc.changes)
+    assert any("ground geoms of the worldbody removed (ground)" in c for c in sc.changes)
+    assert m.geom("floor").bodyid == m.body("floor").id and sum(m.geom_type == mujoco.mjtGeom.mjGEOM_PLANE) == 1
     assert sc.sole_half_extents["left"] == pytest.approx((0.040, 0.026))  # l_foot_geom's footprint
     assert sc.frames["left_sole"][1][:3, 3] == pytest.approx([0.01, 0.0, -0.032])
     names = {m.geom(g).name for g in range(m.ngeom)}

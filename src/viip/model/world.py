@@ -57,10 +57,11 @@ def add_floor(spec: mujoco.MjSpec, changes: list):
         spec.delete(old)
         changes.append("the model's body 'floor' replaced")
     planes = [g for g in spec.worldbody.geoms if g.type == mujoco.mjtGeom.mjGEOM_PLANE or g.name == "floor"]
+    names = [g.name or "unnamed" for g in planes]
     for g in planes:
         spec.delete(g)
     if planes:
-        changes.append(f"{len(planes)} ground geoms of the worldbody removed ({', '.join(g or '?' for g in [p.name for p in planes][:3])})")
+        changes.append(f"{len(planes)} ground geoms of the worldbody removed ({', '.join(names[:3])})")
     body = spec.worldbody.add_body(name="floor", mocap=True)
     body.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], material="viip_grid",
                   contype=0, conaffinity=1, condim=3, friction=list(FRICTION), solref=list(SOLREF))
