@@ -94,6 +94,19 @@ class Scene:
         return _xml_with_inertials(self.spec)
 
 
+@dataclass
+class _SoleBox:
+    """Where the builder puts one foot's sole box and site (poses in the moving body, m)."""
+
+    moving: int  # the foot body
+    box: np.ndarray  # 4x4 pose of the box centre
+    site: np.ndarray  # 4x4 pose of the sole site (bottom centre, foot-frame axes)
+    half: np.ndarray  # half length, half width
+    thick: float  # half height
+    frame: str  # the foot frame it was fitted under
+    how: str  # "fitted" or "given"
+
+
 def _check_sole_size(sole_size):
     if sole_size is None:
         return None
@@ -143,11 +156,9 @@ def build_scene(path, feet=None, sole_size=None, *, timestep=0.0005, mesh_dirs=(
     _add_feet(spec, tree, elems, soles, changes)
     world.set_options(spec, float(timestep), changes)
     world.add_materials(spec)
-    for s in SIDES:
-        elems["body"][soles[s]["moving"]].geoms[-1].material = world.SOLE_MATERIAL
     world.add_floor(spec, changes)
     xy, _, z_top = world.robot_extent(tree, lift)
-    z_floor = min((tree.world[soles[s]["moving"]] @ soles[s]["site"])[2, 3] for s in SIDES) + lift
+    z_floor = min((tree.world[soles[s].moving] @ soles[s].site)[2, 3] for s in SIDES) + lift
     world.add_view(spec, xy, z_floor, z_top, changes)
     if src.fusestatic:  # compiling with it would turn the static bodies of the spec into frames
         changes.append("fusestatic off: fixed links stay bodies (pinocchio reads the scene's MJCF the same way)")
@@ -160,10 +171,10 @@ def build_scene(path, feet=None, sole_size=None, *, timestep=0.0005, mesh_dirs=(
         spec=spec, model=model, source=src.path,
         feet={s: f"{PREFIX[s]}_sole_site" for s in SIDES},
         sensors={s: f"{PREFIX[s]}_ankle_ft" for s in SIDES}, imu_site="imu",
-        sole_half_extents={s: tuple(float(h) for h in soles[s]["half"]) for s in SIDES},
-        foot_bodies={s: tree.name(soles[s]["moving"]) for s in SIDES},
-        frames={**{f"{s}_sole": (tree.name(soles[s]["moving"]), soles[s]["site"]) for s in SIDES},
-                **{f"{s}_ft": (tree.name(soles[s]["moving"]), np.eye(4)) for s in SIDES},
+        sole_half_extents={s: tuple(float(h) for h in soles[s].half) for s in SIDES},
+        foot_bodies={s: tree.name(soles[s].moving) for s in SIDES},
+        frames={**{f"{s}_sole": (tree.name(soles[s].moving), soles[s].site) for s in SIDES},
+                **{f"{s}_ft": (tree.name(soles[s].moving), np.eye(4)) for s in SIDES},
                 "imu": (root, np.eye(4))},
         changes=changes, warnings=src.warnings, build_time=time.perf_counter() - t0)
 
@@ -175,7 +186,7 @@ def _elements(spec) -> dict:
 
 
 # -- feet ----------------------------------------------------------------------------------
-def _sole(tree: Tree, frame, sole_size, src, side) -> dict:
+def _sole(tree: Tree, frame, sole_size, src, side) -> _SoleBox:
     """The sole box and site of one foot, as poses in its moving body (m)."""
     moving = frame.moving
     lost = [b for b, n in src.lost_collision.items() if b in tree.frames and tree.frames[b].moving == moving]
@@ -201,7 +212,7 @@ def _sole(tree: Tree, frame, sole_size, src, side) -> dict:
     box = frame.placement @ pose([center[0], center[1], bottom + thick], [1, 0, 0, 0])
     site = frame.placement @ pose([center[0], center[1], bottom], [1, 0, 0, 0])
     how = "fitted" if sole_size is None else "given"
-    return {"moving": moving, "box": box, "site": site, "half": half, "thick": thick, "frame": frame.name, "how": how}
+    return _SoleBox(moving, box, site, half, thick, frame.name, how)
 
 
 def _add_feet(spec, tree: Tree, elems, soles, changes):
@@ -218,19 +229,19 @@ def _add_feet(spec, tree: Tree, elems, soles, changes):
         changes.append(f"the model's {len(gone)} sites and {len(old)} sensors of the same names replaced")
     for side in SIDES:
         sole, p = soles[side], PREFIX[side]
-        body = elems["body"][sole["moving"]]
-        hx, hy = sole["half"]
-        body.add_geom(name=f"{p}_sole", type=SG.mjGEOM_BOX, size=[hx, hy, sole["thick"]],
-                      pos=list(sole["box"][:3, 3]), quat=list(quat_of(sole["box"][:3, :3])),
+        body = elems["body"][sole.moving]
+        hx, hy = sole.half
+        body.add_geom(name=f"{p}_sole", type=SG.mjGEOM_BOX, size=[hx, hy, sole.thick],
+                      pos=list(sole.box[:3, 3]), quat=list(quat_of(sole.box[:3, :3])),
                       contype=1, conaffinity=0, condim=3, friction=list(world.FRICTION),
-                      solref=list(world.SOLREF), priority=1, group=0)
-        body.add_site(name=f"{p}_sole_site", pos=list(sole["site"][:3, 3]), quat=list(quat_of(sole["site"][:3, :3])),
+                      solref=list(world.SOLREF), priority=1, group=0, material=world.SOLE_MATERIAL)
+        body.add_site(name=f"{p}_sole_site", pos=list(sole.site[:3, 3]), quat=list(quat_of(sole.site[:3, :3])),
                       size=[0.005, 0, 0], rgba=[1, 0, 0, 1])
         body.add_site(name=f"{p}_ankle_ft", size=[0.004, 0, 0], rgba=[0, 0, 1, 1])
         for kind, typ in (("force", mujoco.mjtSensor.mjSENS_FORCE), ("torque", mujoco.mjtSensor.mjSENS_TORQUE)):
             spec.add_sensor(name=f"{p}_ankle_{kind}", type=typ, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"{p}_ankle_ft")
-        changes.append(f"{side} sole: box '{p}_sole' {2e3 * hx:.1f} x {2e3 * hy:.1f} x {2e3 * sole['thick']:.1f} mm "
-                       f"({sole['how']}) under frame '{sole['frame']}' on body '{body.name}'; "
+        changes.append(f"{side} sole: box '{p}_sole' {2e3 * hx:.1f} x {2e3 * hy:.1f} x {2e3 * sole.thick:.1f} mm "
+                       f"({sole.how}) under frame '{sole.frame}' on body '{body.name}'; "
                        f"sites '{p}_sole_site', '{p}_ankle_ft'; sensors '{p}_ankle_force', '{p}_ankle_torque'")
     root = elems["body"][tree.root]
     root.add_site(name="imu", size=[0.005, 0, 0], rgba=[0, 1, 0, 1])
@@ -241,7 +252,7 @@ def _add_feet(spec, tree: Tree, elems, soles, changes):
 
 def _contacts(spec, raw, tree: Tree, elems, soles, changes):
     """Foot collision geoms removed; every other robot collision geom touches only the floor."""
-    feet = {soles[s]["moving"] for s in SIDES}
+    feet = {soles[s].moving for s in SIDES}
     robot = set(tree.bodies)
     removed, recast = 0, 0
     for g in range(raw.ngeom):
@@ -281,7 +292,7 @@ def _free_root(spec, raw, tree: Tree, elems, soles, changes) -> float:
     name = next(n for n in ("root", "root_free", "viip_root") if n not in names)
     body = elems["body"][root]
     body.add_freejoint(name=name)
-    lift = -min((tree.world[soles[s]["moving"]] @ soles[s]["site"])[2, 3] for s in SIDES)
+    lift = -min((tree.world[soles[s].moving] @ soles[s].site)[2, 3] for s in SIDES)
     body.pos = np.asarray(body.pos) + [0.0, 0.0, lift]
     changes.append(f"free joint '{name}' added to the root body '{body.name}', lifted {lift:+.4f} m: soles on z = 0 at q = 0")
     keys = list(spec.keys)
