@@ -45,6 +45,8 @@ from typing import Callable
 
 import numpy as np
 
+from .errors import BadInput
+
 #: (warm-up calls, timed calls): full run and --quick
 SIZES = {"full": (500, 5000), "quick": (100, 500)}
 #: closed-loop recording that supplies the measurements fed to the timed standing ticks
@@ -712,21 +714,16 @@ def format_report(res: dict, sizes: tuple[int, int]) -> str:
 def _check_json_path(path: str) -> Path:
     p = Path(path)
     if p.is_dir():
-        raise _bad_input(f"--json: '{p}' is a folder; give a file path to write the numbers to")
+        raise BadInput(f"--json: '{p}' is a folder; give a file path to write the numbers to")
     existed = p.exists()
     try:
         with open(p, "a"):
             pass
     except OSError as exc:
-        raise _bad_input(f"--json: cannot write '{p}' ({exc.strerror or exc}); give a writable file path") from None
+        raise BadInput(f"--json: cannot write '{p}' ({exc.strerror or exc}); give a writable file path") from None
     if not existed:
         p.unlink()
     return p
-
-
-def _bad_input(msg):
-    from .cli import BadInput
-    return BadInput(msg)
 
 
 #: the timed calls of every row are taken in this many interleaved rounds (a VM's speed
@@ -851,6 +848,6 @@ def main(args) -> int:
                 json.dump(res, fh, indent=2, sort_keys=True)
                 fh.write("\n")
         except OSError as exc:
-            raise _bad_input(f"--json: cannot write '{jp}' ({exc.strerror or exc}); give a writable file path") from None
+            raise BadInput(f"--json: cannot write '{jp}' ({exc.strerror or exc}); give a writable file path") from None
         _progress(f"wrote {jp}")
     return 0
