@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from viip.bench import PHASES, talos_paths
+from viip.bench import TIMED_PHASES, talos_paths
 from viip.cli import main
 
 TIMED = ("median", "p90", "p99")
@@ -37,7 +37,7 @@ def quick(tmp_path_factory):
 
 def test_bench_quick_writes_every_number(quick):
     r, text = quick
-    for phase in PHASES:
+    for phase in TIMED_PHASES:
         _timed(r["viip_tick_us"]["hoap1"][phase])
     for key in ("cog_jacobian_us", "pinocchio_constrained_jcom_us", "kinematics_pass_us"):
         _timed(r[key])

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from viip.bench import _jump_loop
+from viip.bench import jump_loop
 from viip.interface import Command
 from viip.log import RunLog, schema_fields
 from viip.model.posture import standing_posture
@@ -111,7 +111,7 @@ def assert_same(new, ref, where):
 
 
 def test_truth_measure_apply_match_the_reference_over_a_jump(robot):
-    ctrl, sim = _jump_loop(robot)
+    ctrl, sim = jump_loop(robot)
     new, ref = truth_dict(robot), truth_dict(robot)
     log = RunLog(schema_fields(nq=robot.nq, nu=robot.n_joints), capacity_hint=10)
     seen_ncon = []
@@ -142,7 +142,7 @@ def test_truth_measure_apply_match_the_reference_over_a_jump(robot):
 
 def test_measurements_own_their_arrays(robot):
     """An estimator may keep old Measurements: no array may alias MjData or a later sample."""
-    ctrl, sim = _jump_loop(robot)
+    ctrl, sim = jump_loop(robot)
     m1 = sim.measure()
     sim.step(0.01)
     m2 = sim.measure()
@@ -195,7 +195,7 @@ def test_gains_are_rewritten_only_when_they_change(robot):
 def reference_run_log(robot, duration):
     """The previous ``run`` loop (ideal estimator, no events or pushes): truth dict, then a
     field-by-field copy into the log."""
-    ctrl, sim = _jump_loop(robot)
+    ctrl, sim = jump_loop(robot)
     fields = schema_fields(nq=robot.nq, nu=robot.n_joints, n_residual=len(ctrl.stack.block_names))
     log = RunLog(fields, capacity_hint=10)
     truth = truth_dict(robot)
@@ -222,7 +222,7 @@ def reference_run_log(robot, duration):
 
 
 def test_run_logs_what_the_reference_loop_logs(robot, tmp_path):
-    ctrl, sim = _jump_loop(robot)
+    ctrl, sim = jump_loop(robot)
     res = run(ctrl, sim, JUMP_S, tmp_path, {"motion": "jump"}, progress=False)
     assert res.status == "ok", res.reason
     ref = reference_run_log(robot, JUMP_S)

@@ -61,7 +61,8 @@ TALOS_SRDF = "robots/talos_data/srdf/talos.srdf"
 TALOS_FEET = {"left": "left_sole_link", "right": "right_sole_link"}
 #: the tick stages of the breakdown, in the order the tick runs them
 STAGES = ("state.update", "scheme.step", "solve", "rest")
-PHASES = ("stand", "liftoff", "aerial")
+#: hoap1's phases in the tick table (standing, and the jump's lift-off and aerial phases)
+TIMED_PHASES = ("stand", "liftoff", "aerial")
 JAC_TOL = 1e-8
 #: ticks dropped at the end of a recorded jump phase (the switch to the next phase is near)
 PHASE_TAIL = 5
@@ -136,8 +137,9 @@ def setup_hoap1_stand() -> CaseSetup:
                      phase=0, source=f"MuJoCo closed loop, {RECORD_S:g} s")
 
 
-def _jump_loop(robot):
-    """A fresh default ``viip jump`` set-up (as experiments.run_jump builds it)."""
+def jump_loop(robot):
+    """A fresh default ``viip jump`` set-up, as ``viip.sim.scenarios.run_jump`` builds it:
+    ``(ctrl, sim)``, the controller reset on the robot standing at 0.22 m in MuJoCo."""
     from .wbc.controller import Controller
     from .model.posture import standing_posture
     from .schemes.jump import JumpScheme
@@ -157,7 +159,7 @@ def setup_hoap1_jump(phase_name: str) -> CaseSetup:
     ``PHASE_TAIL`` measurements of the phase (the switch to the next one is due there) are
     not used."""
     robot = _hoap1()
-    ctrl, sim = _jump_loop(robot)
+    ctrl, sim = jump_loop(robot)
     sch = ctrl.scheme
     phase = sch.phase_names.index(phase_name)
     unloaded = sch.airborne_force_ratio * robot.mass * robot.gravity
@@ -179,7 +181,7 @@ def setup_hoap1_jump(phase_name: str) -> CaseSetup:
     if len(inside) <= PHASE_TAIL + 1:
         raise RuntimeError(f"bench: the default jump spent {len(inside)} usable ticks in '{phase_name}'")
     kept = inside[:-PHASE_TAIL]
-    ctrl, sim = _jump_loop(robot)
+    ctrl, sim = jump_loop(robot)
     _closed_loop(ctrl, sim, kept[len(kept) // 2][0] + 1)  # stop in the middle of the phase
     if ctrl.scheme.phase != phase:
         raise RuntimeError(f"bench: the repeated jump is not in '{phase_name}' (not deterministic?)")
