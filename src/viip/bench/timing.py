@@ -1,0 +1,252 @@
+"""How the bench times: calls timed one by one with the garbage collector off
+(``time_calls``), the rows interleaved in rounds (``time_interleaved``), statistics in µs
+(``stats_us``); and the timed rows beside the tick table: the tick split into stages
+(``bench_breakdown``), the pinocchio calls of ``state.update``, ``Robot.cog_jacobian``
+beside plain pinocchio, the closed-loop real-time factor of the default jump.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .progress import progress
+from .setups import CaseSetup, q_of_measurement
+
+#: the tick stages of the breakdown, in the order the tick runs them
+STAGES = ("state.update", "scheme.step", "solve", "rest")
+JAC_TOL = 1e-8
+
+
+def stats_us(ns) -> dict:
+    us = np.asarray(ns, dtype=float) / 1e3
+    return {"median": float(np.median(us)), "p90": float(np.percentile(us, 90)),
+            "p99": float(np.percentile(us, 99))}
+
+
+class _NoGC:
+    def __enter__(self):
+        gc.collect()
+        self.was = gc.isenabled()
+        gc.disable()
+
+    def __exit__(self, *exc):
+        if self.was:
+            gc.enable()
+
+
+def time_calls(fn, args_list, warmup: int, n: int) -> np.ndarray:
+    """ns per ``fn(*args)`` for ``n`` calls cycling through ``args_list``, after ``warmup`` calls."""
+    perf = time.perf_counter_ns
+    k = len(args_list)
+    for i in range(warmup):
+        fn(*args_list[i % k])
+    out = np.empty(n)
+    with _NoGC():
+        for i in range(n):
+            a = args_list[i % k]
+            t0 = perf()
+            fn(*a)
+            out[i] = perf() - t0
+    return out
+
+
+def time_interleaved(items: dict, warmup: int, n: int, rounds: int) -> dict:
+    """{key: ns per call} for ``items`` = {key: (fn, args_list)}: each item is warmed up,
+    then timed ``n`` calls in all, in ``rounds`` rounds that visit every item in turn."""
+    for fn, args in items.values():
+        time_calls(fn, args, warmup, 1)
+    per = max(1, n // rounds)
+    out = {key: [] for key in items}
+    for r in range(rounds):
+        m = n - per * (rounds - 1) if r == rounds - 1 else per
+        for key, (fn, args) in items.items():
+            out[key].append(time_calls(fn, args, min(warmup, 50), m))
+    return {key: np.concatenate(v) for key, v in out.items()}
+
+
+def bench_tick(case: CaseSetup, warmup: int, n: int) -> dict:
+    ms = [(m,) for m in case.measurements]
+    ns = time_calls(case.ctrl.tick, ms, warmup, n)
+    check_case(case)
+    return stats_us(ns)
+
+
+def check_case(case: CaseSetup):
+    """After timing: the command is finite and the scheme is still in the timed phase."""
+    cmd = case.ctrl.tick(case.measurements[0])
+    if not (np.all(np.isfinite(cmd.theta_ref)) and np.all(np.isfinite(cmd.tau_ff))):
+        progress("WARNING: the timed controller produced a non-finite command")
+    if case.phase is not None and getattr(case.ctrl.scheme, "phase", case.phase) != case.phase:
+        progress(f"WARNING: the timed controller left its phase ({case.ctrl.scheme.phase} != {case.phase})")
+
+
+def _wrap(obj, attr, acc, key):
+    """Install a timing wrapper of ``obj.attr``; returns a function that removes it.
+
+    The wrapper is an instance attribute; for classes with ``__slots__`` it goes on the class
+    for the duration instead."""
+    perf = time.perf_counter_ns
+    f = getattr(obj, attr)
+
+    def timed(*a, **k):
+        t0 = perf()
+        r = f(*a, **k)
+        acc[key] += perf() - t0
+        return r
+
+    if isinstance(obj, type(sys)):  # a module's function: put it back afterwards
+        setattr(obj, attr, timed)
+        return lambda: setattr(obj, attr, f)
+    try:
+        setattr(obj, attr, timed)
+        return lambda: delattr(obj, attr)
+    except AttributeError:
+        pass
+    cls = type(obj)
+    own = cls.__dict__.get(attr)
+    unbound = getattr(cls, attr)
+
+    def timed_cls(self, *a, **k):
+        t0 = perf()
+        r = unbound(self, *a, **k)
+        acc[key] += perf() - t0
+        return r
+
+    setattr(cls, attr, timed_cls)
+
+    def undo():
+        if own is None:
+            delattr(cls, attr)
+        else:
+            setattr(cls, attr, own)
+    return undo
+
+
+def _wrapper_overhead_ns(n=20000) -> float:
+    """Median time a stage wrapper adds outside what it records (lands in 'rest')."""
+    class O:
+        def f(self):
+            return None
+    o = O()
+    acc = {"x": 0}
+    _wrap(o, "f", acc, "x")
+    perf = time.perf_counter_ns
+    d = np.empty(n)
+    with _NoGC():
+        for i in range(n):
+            acc["x"] = 0
+            t0 = perf()
+            o.f()
+            d[i] = (perf() - t0) - acc["x"]
+    return float(np.median(d))
+
+
+def bench_breakdown(case: CaseSetup, warmup: int, n: int) -> tuple[dict, float, float]:
+    """Median µs of each stage of ``Controller.tick`` (STAGES); 'rest' = whole tick minus the
+    three timed stages (clipping, integration of theta_ref, feed-forward torque, Python glue),
+    less the timing wrappers' own overhead.
+
+    The stages are timed by wrapping the bound methods the tick calls (instance attributes,
+    removed afterwards), so the breakdown follows ``Controller.tick`` as it is written.
+    Returns (stage medians, median of the whole wrapped tick, wrapper overhead), µs."""
+    ctrl = case.ctrl
+    acc = {s: 0 for s in STAGES[:3]}
+    from ..wbc import controller as controller_module
+    targets = ((ctrl.state, "update", "state.update"), (ctrl.scheme, "step", "scheme.step"),
+               (controller_module, "damped_solve", "solve"))
+    overhead = _wrapper_overhead_ns()
+    undo = []
+    try:
+        for obj, attr, key in targets:
+            undo.append(_wrap(obj, attr, acc, key))
+        ms = case.measurements
+        k = len(ms)
+        perf = time.perf_counter_ns
+        for i in range(warmup):
+            ctrl.tick(ms[i % k])
+        rec = {s: np.empty(n) for s in STAGES}
+        tot = np.empty(n)
+        with _NoGC():
+            for i in range(n):
+                for s in acc:
+                    acc[s] = 0
+                t0 = perf()
+                ctrl.tick(ms[i % k])
+                t = perf() - t0
+                tot[i] = t
+                for s in acc:
+                    rec[s][i] = acc[s]
+                rec["rest"][i] = t - sum(acc.values()) - len(acc) * overhead
+    finally:
+        for u in reversed(undo):
+            u()
+    out = {s: float(np.median(rec[s])) / 1e3 for s in STAGES}
+    out["rest"] = max(out["rest"], 1e-3)  # a stage that takes no measurable time still shows as > 0
+    return out, float(np.median(tot)) / 1e3, overhead / 1e3
+
+
+def bench_kinematics_pass(case: CaseSetup, warmup: int, n: int) -> dict:
+    """The pinocchio calls of state.update alone (joint Jacobians, COM Jacobian, frame
+    placements, the two sole Jacobians)."""
+    import pinocchio as pin
+    robot = case.robot
+    model = robot.model
+    data = model.createData()
+    qs = [(q_of_measurement(robot, m),) for m in case.measurements]
+    fids = [robot.foot_frame_ids[s] for s in ("left", "right")]
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+    def kin(q):
+        pin.computeJointJacobians(model, data, q)
+        pin.jacobianCenterOfMass(model, data, False)
+        pin.updateFramePlacements(model, data)
+        pin.getFrameJacobian(model, data, fids[0], lwa)
+        pin.getFrameJacobian(model, data, fids[1], lwa)
+
+    return stats_us(time_calls(kin, qs, warmup, n))
+
+def plain_pinocchio_constrained_jcom(model, data, q, fid):
+    """Constrained COM Jacobian from plain pinocchio calls: full COM Jacobian, base velocity
+    eliminated through the support foot's 6-D constraint J_F,b v_b + J_F,j theta_dot = 0."""
+    import pinocchio as pin
+    Jc = pin.jacobianCenterOfMass(model, data, q)
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    JF = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL)
+    return Jc[:, 6:] - Jc[:, :6] @ np.linalg.solve(JF[:, :6], JF[:, 6:])
+
+
+def bench_cog_jacobian(case: CaseSetup, warmup: int, n: int) -> dict:
+    robot, side = case.robot, case.support
+    model = robot.model
+    data = model.createData()
+    fid = robot.foot_frame_ids[side]
+    qs = [q_of_measurement(robot, m) for m in case.measurements]
+    # check (not timed): same matrix
+    err = max(float(np.max(np.abs(robot.cog_jacobian(q, side) - plain_pinocchio_constrained_jcom(model, data, q, fid))))
+              for q in qs)
+    if not err <= JAC_TOL:
+        progress(f"WARNING: cog_jacobian and the plain-pinocchio constrained COM Jacobian differ by {err:.3e} "
+                  f"(> {JAC_TOL:g})")
+    viip_ns = time_calls(lambda q: robot.cog_jacobian(q, side), [(q,) for q in qs], warmup, n)
+    pin_ns = time_calls(lambda q: plain_pinocchio_constrained_jcom(model, data, q, fid), [(q,) for q in qs], warmup, n)
+    a, b = stats_us(viip_ns), stats_us(pin_ns)
+    return {"viip": a, "pinocchio": b, "ratio": a["median"] / b["median"], "max_abs_diff": err}
+
+
+def bench_jump_realtime(robot) -> dict:
+    """The default ``viip jump`` (run_jump: controller + MuJoCo + the full log, no plots, no
+    rendering) into a temporary folder: the runner's real-time factor."""
+    from ..sim.scenarios import run_jump
+    with tempfile.TemporaryDirectory(prefix="viip-bench-") as tmp:
+        res = run_jump(robot, Path(tmp) / "jump", plots=False, progress=False)
+    rtf = res.metrics.get("realtime_factor")
+    return {"realtime_factor": float(rtf) if rtf is not None else math.nan,
+            "status": f"{res.status} ({res.reason})", "sim_time_s": res.sim_time_s}
