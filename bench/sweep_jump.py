@@ -14,7 +14,7 @@ import tempfile
 
 from viip.sim.scenarios import run_jump
 from viip.feasibility import InfeasibleMotion, check_jump
-from viip.model.robot import load_robot
+from viip.model.loading import load_robot
 
 KEYS = ("apex_error_m", "liftoff_velocity_mps", "planned_liftoff_velocity_mps", "landing_depth_error_m",
         "settle_time_s", "zmp_margin_min_m", "com_horizontal_drift_m", "tau_clip_ticks", "peak_grf_filtered_bw",

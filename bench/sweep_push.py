@@ -10,7 +10,7 @@ import sys
 import tempfile
 
 from viip.sim.scenarios import run_stand
-from viip.model.robot import load_robot
+from viip.model.loading import load_robot
 
 
 def trial(robot, impulse, direction):

@@ -14,7 +14,8 @@ import pinocchio as pin
 import pytest
 
 from viip.interface import Measurement
-from viip.model.robot import SIDES, load_robot
+from viip.model.loading import load_robot
+from viip.model.robot import SIDES
 from viip.schemes.stand import StandScheme
 from viip.wbc.controller import Controller
 

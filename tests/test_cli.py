@@ -105,20 +105,10 @@ def hoap1_copy(tmp_path):
     return p
 
 
-def test_model_file_needs_feet(capsys, hoap1_copy, no_sim):
-    line = assert_bad(capsys, ["stand", "--robot", str(hoap1_copy)], "--feet", str(hoap1_copy))
-    assert "required" in line
-
-
 def test_missing_foot_frames(capsys, hoap1_copy, tmp_path, no_sim):
     assert_bad(capsys, ["stand", "--robot", str(hoap1_copy), "--feet", "nope_l,nope_r",
                         "--out", str(tmp_path / "r")], "--feet", "nope_l")
     assert not (tmp_path / "r").exists()
-
-
-def test_missing_sensor_frames(capsys, hoap1_copy, no_sim):
-    assert_bad(capsys, ["stand", "--robot", str(hoap1_copy), "--feet", "l_sole_site,r_sole_site",
-                        "--sensors", "l_sensor,r_sensor"], "--sensors", "l_sensor")
 
 
 @pytest.mark.parametrize("value", ["l_sole_site", "l_sole_site,", ",r", "a,b,c"])
@@ -126,35 +116,39 @@ def test_feet_must_be_a_pair(capsys, value):
     assert_bad(capsys, ["stand", "--feet", value], "--feet", value)
 
 
-def test_feet_that_are_not_sites(capsys, tmp_path):
-    # a pinocchio frame (a body) but not an MJCF site: the simulator could not track it
-    assert_bad(capsys, ["stand", "--feet", "l_shank,r_sole_site", "--out", str(tmp_path / "r")],
-               "--feet", "l_shank")
+def test_feet_on_one_leg(capsys, tmp_path, no_sim):
+    # two frames of the same leg: the builder cannot put a sole under each
+    assert_bad(capsys, ["stand", "--feet", "l_shank,l_sole_site", "--out", str(tmp_path / "r")], "--feet", "l_shank")
     assert not (tmp_path / "r").exists()
 
 
-def test_sensors_other_than_the_simulators(capsys, hoap1_copy):
-    # the MJCF's F/T sensors sit at l_ankle_ft / r_ankle_ft: other frames would be a silent error
-    assert_bad(capsys, ["stand", "--robot", str(hoap1_copy), "--feet", "l_sole_site,r_sole_site",
-                        "--sensors", "l_sole_site,r_sole_site"], "--sensors", "l_sole_site", "l_ankle_ft")
+@pytest.mark.parametrize("value", ["0,0.1", "-0.1,0.05", "nan,0.1", "0.1", "a,b"])
+def test_sole_size_must_be_two_positive_numbers(capsys, tmp_path, value):
+    assert_bad(capsys, ["stand", "--sole-size", value, "--out", str(tmp_path / "r")], "--sole-size", value)
 
 
-def test_model_without_the_sims_sole_geoms(capsys, tmp_path):
+def test_unknown_seed_posture(capsys, tmp_path, no_sim):
+    line = assert_bad(capsys, ["stand", "--seed-posture", "nope", "--out", str(tmp_path / "r")],
+                      "--seed-posture", "nope")
+    assert "half_sitting" in line  # the postures there are
+
+
+def test_model_without_viip_conventions_is_built(capsys, tmp_path):
+    """An MJCF whose soles are not named as viip names them: the scene builder makes them."""
     p = tmp_path / "nosole.xml"
     p.write_text(HOAP1_XML.read_text().replace('name="l_sole"', 'name="l_foot_box"'))
-    assert_bad(capsys, ["stand", "--robot", str(p), "--feet", "l_sole_site,r_sole_site",
-                        "--out", str(tmp_path / "r")], "--robot", "l_sole")
-    assert not (tmp_path / "r").exists()
+    rc, stdout, err = call(capsys, ["stand", "--robot", str(p), *FAST, "--out", str(tmp_path / "r")])
+    assert rc == 0, (stdout, err)
 
 
 def test_robot_from_a_file_runs(capsys, hoap1_copy, tmp_path):
     out = tmp_path / "r"
-    rc, stdout, err = call(capsys, ["stand", "--robot", str(hoap1_copy), "--feet", "l_sole_site,r_sole_site",
-                                    *FAST, "--out", str(out)])
+    rc, stdout, err = call(capsys, ["stand", "--robot", str(hoap1_copy), *FAST, "--out", str(out)])
     assert rc == 0, (stdout, err)
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["robot_source"] == str(hoap1_copy)
-    assert cfg["sensors"] == {"left": "l_ankle_ft", "right": "r_ankle_ft"}  # from the MJCF's sensors
+    assert cfg["feet"] == {"left": "l_sole_site", "right": "r_sole_site"}  # detected: *sole* frames
+    assert cfg["sensors"] == {"left": "l_ankle_ft", "right": "r_ankle_ft"}  # the scene's F/T sites
 
 
 # -- numbers ---------------------------------------------------------------------------------
@@ -192,7 +186,7 @@ def test_inconsistent_numbers(capsys, tmp_path, argv, opt, value):
 def test_unreachable_height(capsys, tmp_path):
     from viip.errors import PostureError
     from viip.model.posture import standing_posture
-    from viip.model.robot import load_robot
+    from viip.model.loading import load_robot
     lines = [assert_bad(capsys, ["stand", "--height", h, "--out", str(tmp_path / "r")], "--height", h)
              for h in ("0.5", "0.05")]
     assert not (tmp_path / "r").exists()

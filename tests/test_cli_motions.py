@@ -49,7 +49,7 @@ def test_jump_inconsistent_or_infeasible(capsys, tmp_path, argv, opt, value):
     assert not (tmp_path / "r").exists()
 
 
-@pytest.mark.parametrize("model", ["hoap1", "pointmass"])
+@pytest.mark.parametrize("model", ["robot", "pointmass"])
 @pytest.mark.parametrize("opt, value", [
     ("--increment", "nan"), ("--increment", "-0.01"), ("--increment", "0"),
     ("--stance", "nan"), ("--stance", "-0.1"), ("--height", "nan"), ("--height", "-0.2"),
@@ -96,7 +96,7 @@ def test_jump_runs(capsys, tmp_path):
     assert abs(m["apex_error_m"]) <= 2e-3 and "jump: ok" in text
 
 
-@pytest.mark.parametrize("model", ["hoap1", "pointmass"])
+@pytest.mark.parametrize("model", ["robot", "pointmass"])
 def test_step_runs(capsys, tmp_path, model):
     m, text = _ran(capsys, tmp_path, ["step", "--model", model, "--duration", "1.2"], ("log.npz", "legs.png"))
     assert m["kick_liftoff"] and m["touchdown_time_s"] is not None and "step" in text

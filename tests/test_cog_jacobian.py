@@ -11,7 +11,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from viip.model.robot import SIDES, load_robot
+from viip.model.loading import load_robot
+from viip.model.robot import SIDES
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,8 @@ import pytest
 from viip import core as viip_core
 from viip.errors import NonFiniteInputError
 from viip.model.posture import standing_posture
-from viip.model.robot import SIDES, load_robot
+from viip.model.loading import load_robot
+from viip.model.robot import SIDES
 from viip.schemes.jump import JumpScheme
 from viip.schemes.stand import StandScheme
 from viip.schemes.step import StepScheme

@@ -16,7 +16,8 @@ from viip.laws.srv import SrvIntegrator
 from viip.laws.zmp import ZmpManipulator, cog_accel_ref
 from viip.wbc.solve import damped_solve
 from viip.wbc.stack import ConstraintStack
-from viip.model.robot import SIDES, load_robot
+from viip.model.loading import load_robot
+from viip.model.robot import SIDES
 from viip.state import RobotState, quat_xyzw_to_matrix
 from viip.laws.support import clamp_to_polygon, support_polygon
 

@@ -5,7 +5,7 @@ import pytest
 
 from viip.feasibility import InfeasibleMotion, check_jump, liftoff_joint_speeds, support_torques
 from viip.model.posture import standing_posture
-from viip.model.robot import load_robot
+from viip.model.loading import load_robot
 from viip.sim.harness import MujocoSim
 from viip.interface import Command
 

@@ -13,7 +13,8 @@ import pytest
 
 from viip import core as core_mod
 from viip.model.posture import standing_posture
-from viip.model.robot import SIDES, load_robot
+from viip.model.loading import load_robot
+from viip.model.robot import SIDES
 from viip.schemes.base import Scheme
 from viip.wbc.controller import Controller
 

@@ -16,7 +16,7 @@ import pytest
 
 from viip.interface import Command
 from viip.model.posture import standing_posture
-from viip.model.robot import load_robot
+from viip.model.loading import load_robot
 from viip.sim.harness import MujocoSim
 from viip.state import RobotState
 

@@ -17,7 +17,7 @@ import pytest
 from viip.cli import main
 from viip.sim.scenarios import run_jump
 from viip.log import load_log
-from viip.model.robot import load_robot
+from viip.model.loading import load_robot
 
 #: a closed loop in MuJoCo: run on both tick paths (make test also runs it with VIIP_NO_CORE=1)
 pytestmark = pytest.mark.closed_loop

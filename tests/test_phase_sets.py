@@ -11,7 +11,7 @@ import pytest
 
 from viip.wbc.controller import Controller
 from viip.model.posture import standing_posture
-from viip.model.robot import load_robot
+from viip.model.loading import load_robot
 from viip.schemes.base import Scheme
 from viip.schemes.stand import StandScheme
 from viip.sim.harness import MujocoSim

@@ -4,7 +4,7 @@ import numpy as np
 
 from viip.model.posture import standing_posture
 from viip.render import FrameRenderer, ensure_backend
-from viip.model.robot import load_robot
+from viip.model.loading import load_robot
 from viip.sim.harness import MujocoSim
 
 

@@ -354,7 +354,8 @@ def _stripped_hoap1(tmp_path) -> Path:
     boxes or floor body (a plain ground plane); collision foot boxes; the left hip link's
     inertia from its geom."""
     text = HOAP1.read_text()
-    text = re.sub(r"<actuator>.*?</actuator>|<sensor>.*?</sensor>|<custom>.*?</custom>", "", text, flags=re.S)
+    text = re.sub(r"<actuator>.*?</actuator>|<sensor>.*?</sensor>|<custom>.*?</custom>|<keyframe>.*?</keyframe>", "",
+                  text, flags=re.S)
     text = re.sub(r'\s*<(site|freejoint|camera)[^>]*/>', "", text)
     text = re.sub(r'\s*<geom name="[lr]_sole"[^>]*/>', "", text)
     text = re.sub(r'<body name="floor".*?</body>', '<geom name="ground" type="plane" size="5 5 0.1"/>', text, flags=re.S)

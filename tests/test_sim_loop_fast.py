@@ -21,7 +21,7 @@ from viip.bench import jump_loop
 from viip.interface import Command
 from viip.log import RunLog, schema_fields
 from viip.model.posture import standing_posture
-from viip.model.robot import load_robot
+from viip.model.loading import load_robot
 from viip.sim.harness import MujocoSim
 from viip.sim.runner import run
 

@@ -15,7 +15,7 @@ RISE = 0.03   # the base moves up 3 cm over the log
 @pytest.fixture(scope="module")
 def stand_log():
     from viip.model.posture import standing_posture
-    from viip.model.robot import load_robot
+    from viip.model.loading import load_robot
 
     robot = load_robot("hoap1")
     q0 = standing_posture(robot, 0.22)

@@ -15,7 +15,7 @@ from viip.cli import main
 from viip.sim.scenarios import run_step
 from viip.log import load_log
 from viip.laws.mviip import STEP_PHASES as PHASES
-from viip.model.robot import load_robot
+from viip.model.loading import load_robot
 
 #: a closed loop in MuJoCo: run on both tick paths (make test also runs it with VIIP_NO_CORE=1)
 pytestmark = pytest.mark.closed_loop
@@ -96,17 +96,17 @@ def test_forward_step_ends_on_the_new_stance(long_step):
 
 def test_cli_step_hoap1_writes_its_folder(tmp_path, capsys):
     out = tmp_path / "s"
-    rc = main(["step", "--model", "hoap1", "--duration", "0.3", "--out", str(out)])
+    rc = main(["step", "--model", "robot", "--duration", "0.3", "--out", str(out)])
     assert rc == 0, capsys.readouterr().err
     for f in ("log.npz", "config.json", "metrics.json", "legs.png", "loci.png", "snapshots.png"):
         assert (out / f).is_file(), f
     log = load_log(out)
-    assert log.config["model"] == "hoap1" and log.config["increment"] == 0.012
+    assert log.config["model"] == "robot" and log.config["increment"] == 0.012
     assert "zmp_margin_min_m" in log.metrics
 
 
 def test_cli_step_hoap1_bad_input(tmp_path, capsys):
-    rc = main(["step", "--model", "hoap1", "--step-length", "0.2", "--out", str(tmp_path / "s")])
+    rc = main(["step", "--model", "robot", "--step-length", "0.2", "--out", str(tmp_path / "s")])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "--step-length" in err[0]
     assert not (tmp_path / "s").exists()

@@ -100,7 +100,7 @@ def _hoap1_run(run):
 def run_scenario(name: str, path: str) -> dict:
     """The decimated trace of scenario ``name`` on tick path ``path``."""
     from viip.sim.scenarios import run_jump, run_stand, run_step
-    from viip.model.robot import load_robot
+    from viip.model.loading import load_robot
     if name == "step_pointmass":
         from viip.sim.pointmass import run_pointmass_step
         res = run_pointmass_step(None, plots=False)

@@ -21,7 +21,8 @@ __version__ = "0.1.0"
 from .errors import RobotModelError, ViipError  # noqa: E402
 from .interface import Command, Measurement  # noqa: E402
 from .log import load_log  # noqa: E402
-from .model.robot import Robot, load_robot  # noqa: E402
+from .model.loading import load_robot
+from .model.robot import Robot  # noqa: E402
 from .wbc.controller import Controller  # noqa: E402
 
 __all__ = ["Robot", "RobotModelError", "ViipError", "load_robot", "Controller", "Measurement", "Command",

@@ -117,7 +117,7 @@ class _Replay:
         ensure_backend()  # before mujoco is imported
         import mujoco
 
-        from viip.model.robot import load_robot
+        from viip.model.loading import load_robot
         from viip.sim.harness import MujocoSim
 
         name = robot_name or _config(log).get("robot") or "hoap1"

@@ -39,9 +39,7 @@ def run_bench(quick: bool = False) -> dict:
         if phase != "stand":
             continue
         if robot == "hoap1":
-            import mujoco
-            mj = mujoco.MjModel.from_xml_path(str(case.robot.mjcf_path))
-            problems[robot] = ik_problem(case, mj, dict(case.robot.foot_frames), "site")
+            problems[robot] = ik_problem(case, case.robot.scene.model, dict(case.robot.foot_frames), "site")
         elif robot == "talos":
             problems[robot] = ik_problem(case, talos_mujoco_model(talos_paths()[0]), dict(TALOS_FEET), "body")
     peers_missing = {}

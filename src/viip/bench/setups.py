@@ -83,7 +83,7 @@ def _spread(ms: list, n_keep: int) -> list:
 
 
 def _hoap1():
-    from ..model.robot import load_robot
+    from ..model.loading import load_robot
     return load_robot("hoap1")
 
 

@@ -114,43 +114,31 @@ def open_viewer(sim):
                        "run without --viewer") from None
 
 
+#: the parameter a robot-loading error names -> the option it came from
+_ROBOT_OPTIONS = (("feet", "--feet"), ("sole_size", "--sole-size"), ("seed posture", "--seed-posture"),
+                  ("srdf", "--srdf"), ("timestep", "--physics-dt"), ("path", "--robot"), ("robot", "--robot"))
+
+
 def _robot_error(exc) -> BadInput:
-    """Map a RobotModelError to the option it is about."""
+    """Map a RobotModelError (or SceneError) to the option it is about."""
     msg = one_line(exc)
-    m = re.match(r"(foot|sensor)_frames\['(\w+)'\]: (.*)", msg)
-    if m:
-        opt = "--feet" if m.group(1) == "foot" else "--sensors"
-        what = "sole" if m.group(1) == "foot" else "ankle sensor"
-        return BadInput(f"{opt}: {m.group(2)} {what} {m.group(3)}")
-    for prefix in ("robot model: ", "robot: "):
+    for prefix, opt in _ROBOT_OPTIONS:
         if msg.startswith(prefix):
-            msg = msg[len(prefix):]
-            break
+            rest = msg[len(prefix):]
+            m = re.match(r"\['(\w+)'\]:\s*(.*)", rest)
+            if m:
+                return BadInput(f"{opt}: {m.group(1)}: {m.group(2)}")
+            return BadInput(f"{opt}: {rest.lstrip(':').strip()}")
     return BadInput(f"--robot: {msg}")
 
 
-def _mjcf_sensor_sites(path: Path):
-    """Parse an MJCF with MuJoCo; return {side: site name} of its ankle force sensors
-    (``l_ankle_force`` / ``r_ankle_force``) where present."""
-    import mujoco
-    try:
-        m = mujoco.MjModel.from_xml_path(str(path))
-    except Exception as exc:  # ValueError with MuJoCo's multi-line XML error
-        raise BadInput(f"--robot: '{path}' does not load as an MJCF model ({one_line(exc)[:240]})") from None
-    sites = {}
-    for side in ("left", "right"):
-        sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{side[0]}_ankle_force")
-        if sid >= 0 and m.sensor_objtype[sid] == mujoco.mjtObj.mjOBJ_SITE:
-            sites[side] = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SITE, m.sensor_objid[sid])
-    return sites
-
-
 def load_robot_option(args):
-    """The robot of --robot / --feet / --sensors, or BadInput naming the option."""
+    """The robot of --robot / --feet / --sole-size / --seed-posture / --srdf, or BadInput
+    naming the option."""
     from ..errors import RobotModelError
-    from ..model.robot import BUNDLED, load_robot
+    from ..model.loading import load_robot
+    from ..model.robot import BUNDLED
     name = args.robot
-    feet, sensors = args.feet, args.sensors
     if name not in BUNDLED:
         p = Path(name)
         if p.suffix.lower() not in (".xml", ".urdf"):
@@ -162,43 +150,20 @@ def load_robot_option(args):
             raise BadInput(f"--robot: cannot read '{p}' ({exc.strerror or exc})") from None
         if not is_file:
             raise BadInput(f"--robot: file '{p}' does not exist")
-        if feet is None:
-            raise BadInput(f"--feet: required for a robot loaded from a file ('{p}'); "
-                           "give the sole frames as --feet LEFT,RIGHT")
-        if p.suffix.lower() == ".xml":
-            sites = _mjcf_sensor_sites(p)
-            if sensors is None and set(sites) == {"left", "right"}:
-                sensors = sites  # where the simulator measures the ankle wrench
+    timestep = 0.0005 if args.physics_dt is None else args.physics_dt
     try:
-        return load_robot(name, foot_frames=feet, sensor_frames=sensors)
+        return load_robot(name, feet=args.feet, sole_size=args.sole_size, seed=args.seed_posture, srdf=args.srdf,
+                          timestep=timestep)
     except RobotModelError as exc:
         raise _robot_error(exc) from None
 
 
 def check_sim(sim, robot, args):
-    """What the harness does not check itself: the feet are MJCF sites, the controller's
-    ankle sensor frames are where MuJoCo's F/T sensors sit, --dt is whole physics steps."""
-    import mujoco
-    from ..model.robot import SIDES
-    m = sim.model
-    for side, sid in zip(SIDES, sim.sole_site):
-        if sid < 0:
-            raise BadInput(f"--feet: {side} sole frame '{robot.foot_frames[side]}' is not a <site> of "
-                           f"'{robot.mjcf_path}'; the simulator needs the soles as sites")
-    for side in SIDES:
-        fs = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{side[0]}_ankle_force")
-        if m.sensor_objtype[fs] != mujoco.mjtObj.mjOBJ_SITE:
-            continue
-        site = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SITE, m.sensor_objid[fs])
-        if robot.sensor_frames[side] != site:
-            given = ",".join(robot.sensor_frames[s] for s in SIDES)
-            raise BadInput(f"--sensors: got {given}; the simulator's ankle F/T sensors of '{robot.mjcf_path}' "
-                           f"sit at sites {site!r} ({side}); the controller must use the same frames "
-                           "(omit --sensors to use them)")
-    ts = float(m.opt.timestep)
+    """--dt must be whole physics steps of the simulated scene."""
+    ts = float(sim.model.opt.timestep)
     ratio = args.dt / ts
     if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
-        src = "--physics-dt" if args.physics_dt is not None else "the model's timestep"
+        src = "--physics-dt" if args.physics_dt is not None else "the scene's timestep"
         raise BadInput(f"--dt: got {args.dt:g} s; must be a whole multiple of the physics timestep "
                        f"{ts:g} s ({src})")
 
@@ -264,9 +229,9 @@ def _height_error(robot, height, exc) -> BadInput:
                 miss = mid
         return reach
 
-    hi_miss = min(height, 2.0 * good) if height > good else 2.0 * good  # bounded bisection
+    hi_miss = 2.0 * good  # the same brackets whatever height was asked: the same range is said
     hi = edge(good, hi_miss) if not ok(hi_miss) else None
-    lo = edge(good, height if height < good else 0.0)
+    lo = edge(good, 0.0)
     lo_s = f"{math.ceil(lo * 1e3) / 1e3:.3f}"
     if hi is None:
         return BadInput(f"{base}; reachable: from about {lo_s} m to at least {hi_miss:.3f} m")

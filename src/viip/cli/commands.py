@@ -112,19 +112,19 @@ def cmd_jump(args):
 
 #: default --increment per --model (m): the paper's 0.02 on the point mass; 0.012 on hoap1,
 #: where 0.02 m does not lift the foot within 2 s (docs/step.md, "hoap1")
-STEP_INCREMENT = {"pointmass": 0.02, "hoap1": 0.012}
+STEP_INCREMENT = {"pointmass": 0.02, "robot": 0.012}
 
 
 def cmd_step(args):
     increment = STEP_INCREMENT[args.model] if args.increment is None else args.increment
-    if args.model == "hoap1":
-        return _cmd_step_hoap1(args, increment)
+    if args.model == "robot":
+        return _cmd_step_robot(args, increment)
     if args.step_length != 0.0:
         raise BadInput(f"--step-length: got {args.step_length} m; moving the landing point forward is for "
-                       "--model hoap1 only (the point-mass model is planar, in the frontal plane)")
+                       "--model robot only (the point-mass model is planar, in the frontal plane)")
     if args.video or args.viewer:
         raise BadInput(f"--{'video' if args.video else 'viewer'}: the point-mass model is drawn in "
-                       "snapshots.png, not rendered; these options are for --model hoap1")
+                       "snapshots.png, not rendered; these options are for --model robot")
     out = _step_out(args, increment)
     from ..sim.pointmass import run_pointmass_step
 
@@ -156,8 +156,8 @@ STEP_SUMMARY = ("kick_liftoff", "liftoff_time_s", "swing_clearance_m", "touchdow
                 "support_foot_lifted", "final_com_height_m", "com_height_spread_last_0p5s_m", "settle_time_s")
 
 
-def _cmd_step_hoap1(args, increment):
-    """The whole-body MVIIP step of hoap1 in MuJoCo (viip.sim.scenarios.run_step)."""
+def _cmd_step_robot(args, increment):
+    """The whole-body MVIIP step of the robot in MuJoCo (viip.sim.scenarios.run_step)."""
     if not abs(args.step_length) <= 0.05:
         raise BadInput(f"--step-length: got {args.step_length} m; must be within -0.05 … 0.05 m")
     if args.viewer:
@@ -167,20 +167,22 @@ def _cmd_step_hoap1(args, increment):
     out = _step_out(args, increment)
     from ..errors import PostureError
     from ..model.posture import standing_posture
-    from ..model.robot import load_robot
-    robot = load_robot("hoap1")
+    from .checks import load_robot_option
+    robot = load_robot_option(args)
     try:
         standing_posture(robot, args.height, stance_width=args.stance)
     except (PostureError, ValueError) as exc:
-        raise BadInput(f"--height: no standing posture of hoap1 at {args.height} m with the feet "
-                       f"{args.stance} m apart ({one_line(exc)}); try --height 0.20 --stance 0.10") from None
+        raise BadInput(f"--height: no standing posture of {robot.name} at {args.height} m with the feet "
+                       f"{args.stance} m apart ({one_line(exc)})") from None
     from ..sim.scenarios import run_step
-    extra = _extra_config(robot, "viip step --model hoap1")
-    return execute(out, "step (hoap1)", STEP_SUMMARY + ("zmp_margin_min_m", "com_final_offset_m", "realtime_factor"),
-                    lambda: run_step(robot, out, increment=increment, increment_leg=args.increment_leg,
-                                     stance=args.stance, height=args.height, step_length=args.step_length,
-                                     duration=args.duration, snapshots=True, video=args.video,
-                                     viewer_factory=open_viewer if args.viewer else None, config_extra=extra))
+    extra = _extra_config(robot, "viip step")
+    return execute(out, f"step ({robot.name})",
+                   STEP_SUMMARY + ("zmp_margin_min_m", "com_final_offset_m", "realtime_factor"),
+                   lambda: run_step(robot, out, increment=increment, increment_leg=args.increment_leg,
+                                    stance=args.stance, height=args.height, step_length=args.step_length,
+                                    duration=args.duration, dt=args.dt, physics_dt=args.physics_dt,
+                                    snapshots=True, video=args.video, progress=False if args.quiet else None,
+                                    viewer_factory=open_viewer if args.viewer else None, config_extra=extra))
 
 
 def _load_run(d):

@@ -3,20 +3,28 @@
 from __future__ import annotations
 
 from .commands import cmd_bench, cmd_jump, cmd_metrics, cmd_plot, cmd_stand, cmd_step
-from .types import Parser, finite, frame_pair, nonneg_int
+from .types import Parser, finite, frame_pair, nonneg_int, size_pair
+
+
+def _add_robot(p):
+    p.add_argument("--robot", default="hoap1", metavar="NAME|PATH",
+                   help="a bundled robot (hoap1) or a path to a biped's .urdf or .xml (MJCF) file; viip builds "
+                        "the scene it simulates from it (docs/robots.md) [default: hoap1]")
+    p.add_argument("--feet", type=frame_pair, default=None, metavar="LEFT,RIGHT",
+                   help="the left and right sole frames (links, bodies or sites) [default: detected: one frame "
+                        "per leg named like *sole*, else the lowest end of each leg; hoap1: l_sole_site,r_sole_site]")
+    p.add_argument("--sole-size", type=size_pair, default=None, metavar="LENGTH,WIDTH",
+                   help="the sole boxes' full length and width, m [default: fitted to the bottom of each foot's "
+                        "collision geometry]")
+    p.add_argument("--seed-posture", default=None, metavar="NAME",
+                   help="the named posture (SRDF group state or MJCF keyframe) posture searches start from "
+                        "[default: SRDF half_sitting, else an MJCF keyframe, else bent knees]")
+    p.add_argument("--srdf", default=None, metavar="PATH",
+                   help="an SRDF with named postures [default: one beside the URDF or in a sibling srdf/ folder]")
 
 
 def _add_common(p):
-    p.add_argument("--robot", default="hoap1", metavar="NAME|PATH",
-                   help="a bundled robot (hoap1) or a path to a biped's .xml (MJCF) or .urdf file "
-                        "[default: hoap1]")
-    p.add_argument("--feet", type=frame_pair, default=None, metavar="LEFT,RIGHT",
-                   help="names of the left and right sole frames (MJCF sites at the sole centres); required "
-                        "with a --robot path [default: the bundled robot's, hoap1: l_sole_site,r_sole_site]")
-    p.add_argument("--sensors", type=frame_pair, default=None, metavar="LEFT,RIGHT",
-                   help="frames of the ankle force/torque sensors [default: the bundled robot's, hoap1: "
-                        "l_ankle_ft,r_ankle_ft; for a path, the sites of the MJCF's l_/r_ankle_force sensors, "
-                        "else the --feet frames]")
+    _add_robot(p)
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output folder, created if missing [default: runs/<motion>-<timestamp>/]")
     p.add_argument("--dt", type=finite("s", 0, True, 0.01), default=0.001, metavar="S",
@@ -84,14 +92,20 @@ def build_parser():
                                     "the COG toward the supporting leg until its force reaches zero and its "
                                     "foot lifts off; the foot is carried to its landing point and lands "
                                     "(Eq. 32), then stands (Eq. 33). Writes log.npz, config.json, metrics.json, "
-                                    "legs.png, loci.png, snapshots.png (and step.mp4 with --video, hoap1) into "
+                                    "legs.png, loci.png, snapshots.png (and step.mp4 with --video) into "
                                     "--out. Exit code 0: ok, 1: the run fell or diverged, 2: bad input.")
-    st.add_argument("--model", choices=["pointmass", "hoap1"], default="hoap1",
-                    help="pointmass: the paper's concentrated mass on two weightless telescopic legs; hoap1: the "
-                         "whole robot in MuJoCo [default: hoap1]")
+    _add_robot(st)
+    st.add_argument("--model", choices=["robot", "pointmass"], default="robot",
+                    help="robot: the whole robot of --robot in MuJoCo; pointmass: the paper's concentrated mass "
+                         "on two weightless telescopic legs [default: robot]")
+    st.add_argument("--dt", type=finite("s", 0, True, 0.01), default=0.001, metavar="S",
+                    help="control period, s, a whole multiple of the physics timestep, <= 0.01 [default: 0.001]")
+    st.add_argument("--physics-dt", type=finite("s", 0, True, 0.001), default=None, metavar="S",
+                    help="MuJoCo timestep, s, <= 0.001 [default: 0.0005]")
+    st.add_argument("--quiet", action="store_true", help="no progress line on stderr [default: off]")
     st.add_argument("--increment", type=finite("m", 0, True), default=None, metavar="M",
                     help="increment of the virtual neutral length, m [default: 0.02 for pointmass, 0.012 for "
-                         "hoap1 (docs/step.md)]")
+                         "the robot (docs/step.md)]")
     st.add_argument("--increment-leg", choices=["K", "S"], default="K",
                     help="K: the kicking leg's neutral length (Eq. 25); S: the paper's literal text, the "
                          "supporting leg's (docs/step.md) [default: K]")
@@ -100,13 +114,14 @@ def build_parser():
     st.add_argument("--height", type=finite("m", 0, True), default=0.20, metavar="M",
                     help="initial COG height, m [default: 0.20]")
     st.add_argument("--step-length", type=finite("m"), default=0.0, metavar="M",
-                    help="move the landing point forward by M, m (hoap1 only) [default: 0]")
+                    help="move the landing point forward by M, m (--model robot only) [default: 0]")
     st.add_argument("--duration", type=finite("s", 0, True), default=2.0, metavar="S",
                     help="simulated time, s [default: 2]")
     st.add_argument("--out", default=None, metavar="DIR",
                     help="output folder, created if missing [default: runs/step-<timestamp>/]")
-    st.add_argument("--video", action="store_true", help="write step.mp4 (hoap1 only) [default: off]")
-    st.add_argument("--viewer", action="store_true", help="MuJoCo's passive viewer (hoap1 only) [default: off]")
+    st.add_argument("--video", action="store_true", help="write step.mp4 (--model robot only) [default: off]")
+    st.add_argument("--viewer", action="store_true",
+                    help="MuJoCo's passive viewer (--model robot only) [default: off]")
     st.set_defaults(func=cmd_step)
     for name, fn, hlp in (("plot", cmd_plot, "redo the pictures of a saved run"),
                           ("metrics", cmd_metrics, "recompute metrics.json of a saved run")):

@@ -18,7 +18,8 @@ class Parser(argparse.ArgumentParser):
         # "--push -1e-3", "--height -inf" are values, not options: the value is then
         # refused by its type with a message naming it (argparse only knows -1 and -.5)
         self._negative_number_matcher = re.compile(
-            r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+            r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?(,[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?)?$|^-(inf|infinity|nan)$",
+            re.IGNORECASE)
 
     def error(self, message):  # one line, exit 2 (argparse prints usage + error otherwise)
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: {one_line(message)} (see '{self.prog} --help')\n")
@@ -66,3 +67,15 @@ def frame_pair(text):
         raise argparse.ArgumentTypeError(f"got {text!r}; must be two frame names LEFT,RIGHT separated by a comma")
     return {"left": parts[0], "right": parts[1]}
 
+
+
+def size_pair(text):
+    """argparse type: 'LENGTH,WIDTH' -> (length, width), two finite numbers > 0 (m)."""
+    parts = [t.strip() for t in text.split(",")]
+    try:
+        vals = tuple(float(t) for t in parts)
+    except ValueError:
+        vals = ()
+    if len(vals) != 2 or not all(math.isfinite(v) and v > 0 for v in vals):
+        raise argparse.ArgumentTypeError(f"got {text!r}; must be two numbers > 0, LENGTH,WIDTH in m")
+    return vals

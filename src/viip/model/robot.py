@@ -12,8 +12,6 @@ twist in the base frame, joints). The joints are the unknowns of the controller:
 
 from __future__ import annotations
 
-import math
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -61,7 +59,7 @@ class Robot:
     """
 
     def __init__(self, model, foot_frames, *, sensor_frames=None, name="robot", source="",
-                 velocity_limit=None, sole_half_extents=None, mjcf_path=None):
+                 velocity_limit=None, sole_half_extents=None, scene=None):
         if model.njoints < 2 or model.joints[1].shortname() != "JointModelFreeFlyer":
             raise RobotModelError(
                 f"robot model '{name}': joint 1 must be a free-flyer root (the floating base); "
@@ -77,7 +75,10 @@ class Robot:
         self.data = model.createData()
         self.name = name
         self.source = str(source)
-        self.mjcf_path = mjcf_path
+        #: the MuJoCo scene of the robot (``viip.model.scene.Scene``), None for a model alone
+        self.scene = scene
+        self.seeds: dict = {}
+        self.seed_name: str | None = None
         self.foot_frames = dict(foot_frames)
         self.foot_frame_ids = {}
         for side, fname in self.foot_frames.items():
@@ -117,26 +118,9 @@ class Robot:
 
     # -- construction ------------------------------------------------------------------
     @classmethod
-    def from_mjcf(cls, path, foot_frames, *, sensor_frames=None, name=None):
-        """Build from an MJCF file with a free root joint. Velocity limits are read from
-        ``<custom><numeric name="velocity_limit:JOINT" data="..."/>`` when present, and
-        the sole size from the box geoms named after the foot frames' bodies' soles."""
-        path = Path(path)
-        if not path.is_file():
-            raise RobotModelError(f"robot model: file '{path}' does not exist")
-        try:
-            model = pin.buildModelFromMJCF(str(path))
-        except Exception as exc:  # pinocchio raises plain RuntimeError / ValueError
-            raise RobotModelError(f"robot model: '{path}' does not parse as MJCF ({str(exc).splitlines()[0][:200]})") from None
-        if model.nq == 0:
-            raise RobotModelError(f"robot model: '{path}' parsed to an empty model (is the robot the first body of <worldbody>?)")
-        vel, half = _read_mjcf_extras(path, [model.names[j] for j in range(2, model.njoints)], foot_frames)
-        return cls(model, foot_frames, sensor_frames=sensor_frames, name=name or path.stem, source=str(path),
-                   velocity_limit=vel, sole_half_extents=half, mjcf_path=path)
-
-    @classmethod
     def from_urdf(cls, path, foot_frames, *, sensor_frames=None, name=None, sole_half_extents=None):
-        """Build from a URDF (a free-flyer root is added)."""
+        """The pinocchio side alone, from a URDF (a free-flyer root is added); no scene: use
+        ``viip.load_robot`` for a robot to simulate."""
         path = Path(path)
         if not path.is_file():
             raise RobotModelError(f"robot model: file '{path}' does not exist")
@@ -152,20 +136,29 @@ class Robot:
         """Neutral configuration (base at the origin, identity orientation, joints 0)."""
         return pin.neutral(self.model)
 
+    def set_seeds(self, seeds: dict, chosen: str | None = None) -> None:
+        """The named seed postures {name: (q, source)} (``viip.model.seeds``) and the one
+        posture searches start from: ``chosen``, else the first (the preferred)."""
+        if chosen is not None and chosen not in seeds:
+            raise RobotModelError(f"seed posture: got {chosen!r}; '{self.name}' has {', '.join(seeds) or 'none'}")
+        self.seeds = dict(seeds)
+        self.seed_name = chosen if chosen is not None else next(iter(seeds), None)
+
     def default_seed(self) -> np.ndarray:
-        """A configuration to start posture searches from: the MJCF keyframe named
-        'crouch' (else the first keyframe) when the model has one, else neutral."""
-        q = self.neutral()
-        if self.mjcf_path is not None:
-            import mujoco
+        """The configuration posture searches start from: the chosen seed posture
+        (``set_seeds``), else neutral."""
+        if self.seed_name is None:
+            return self.neutral()
+        return np.array(self.seeds[self.seed_name][0], dtype=float)
 
-            from .conventions import StateConverter
-
-            mj = mujoco.MjModel.from_xml_path(str(self.mjcf_path))
-            if mj.nkey > 0:
-                k = mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_KEY, "crouch")
-                q = StateConverter(mj, self.model).q_mj_to_pin(mj.key_qpos[max(k, 0)])
-        return q
+    @property
+    def standing_height(self) -> float:
+        """The COG height above the mean height of the soles at the seed posture (m)."""
+        q = self.default_seed()
+        pin.framesForwardKinematics(self.model, self.data, q)
+        com = pin.centerOfMass(self.model, self.data, q)
+        soles = np.mean([self.data.oMf[self.foot_frame_ids[s]].translation[2] for s in SIDES])
+        return float(com[2] - soles)
 
     def com(self, q) -> np.ndarray:
         """Whole-body COG in the world frame, m."""
@@ -229,50 +222,3 @@ class Robot:
 
     def __repr__(self):
         return f"Robot({self.name!r}, n_joints={self.n_joints}, mass={self.mass:.3f} kg)"
-
-
-def _read_mjcf_extras(path, joint_names, foot_frames):
-    """Velocity limits from <custom><numeric name="velocity_limit:J"> and the sole box size."""
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError:
-        return None, None
-    vel = {}
-    for num in root.iter("numeric"):
-        nm = num.get("name", "")
-        if nm.startswith("velocity_limit:"):
-            vel[nm.split(":", 1)[1]] = float(num.get("data").split()[0])
-    vel_arr = None
-    if vel:
-        vel_arr = np.array([vel.get(j, math.inf) for j in joint_names], dtype=float)
-    # sole size: the box geom sitting in the same body as the left sole site
-    half = None
-    site_name = foot_frames.get("left")
-    for body in root.iter("body"):
-        if any(s.get("name") == site_name for s in body.findall("site")):
-            for g in body.findall("geom"):
-                if g.get("type") == "box" and g.get("size"):
-                    sz = [float(x) for x in g.get("size").split()]
-                    if half is None or sz[0] * sz[1] > half[0] * half[1]:
-                        half = np.array(sz[:2])
-    return vel_arr, half
-
-
-def load_robot(name_or_path="hoap1", foot_frames=None, sensor_frames=None) -> Robot:
-    """Load a bundled robot by name ("hoap1") or any biped MJCF/URDF by path.
-
-    For a path, ``foot_frames={"left": ..., "right": ...}`` names the sole frames.
-    """
-    if name_or_path in BUNDLED:
-        rel, feet, sensors = BUNDLED[name_or_path]
-        return Robot.from_mjcf(ROBOTS_DIR / rel, foot_frames or feet, sensor_frames=sensor_frames or sensors,
-                               name=name_or_path)
-    p = Path(str(name_or_path))
-    if p.suffix.lower() not in (".xml", ".urdf"):
-        raise RobotModelError(
-            f"robot: got {str(name_or_path)!r}; must be one of {sorted(BUNDLED)} or a path to an .xml (MJCF) or .urdf file")
-    if foot_frames is None:
-        raise RobotModelError(f"foot_frames: required for a robot loaded from a file ('{p}'); give {{'left': ..., 'right': ...}}")
-    if p.suffix.lower() == ".urdf":
-        return Robot.from_urdf(p, foot_frames, sensor_frames=sensor_frames)
-    return Robot.from_mjcf(p, foot_frames, sensor_frames=sensor_frames)

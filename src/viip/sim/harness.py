@@ -14,6 +14,7 @@ clipped to the actuator force range (the joint torque limit).
 
 from __future__ import annotations
 
+import copy
 import math
 
 import mujoco
@@ -52,10 +53,11 @@ class MujocoSim:
     """
 
     def __init__(self, robot: Robot, physics_dt: float | None = None):
-        if robot.mjcf_path is None:
-            raise SimError(f"robot '{robot.name}': the MuJoCo harness needs an MJCF model")
+        if robot.scene is None:
+            raise SimError(f"robot '{robot.name}': the MuJoCo harness needs the robot's scene; load it with "
+                           "viip.load_robot")
         self.robot = robot
-        self.model = mujoco.MjModel.from_xml_path(str(robot.mjcf_path))
+        self.model = copy.copy(robot.scene.model)  # its own (the harness writes gains and the timestep)
         if physics_dt is not None:
             if not (np.isfinite(physics_dt) and 0 < physics_dt <= 0.001):
                 raise ParameterError(f"physics timestep: got {physics_dt} s; must be in (0, 0.001] s")
@@ -70,7 +72,7 @@ class MujocoSim:
             jid = name2id(mujoco.mjtObj.mjOBJ_JOINT, j)
             ids = [a for a in range(m.nu) if m.actuator_trnid[a, 0] == jid]
             if not ids:
-                raise SimError(f"joint '{j}' has no actuator in '{robot.mjcf_path}'")
+                raise SimError(f"joint '{j}' has no actuator in the scene of '{robot.source}'")
             act.append(ids[0])
         self.act = np.array(act, dtype=int)
         m.actuator_gainprm[self.act, 0] = 1.0
@@ -80,7 +82,7 @@ class MujocoSim:
         self.base_body = m.jnt_bodyid[0]
         self.floor_body = name2id(mujoco.mjtObj.mjOBJ_BODY, "floor")
         if self.floor_body < 0 or m.body_mocapid[self.floor_body] < 0:
-            raise SimError(f"'{robot.mjcf_path}' needs a mocap body named 'floor' carrying the floor geom")
+            raise SimError(f"the scene of '{robot.source}' needs a mocap body named 'floor' carrying the floor geom")
         self.floor_mocap = m.body_mocapid[self.floor_body]
         self.floor_geoms = set(np.flatnonzero(m.geom_bodyid == self.floor_body).tolist())
         self.sole_geom = {}
@@ -89,12 +91,12 @@ class MujocoSim:
             prefix = side[0]
             gid = name2id(mujoco.mjtObj.mjOBJ_GEOM, f"{prefix}_sole")
             if gid < 0:
-                raise SimError(f"'{robot.mjcf_path}': no sole geom named '{prefix}_sole'")
+                raise SimError(f"the scene of '{robot.source}': no sole geom named '{prefix}_sole'")
             self.sole_geom[side] = gid
             fs = name2id(mujoco.mjtObj.mjOBJ_SENSOR, f"{prefix}_ankle_force")
             ts = name2id(mujoco.mjtObj.mjOBJ_SENSOR, f"{prefix}_ankle_torque")
             if fs < 0 or ts < 0:
-                raise SimError(f"'{robot.mjcf_path}': ankle sensors '{prefix}_ankle_force/torque' missing")
+                raise SimError(f"the scene of '{robot.source}': ankle sensors '{prefix}_ankle_force/torque' missing")
             self.ft_adr[side] = (m.sensor_adr[fs], m.sensor_adr[ts])
         self._sole_gids = {self.sole_geom[s]: k for k, s in enumerate(SIDES)}
         self.sole_site = [name2id(mujoco.mjtObj.mjOBJ_SITE, robot.foot_frames[s]) for s in SIDES]

@@ -170,7 +170,7 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
         gains = Gains(kp_leg=60.0, kd_leg=2.0)
     ctrl = Controller(robot, scheme, dt=dt, gains=gains)
     config = {
-        "motion": "step", "model": "hoap1", "robot": robot.name, "robot_source": robot.source,
+        "motion": "step", "model": "robot", "robot": robot.name, "robot_source": robot.source,
         "support_side": scheme.support, "kick_side": scheme.kick,
         "increment": increment, "increment_leg": increment_leg, "stance": stance, "height": height,
         "step_length": step_length, "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep,

@@ -211,6 +211,13 @@
     <torque name="r_ankle_torque" site="r_ankle_ft"/>
   </sensor>
 
+  <keyframe>
+    <!-- half_sitting: the robot standing with its COG 0.22 m above the soles (the paper's Section 4
+         stance), as viip's posture search finds it from straight legs, at full precision. It is the
+         seed of every posture search and defines hoap1's standing COG height (viip.model.seeds). -->
+    <key name="half_sitting" qpos="0.004139221104957124 7.807106934251032e-20 0.22825660965268343 0.9999999999999999 -4.215911638371041e-22 3.283977919255748e-11 7.992216324719148e-22 -1.5953714447101873e-21 -3.0375864330348943e-17 -0.8101001609169399 1.6823044150691504 -0.8722042542074436 3.037670048480371e-17 -1.6031280188128744e-21 -1.1386906626189296e-17 -0.81010016091694 1.6823044150691506 -0.8722042542074436 1.1387734629022562e-17 -2.1842968681724113e-12 9.859165713241794e-25 -2.1058847761642744e-26 -2.986805526243767e-13 -2.184296868172825e-12 9.868078573533449e-25 -2.1029182608185144e-26 -2.9868055262445426e-13"/>
+  </keyframe>
+
   <custom>
     <!-- joint speed limits, rad/s (not enforced by MuJoCo; read by viip.model.robot, clipped by the controller).
          5 rad/s = HOAP-2 Webots maxVelocity. Too slow for the 5 cm VIIP jump, which needs about
