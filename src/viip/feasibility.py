@@ -37,23 +37,23 @@ def _posture(robot, height, what, param):
 
 def support_torques(robot: Robot, q: np.ndarray, force_bw: float) -> np.ndarray:
     """Joint torques holding configuration q statically against a vertical ground force of
-    ``force_bw`` body weights through the COG, shared equally by both soles."""
+    ``force_bw`` body weights whose resultant passes under the COG: each sole carries its
+    share at its own centre, the shares split as the COG's projection lies between the
+    soles (equal halves with the COG midway), so no sole is asked for a moment."""
     model, data = robot.model, robot.model.createData()
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
     g = pin.computeGeneralizedGravity(model, data, q)[6:]
-    f = np.zeros(6)
-    f[2] = 0.5 * force_bw * robot.mass * robot.gravity
     com = pin.centerOfMass(model, data, q)
+    p = {side: data.oMf[robot.foot_frame_ids[side]].translation for side in SIDES}
+    d = (p["right"] - p["left"])[:2]
+    share_right = float(np.clip((com[:2] - p["left"][:2]) @ d / (d @ d), 0.0, 1.0)) if d @ d > 1e-12 else 0.5
+    fz = force_bw * robot.mass * robot.gravity
     tau = g.copy()
-    for side in SIDES:
-        fid = robot.foot_frame_ids[side]
-        J = pin.getFrameJacobian(model, data, fid, LWA)
-        w = f.copy()
-        # force through the COG's vertical: moment about the sole centre
-        r = com - data.oMf[fid].translation
-        w[3] = r[1] * f[2]
-        w[4] = -r[0] * f[2]
+    for side, share in (("left", 1.0 - share_right), ("right", share_right)):
+        J = pin.getFrameJacobian(model, data, robot.foot_frame_ids[side], LWA)
+        w = np.zeros(6)
+        w[2] = share * fz  # a vertical force at the sole centre: no moment about it
         tau -= J[:, 6:].T @ w
     # the dynamic part: (force_bw - 1) m g accelerates the body; to first order the joint
     # torques scale with the ground force (the gravity torques are the 1 g case)
@@ -137,3 +137,32 @@ def check_jump(robot: Robot, liftoff_height, stoop_depth, jump_height, landing_d
                    "--landing-depth")
     return {"liftoff_peak_force_bw": f_lo, "liftoff_velocity_mps": v0, "touchdown_velocity_mps": v_td,
             "landing_peak_force_bw": f_td}
+
+
+def largest_jump_height(robot: Robot, liftoff_height, stoop_depth, upper, landing_depth=None, landing_height=None,
+                        ground_offset=0.0, tol=1e-3):
+    """The largest jump height in [0, upper] that ``check_jump`` allows (bisection to
+    ``tol`` m), and the refusal of ``upper`` (None when upper itself is allowed)."""
+    landing_depth = stoop_depth if landing_depth is None else landing_depth
+    landing_height = liftoff_height if landing_height is None else landing_height
+
+    def refusal(z_H):
+        try:
+            check_jump(robot, liftoff_height, stoop_depth, z_H, landing_depth, landing_height, ground_offset)
+            return None
+        except InfeasibleMotion as exc:
+            return exc
+
+    first = refusal(upper)
+    if first is None:
+        return float(upper), None
+    lo, hi = 0.0, float(upper)
+    if refusal(lo) is not None:
+        return 0.0, first
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if refusal(mid) is None:
+            lo = mid
+        else:
+            hi = mid
+    return lo, first

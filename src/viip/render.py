@@ -33,7 +33,8 @@ def _probe(backend: str) -> tuple[bool, str]:
     if backend == "osmesa":
         env.setdefault("PYOPENGL_PLATFORM", "osmesa")
     try:
-        r = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True, timeout=60)
+        # -P: not the working directory on the path (a stray select.py there must not break the probe)
+        r = subprocess.run([sys.executable, "-P", "-c", _PROBE], env=env, capture_output=True, text=True, timeout=60)
     except (OSError, subprocess.TimeoutExpired) as exc:
         return False, str(exc)
     return r.returncode == 0, (r.stderr.strip().splitlines() or [""])[-1]

@@ -106,10 +106,24 @@ def snapshot_times(log: Mapping, n: int = 8) -> list[float]:
 # ---------------------------------------------------------------------------------------
 
 
+def _robot_of(log: Mapping, robot):
+    """The robot to replay: ``robot`` (a Robot or a bundled name) when given, else the
+    scene saved in the run folder, else the bundled robot the config names."""
+    from viip.model.loading import load_robot
+
+    if robot is not None and not isinstance(robot, str):
+        return robot
+    cfg = _config(log)
+    run_dir = getattr(log, "run_dir", None)
+    if robot is None and run_dir is not None and (run_dir / "scene.xml").is_file():
+        return load_robot(run_dir / "scene.xml", feet=cfg.get("feet"))
+    return load_robot(robot or cfg.get("robot") or "hoap1")
+
+
 class _Replay:
     """A MuJoCo model of the log's robot that is posed from logged ticks and rendered."""
 
-    def __init__(self, log: Mapping, robot_name: str | None, camera: str, size: tuple[int, int]):
+    def __init__(self, log: Mapping, robot, camera: str, size: tuple[int, int]):
         if "q" not in log:
             raise ValueError("the log has no 'q' field (configuration): it cannot be replayed")
         from viip.render import FrameRenderer, ensure_backend
@@ -117,15 +131,14 @@ class _Replay:
         ensure_backend()  # before mujoco is imported
         import mujoco
 
-        from viip.model.loading import load_robot
         from viip.sim.harness import MujocoSim
 
-        name = robot_name or _config(log).get("robot") or "hoap1"
-        robot = load_robot(name)
+        robot = _robot_of(log, robot)
+        name = robot.name
         self.q = np.asarray(log["q"], dtype=float)
         if self.q.shape[1] != robot.nq:
             raise ValueError(f"the log's q has {self.q.shape[1]} entries, robot '{name}' has nq = {robot.nq}: "
-                             "wrong robot (pass robot_name)")
+                             "wrong robot (pass the robot)")
         self.floor = np.asarray(log["floor_z"], dtype=float) if "floor_z" in log else np.zeros(self.q.shape[0])
         self.mujoco = mujoco
         self.sim = MujocoSim(robot)
@@ -173,7 +186,7 @@ def _ticks_for(t: np.ndarray, times) -> list[int]:
     return out
 
 
-def render_snapshots(log: Mapping, path: str | os.PathLike, robot_name: str | None = None,
+def render_snapshots(log: Mapping, path: str | os.PathLike, robot=None,
                      times: Sequence[float] | None = None, camera: str = "side",
                      size: tuple[int, int] = (320, 400), ncols: int | None = None,
                      title: str | None = None) -> Path:
@@ -182,7 +195,8 @@ def render_snapshots(log: Mapping, path: str | os.PathLike, robot_name: str | No
     ``times`` (s; default ``snapshot_times(log)``) are snapped to the nearest tick. Each
     frame shows the logged ``q`` and ``floor_z`` from ``camera`` at ``size`` = (width,
     height) pixels, titled with t, the phase name and the event it shows. The robot is
-    ``robot_name``, else ``log.config["robot"]``, else "hoap1". ``ncols`` defaults to
+    ``robot`` (a Robot or a bundled robot's name), else the run folder's scene.xml, else
+    the bundled robot ``log.config["robot"]`` names. ``ncols`` defaults to
     one row up to 5 frames, else two rows.
     """
     from matplotlib.figure import Figure
@@ -198,7 +212,7 @@ def render_snapshots(log: Mapping, path: str | os.PathLike, robot_name: str | No
         _, labels = jump_snapshot_ticks(log, n=len(_EVENT_PRIORITY) + 2)
     if not ticks:
         raise ValueError("render_snapshots: no instants to render")
-    rep = _Replay(log, robot_name, camera, size)
+    rep = _Replay(log, robot, camera, size)
     try:
         frames = [rep.frame(i) for i in ticks]
     finally:
@@ -241,7 +255,7 @@ def _overlay(img: np.ndarray, text: str) -> np.ndarray:
 
 
 def render_video(log: Mapping, path: str | os.PathLike, fps: int = 50, camera: str = "side",
-                 size: tuple[int, int] = (480, 360), robot_name: str | None = None,
+                 size: tuple[int, int] = (480, 360), robot=None,
                  overlay: bool = True, progress: bool = True) -> Path:
     """Replay the log as an MP4 (H.264) in real time; writes ``path``, returns it.
 
@@ -269,7 +283,7 @@ def render_video(log: Mapping, path: str | os.PathLike, fps: int = 50, camera: s
     ticks = _ticks_for(t, t[0] + np.arange(nf) / fps)
     path = Path(path)
     ensure_dir(path.parent, what="video")
-    rep = _Replay(log, robot_name, camera, (w, h))
+    rep = _Replay(log, robot, camera, (w, h))
     tty = sys.stderr.isatty()
     step = max(1, nf // 10)
     t0 = time.perf_counter()

@@ -133,17 +133,17 @@ def _robot_error(exc) -> BadInput:
 
 
 def load_robot_option(args):
-    """The robot of --robot / --feet / --sole-size / --seed-posture / --srdf, or BadInput
-    naming the option."""
+    """The robot of --robot / --feet / --sole-size / --seed-posture / --srdf, with its profile
+    (``robot.profile``), or BadInput naming the option."""
     from ..errors import RobotModelError
-    from ..model.loading import load_robot
+    from ..model.profile import load_with_profile
     from ..model.robot import BUNDLED
     name = args.robot
     if name not in BUNDLED:
         p = Path(name)
-        if p.suffix.lower() not in (".xml", ".urdf"):
-            raise BadInput(f"--robot: got {name!r}; must be one of {', '.join(sorted(BUNDLED))} "
-                           "or a path to an .xml (MJCF) or .urdf file")
+        if p.suffix.lower() not in (".xml", ".urdf", ".toml"):
+            raise BadInput(f"--robot: got {name!r}; must be one of {', '.join(sorted(BUNDLED))}, a path to an .xml "
+                           "(MJCF) or .urdf file, or a robot profile .toml (viip robot init)")
         try:
             is_file = p.is_file()
         except OSError as exc:
@@ -152,8 +152,8 @@ def load_robot_option(args):
             raise BadInput(f"--robot: file '{p}' does not exist")
     timestep = 0.0005 if args.physics_dt is None else args.physics_dt
     try:
-        return load_robot(name, feet=args.feet, sole_size=args.sole_size, seed=args.seed_posture, srdf=args.srdf,
-                          timestep=timestep)
+        return load_with_profile(name, feet=args.feet, sole_size=args.sole_size, seed=args.seed_posture,
+                                 srdf=args.srdf, timestep=timestep)
     except RobotModelError as exc:
         raise _robot_error(exc) from None
 
@@ -289,3 +289,15 @@ def prepare(args, motion):
     check_sim(sim, robot, args)
     return out, robot
 
+
+
+def check_out_file(path: Path, option: str) -> None:
+    """A new file may be written at ``path``: its folder exists and is writable, the file
+    does not exist yet (nothing is overwritten) and is not reached through a symlink."""
+    if path.is_symlink() or path.exists():
+        raise BadInput(f"{option}: '{path}' exists; give a new file name (viip never overwrites a file)")
+    folder = path.absolute().parent
+    if not folder.is_dir():
+        raise BadInput(f"{option}: the folder of '{path}' does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise BadInput(f"{option}: the folder of '{path}' is not writable")

@@ -50,11 +50,13 @@ def execute(out, label, keys, run_fn):
 
 def cmd_stand(args):
     out, robot = prepare(args, "stand")
-    check_posture(robot, args.height)
+    prof = robot.profile
+    height = prof.standing_height if args.height is None else args.height
+    check_posture(robot, height)
     from ..wbc.controller import Controller
     from ..schemes.stand import StandScheme
     try:
-        Controller(robot, StandScheme(height=args.height), dt=args.dt)
+        Controller(robot, StandScheme(height=height), dt=args.dt)
     except ValueError as exc:
         raise BadInput(f"--robot: cannot control '{robot.name}' ({one_line(exc)})") from None
     from ..sim.scenarios import run_stand
@@ -62,44 +64,68 @@ def cmd_stand(args):
     return execute(out, "stand", ("com_height_error_final_m", "com_xy_error_final_m", "zmp_margin_min_m",
                                    "max_com_horizontal_excursion_m", "recovered_time_after_push_s",
                                    "realtime_factor"),
-                    lambda: run_stand(robot, out, height=args.height, duration=args.duration, dt=args.dt,
+                    lambda: run_stand(robot, out, height=height, duration=args.duration, dt=args.dt,
                                       physics_dt=args.physics_dt, push=args.push, push_time=args.push_time,
                                       push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
-                                      delay=args.delay, seed=args.seed, progress=False if args.quiet else None,
+                                      delay=args.delay, seed=args.seed, gains=prof.joint_gains("contact"),
+                                      progress=False if args.quiet else None,
                                       viewer_factory=open_viewer if args.viewer else None, config_extra=extra))
+
+
+def _jump_design(args, robot):
+    """The jump's heights: the options given, the rest from the robot's profile (the paper's
+    case scaled); an unset jump height the limits refuse becomes the largest they allow."""
+    J = robot.profile.jump
+    z_lo = J["liftoff_height"] if args.liftoff_height is None else args.liftoff_height
+    z_d = J["stoop_depth"] if args.stoop_depth is None else args.stoop_depth
+    landing_h = J["landing_height"] if args.landing_height is None else args.landing_height
+    from ..laws.vertical import liftoff_impedance
+    try:  # the lift-off design's domain (Eq. 11): the stoop bottom above the floor
+        liftoff_impedance(z_lo, z_d, 0.0 if args.jump_height is None else args.jump_height)
+    except ValueError as exc:
+        raise BadInput(f"--stoop-depth: got {z_d} m; {one_line(exc)}") from None
+    landing_d = z_d if args.landing_depth is None else args.landing_depth
+    z_H, note = args.jump_height, None
+    check_posture(robot, z_lo, "--liftoff-height")
+    if z_H is None:
+        from ..feasibility import largest_jump_height
+        z_H, refused = largest_jump_height(robot, z_lo, z_d, J["jump_height"], landing_d, landing_h,
+                                           args.ground_offset)
+        if refused is not None:
+            note = (f"jump height: the scaled {J['jump_height']:.3f} m is refused ({one_line(refused)}); "
+                    f"using {z_H:.3f} m, the largest the limits allow")
+    return z_lo, z_d, z_H, landing_d, landing_h, note
 
 
 def cmd_jump(args):
     if not abs(args.ground_offset) <= 0.02:
         raise BadInput(f"--ground-offset: got {args.ground_offset} m; must be within -0.02 … 0.02 m")
-    from ..laws.vertical import liftoff_impedance
-    try:  # the lift-off design's domain (Eq. 11): the stoop bottom above the floor
-        liftoff_impedance(args.liftoff_height, args.stoop_depth, args.jump_height)
-    except ValueError as exc:
-        raise BadInput(f"--stoop-depth: got {args.stoop_depth} m; {one_line(exc)}") from None
-    landing_depth = args.stoop_depth if args.landing_depth is None else args.landing_depth
     if args.video:
         check_video()
     out, robot = prepare(args, "jump")
-    check_posture(robot, args.liftoff_height, "--liftoff-height")
+    z_lo, z_d, z_H, landing_depth, landing_height, note = _jump_design(args, robot)
     from ..errors import InfeasibleMotion
     from ..feasibility import check_jump
     try:
-        plan = check_jump(robot, args.liftoff_height, args.stoop_depth, args.jump_height, landing_depth,
-                          args.landing_height, args.ground_offset)
+        plan = check_jump(robot, z_lo, z_d, z_H, landing_depth, landing_height, args.ground_offset)
     except InfeasibleMotion as exc:
         raise BadInput(f"{exc.param or '--jump-height'}: {one_line(exc)}") from None
+    if note:
+        print(note)
     from ..sim.scenarios import run_jump
     extra = _extra_config(robot, "viip jump")
     extra["plan"] = plan
+    prof = robot.profile
+    timing = {k: prof.jump[k] for k in ("stoop_time", "stand_omega", "landing_omega")}
 
     def go():
-        res = run_jump(robot, out, liftoff_height=args.liftoff_height, stoop_depth=args.stoop_depth,
-                       jump_height=args.jump_height, landing_depth=landing_depth,
-                       landing_height=args.landing_height, ground_offset=args.ground_offset,
+        res = run_jump(robot, out, liftoff_height=z_lo, stoop_depth=z_d, jump_height=z_H, landing_depth=landing_depth,
+                       landing_height=landing_height, ground_offset=args.ground_offset,
                        duration=args.duration, dt=args.dt, physics_dt=args.physics_dt, push=args.push,
                        push_time=args.push_time, push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
-                       delay=args.delay, seed=args.seed, progress=False if args.quiet else None,
+                       delay=args.delay, seed=args.seed, gains=prof.joint_gains("contact"),
+                       aerial_gains=prof.joint_gains("aerial"), scheme_kwargs=timing,
+                       progress=False if args.quiet else None,
                        viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
                        snapshots=True, video=args.video)
         return res
@@ -112,13 +138,17 @@ def cmd_jump(args):
 
 #: default --increment per --model (m): the paper's 0.02 on the point mass; 0.012 on hoap1,
 #: where 0.02 m does not lift the foot within 2 s (docs/step.md, "hoap1")
-STEP_INCREMENT = {"pointmass": 0.02, "robot": 0.012}
+STEP_INCREMENT = {"pointmass": 0.02}
 
 
 def cmd_step(args):
-    increment = STEP_INCREMENT[args.model] if args.increment is None else args.increment
     if args.model == "robot":
-        return _cmd_step_robot(args, increment)
+        return _cmd_step_robot(args)
+    increment = STEP_INCREMENT[args.model] if args.increment is None else args.increment
+    if args.height is None:
+        args.height = 0.20
+    if args.stance is None:
+        args.stance = 0.10
     if args.step_length != 0.0:
         raise BadInput(f"--step-length: got {args.step_length} m; moving the landing point forward is for "
                        "--model robot only (the point-mass model is planar, in the frontal plane)")
@@ -156,32 +186,40 @@ STEP_SUMMARY = ("kick_liftoff", "liftoff_time_s", "swing_clearance_m", "touchdow
                 "support_foot_lifted", "final_com_height_m", "com_height_spread_last_0p5s_m", "settle_time_s")
 
 
-def _cmd_step_robot(args, increment):
-    """The whole-body MVIIP step of the robot in MuJoCo (viip.sim.scenarios.run_step)."""
+def _cmd_step_robot(args):
+    """The whole-body MVIIP step of the robot in MuJoCo (viip.sim.scenarios.run_step), its
+    height, stance and increment by default from the robot's profile (the paper's scaled)."""
     if not abs(args.step_length) <= 0.05:
         raise BadInput(f"--step-length: got {args.step_length} m; must be within -0.05 … 0.05 m")
     if args.viewer:
         check_viewer()
     if args.video:
         check_video()
+    from .checks import load_robot_option
+    if args.increment is not None:  # a bad design is refused before the robot is loaded
+        _step_out(args, args.increment)
+    robot = load_robot_option(args)
+    P = robot.profile.step
+    increment = P["increment"] if args.increment is None else args.increment
+    height = P["height"] if args.height is None else args.height
+    stance = P["stance"] if args.stance is None else args.stance
     out = _step_out(args, increment)
     from ..errors import PostureError
     from ..model.posture import standing_posture
-    from .checks import load_robot_option
-    robot = load_robot_option(args)
     try:
-        standing_posture(robot, args.height, stance_width=args.stance)
+        standing_posture(robot, height, stance_width=stance)
     except (PostureError, ValueError) as exc:
-        raise BadInput(f"--height: no standing posture of {robot.name} at {args.height} m with the feet "
-                       f"{args.stance} m apart ({one_line(exc)})") from None
+        raise BadInput(f"--height: no standing posture of {robot.name} at {height:g} m with the feet "
+                       f"{stance:g} m apart ({one_line(exc)})") from None
     from ..sim.scenarios import run_step
     extra = _extra_config(robot, "viip step")
     return execute(out, f"step ({robot.name})",
                    STEP_SUMMARY + ("zmp_margin_min_m", "com_final_offset_m", "realtime_factor"),
                    lambda: run_step(robot, out, increment=increment, increment_leg=args.increment_leg,
-                                    stance=args.stance, height=args.height, step_length=args.step_length,
+                                    stance=stance, height=height, step_length=args.step_length,
                                     duration=args.duration, dt=args.dt, physics_dt=args.physics_dt,
-                                    snapshots=True, video=args.video, progress=False if args.quiet else None,
+                                    gains=robot.profile.joint_gains("step"), snapshots=True, video=args.video,
+                                    progress=False if args.quiet else None,
                                     viewer_factory=open_viewer if args.viewer else None, config_extra=extra))
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from .commands import cmd_bench, cmd_jump, cmd_metrics, cmd_plot, cmd_stand, cmd_step
+from .robot import cmd_robot
 from .types import Parser, finite, frame_pair, nonneg_int, size_pair
 
 
@@ -56,9 +57,9 @@ def build_parser():
                                    "Writes log.npz, config.json, metrics.json and loci.png into --out. "
                                    "Exit code 0: ok, 1: the run fell, diverged or was interrupted, 2: bad input.")
     _add_common(s)
-    s.add_argument("--height", type=finite("m", 0, True), default=0.22, metavar="M",
+    s.add_argument("--height", type=finite("m", 0, True), default=None, metavar="M",
                    help="COG height above the floor, m; an unreachable one is refused with the reachable "
-                        "range [default: 0.22]")
+                        "range [default: the robot's standing COG height, 0.22 for hoap1]")
     s.add_argument("--duration", type=finite("s", 0, True), default=3.0, metavar="S",
                    help="simulated time, s [default: 3]")
     s.set_defaults(func=cmd_stand)
@@ -70,16 +71,18 @@ def build_parser():
                                    "into --out. Exit code 0: ok, 1: the run fell, diverged or was interrupted, "
                                    "2: bad input or a jump the robot's limits do not allow.")
     _add_common(j)
-    j.add_argument("--liftoff-height", type=finite("m", 0, True), default=0.22, metavar="M",
-                   help="z_lo: detachment height, the robot starts at rest there, m [default: 0.22]")
-    j.add_argument("--stoop-depth", type=finite("m", 0, True), default=0.05, metavar="M",
-                   help="z_d: stoop below z_lo, m [default: 0.05]")
-    j.add_argument("--jump-height", type=finite("m", 0), default=0.05, metavar="M",
-                   help="z_H: planned apex above z_lo, m [default: 0.05]")
+    j.add_argument("--liftoff-height", type=finite("m", 0, True), default=None, metavar="M",
+                   help="z_lo: detachment height, the robot starts at rest there, m [default: the paper's 0.22 "
+                        "scaled by the robot's standing COG height over hoap1's]")
+    j.add_argument("--stoop-depth", type=finite("m", 0, True), default=None, metavar="M",
+                   help="z_d: stoop below z_lo, m [default: the paper's 0.05, scaled]")
+    j.add_argument("--jump-height", type=finite("m", 0), default=None, metavar="M",
+                   help="z_H: planned apex above z_lo, m [default: the paper's 0.05, scaled; if the robot's limits "
+                        "refuse it, the largest they allow]")
     j.add_argument("--landing-depth", type=finite("m", 0, True), default=None, metavar="M",
                    help="depth of the touchdown spring (Eq. 12) below the touchdown height, m [default: z_d]")
-    j.add_argument("--landing-height", type=finite("m", 0, True), default=0.22, metavar="M",
-                   help="standing height after landing, m [default: 0.22]")
+    j.add_argument("--landing-height", type=finite("m", 0, True), default=None, metavar="M",
+                   help="standing height after landing, m [default: the paper's 0.22, scaled]")
     j.add_argument("--ground-offset", type=finite("m"), default=0.0, metavar="M",
                    help="the floor moves by M at the apex, unknown to the controller, |M| <= 0.02 m [default: 0]")
     j.add_argument("--duration", type=finite("s", 0, True), default=None, metavar="S",
@@ -104,15 +107,16 @@ def build_parser():
                     help="MuJoCo timestep, s, <= 0.001 [default: 0.0005]")
     st.add_argument("--quiet", action="store_true", help="no progress line on stderr [default: off]")
     st.add_argument("--increment", type=finite("m", 0, True), default=None, metavar="M",
-                    help="increment of the virtual neutral length, m [default: 0.02 for pointmass, 0.012 for "
-                         "the robot (docs/step.md)]")
+                    help="increment of the virtual neutral length, m [default: 0.02 for pointmass; for the robot "
+                         "0.012, hoap1's (docs/step.md), scaled]")
     st.add_argument("--increment-leg", choices=["K", "S"], default="K",
                     help="K: the kicking leg's neutral length (Eq. 25); S: the paper's literal text, the "
                          "supporting leg's (docs/step.md) [default: K]")
-    st.add_argument("--stance", type=finite("m", 0, True), default=0.10, metavar="M",
-                    help="lateral distance between the feet, m [default: 0.10]")
-    st.add_argument("--height", type=finite("m", 0, True), default=0.20, metavar="M",
-                    help="initial COG height, m [default: 0.20]")
+    st.add_argument("--stance", type=finite("m", 0, True), default=None, metavar="M",
+                    help="lateral distance between the feet, m [default: 0.10; for the robot hoap1's 0.10 scaled by "
+                         "how far apart its feet stand]")
+    st.add_argument("--height", type=finite("m", 0, True), default=None, metavar="M",
+                    help="initial COG height, m [default: 0.20; for the robot hoap1's 0.20, scaled]")
     st.add_argument("--step-length", type=finite("m"), default=0.0, metavar="M",
                     help="move the landing point forward by M, m (--model robot only) [default: 0]")
     st.add_argument("--duration", type=finite("s", 0, True), default=2.0, metavar="S",
@@ -123,6 +127,21 @@ def build_parser():
     st.add_argument("--viewer", action="store_true",
                     help="MuJoCo's passive viewer (--model robot only) [default: off]")
     st.set_defaults(func=cmd_step)
+    r = sub.add_parser("robot", help="what viip sees of a robot; 'viip robot init FILE' writes its profile",
+                       description="viip robot FILE: print what viip sees of a robot model (mass, joints, legs, feet, "
+                                   "sole boxes, seed posture, standing COG height, limits, the scaled paper cases). "
+                                   "viip robot init FILE: also write the robot's profile (TOML: feet, sole boxes, seed, "
+                                   "gains, the scaled cases, limits) to edit and pass back as --robot PROFILE.toml.")
+    r.add_argument("words", nargs="+", metavar="[init] FILE", help="a bundled name, .urdf, .xml or profile .toml")
+    r.add_argument("--feet", type=frame_pair, default=None, metavar="LEFT,RIGHT",
+                   help="the sole frames [default: detected]")
+    r.add_argument("--sole-size", type=size_pair, default=None, metavar="LENGTH,WIDTH",
+                   help="the sole boxes' full length and width, m [default: fitted]")
+    r.add_argument("--seed-posture", default=None, metavar="NAME", help="the seed posture's name [default: as loaded]")
+    r.add_argument("--srdf", default=None, metavar="PATH", help="an SRDF with named postures [default: found]")
+    r.add_argument("--out", default=None, metavar="FILE",
+                   help="with init: the profile to write, a new file [default: <model>.viip.toml]")
+    r.set_defaults(func=cmd_robot)
     for name, fn, hlp in (("plot", cmd_plot, "redo the pictures of a saved run"),
                           ("metrics", cmd_metrics, "recompute metrics.json of a saved run")):
         q = sub.add_parser(name, help=hlp, description=hlp[0].upper() + hlp[1:] + ".")

@@ -120,4 +120,4 @@ def load_robot(name_or_path="hoap1", feet=None, sole_size=None, seed=None, srdf=
     return robot
 
 
-__all__ = ["load_robot", "SIDES"]
+

@@ -79,6 +79,8 @@ class Robot:
         self.scene = scene
         self.seeds: dict = {}
         self.seed_name: str | None = None
+        #: the robot's profile (``viip.model.profile``): scaled cases, gains; None until made
+        self.profile = None
         self.foot_frames = dict(foot_frames)
         self.foot_frame_ids = {}
         for side, fname in self.foot_frames.items():

@@ -56,7 +56,8 @@ def _srdf_states(model: pin.Model, srdf: Path | None) -> dict:
         pin.loadReferenceConfigurations(m, str(srdf), False)
     except Exception:  # a malformed or foreign SRDF: no named postures from it
         return {}
-    states = {name: np.array(q, dtype=float) for name, q in m.referenceConfigurations.items()}
+    refs = m.referenceConfigurations
+    states = {e.key(): np.array(e.data(), dtype=float) for e in refs}  # a std::map of (key, data) entries
     order = sorted(states, key=lambda n: (n != "half_sitting", list(states).index(n)))
     return {n: (states[n], f"SRDF {srdf.name}") for n in order}
 

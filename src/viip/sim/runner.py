@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ParameterError
+from ..files import atomic_write
 from ..log import RunLog, schema_fields, write_json, write_metrics
 from ..wbc.controller import Controller
 from .harness import MujocoSim
@@ -189,16 +190,27 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
     config = dict(config)
     config.setdefault("sim_time_s", sim.time)
     config.update(ctrl.scheme.results())
-    return save_run(out_dir, log, extra, config, status, reason, wall, dt, metrics_fn=metrics_fn, plots_fn=plots_fn)
+    files = {}
+    if robot.scene is not None:  # the scene simulated, and the profile the run used
+        files["scene.xml"] = robot.scene.to_xml()
+    if robot.profile is not None:
+        from ..model.profile import to_toml
+        files["profile.toml"] = to_toml(robot.profile)
+        config.setdefault("profile", robot.profile.as_dict())
+    return save_run(out_dir, log, extra, config, status, reason, wall, dt, metrics_fn=metrics_fn, plots_fn=plots_fn,
+                    files=files)
 
 
 def save_run(out_dir, log: RunLog, extra: dict, config: dict, status: str, reason: str, wall: float, dt: float,
-             *, metrics_fn=None, plots_fn=None) -> RunResult:
+             *, metrics_fn=None, plots_fn=None, files=None) -> RunResult:
     """Write a run folder: ``log.npz`` (the recorder and its static fields ``extra``),
     ``config.json``, ``metrics.json`` (``metrics_fn(log, config)``, the wall time and the
-    realtime factor, status and reason) and, with ``plots_fn(log, out_dir)``, the pictures."""
+    realtime factor, status and reason), the text ``files`` {name: text} (the scene, the
+    profile) and, with ``plots_fn(log, out_dir)``, the pictures."""
     out_dir = Path(out_dir)
     log.save(out_dir, extra=extra)
+    for name, text in (files or {}).items():
+        atomic_write(out_dir / name, lambda f, text=text: f.write(text), binary=False)
     write_json(out_dir / "config.json", config)
     metrics = {}
     if len(log) > 0 and metrics_fn is not None:

@@ -119,10 +119,10 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
         plot_jump_grf(log, Path(d) / "grf.png")
         if snapshots:
             from ..analysis.snapshots import render_snapshots
-            render_snapshots(log, Path(d) / "snapshots.png")
+            render_snapshots(log, Path(d) / "snapshots.png", robot=robot)
         if video:
             from ..analysis.snapshots import render_video
-            render_video(log, Path(d) / "jump.mp4")
+            render_video(log, Path(d) / "jump.mp4", robot=robot)
 
     viewer = viewer_factory(sim) if viewer_factory is not None else None
     try:
@@ -189,12 +189,12 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
             from ..analysis.snapshots import render_snapshots
             from ..analysis.step import step_snapshot_ticks
             t = np.asarray(log["t"], dtype=float)
-            render_snapshots(log, out / "snapshots.png", camera="front",
+            render_snapshots(log, out / "snapshots.png", camera="front", robot=robot,
                              times=[float(t[i]) for i in step_snapshot_ticks(log, log.config)],
                              title="viip step (hoap1), MVIIP: right leg S, left leg K")
         if video:
             from ..analysis.snapshots import render_video
-            render_video(log, out / "step.mp4", camera="front")
+            render_video(log, out / "step.mp4", camera="front", robot=robot)
 
     viewer = viewer_factory(sim) if viewer_factory is not None else None
     try:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..errors import ParameterError
 
 
@@ -31,3 +33,30 @@ class Gains:
         kd[robot.ankle_joints] = self.kd_ankle
         kp[robot.upper_joints] = self.kp_arm
         kd[robot.upper_joints] = self.kd_arm
+
+
+class JointGains:
+    """Joint PD gains per joint name: ``kp`` (N m/rad) and ``kd`` (N m s/rad), dicts
+    {joint name: gain} covering every joint of the robot (``viip.model.profile``)."""
+
+    def __init__(self, kp: dict, kd: dict):
+        self.kp, self.kd = {str(j): float(v) for j, v in kp.items()}, {str(j): float(v) for j, v in kd.items()}
+        for which, table in (("kp", self.kp), ("kd", self.kd)):
+            for j, v in table.items():
+                if not (math.isfinite(v) and v >= 0):
+                    raise ParameterError(f"gain {which} of joint {j!r}: got {v}; must be finite and >= 0")
+        self._cache = None
+
+    def as_dict(self) -> dict:
+        return {"kp": dict(self.kp), "kd": dict(self.kd)}
+
+    def fill(self, robot, kp, kd) -> None:
+        if self._cache is None or self._cache[0] is not robot:
+            missing = [j for j in robot.joint_names if j not in self.kp or j not in self.kd]
+            if missing:
+                raise ParameterError(f"gains: got none for joints {missing[:4]}; every joint of '{robot.name}' "
+                                     "needs kp and kd")
+            self._cache = (robot, np.array([self.kp[j] for j in robot.joint_names]),
+                           np.array([self.kd[j] for j in robot.joint_names]))
+        kp[:] = self._cache[1]
+        kd[:] = self._cache[2]
