@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import RobotModelError
-from .robot import BUNDLED, ROBOTS_DIR, SIDES, Robot
+from .robot import BUNDLED, ROBOTS_DIR, Robot
 from .scene import add_pinocchio_frames, build_scene
 from .seeds import find_srdf, seed_postures
 
