@@ -32,6 +32,10 @@ mark_done() { echo "$3" > "$1/.stamp-$2"; }
 make_venv() {
     local venv="$1"
     if [[ ! -x "$venv/bin/python" ]]; then
+        [[ -n "$PY" ]] && "$PY" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' || {
+            say "needs Python 3.11 (the pinned wheels are cp311): set PY=/path/to/python3.11"
+            exit 1
+        }
         say "creating $(basename "$venv") with $PY ($("$PY" --version 2>&1))"
         "$PY" -m venv "$venv"
     fi
@@ -61,8 +65,20 @@ setup_placo() {
         pip_install "$venv" "$req"
         mark_done "$venv" install "$h"
     fi
-    say ".venv-placo: smoke check"
-    "$venv/bin/python" "$WORKERS/placo_worker.py" --smoke "$ROOT/src/viip/robots/hoap1/hoap1.xml"
+    smoke "$venv" placo
+}
+
+# smoke VENV KIND — the worker's --smoke run on hoap1 (one line; the libraries' chatter goes to
+# VENV/logs/smoke.log). TSID's bindings use OpenMP: one thread, as the benchmark times one core.
+smoke() {
+    local venv="$1" kind="$2"
+    say "$(basename "$venv"): smoke check"
+    OMP_NUM_THREADS=1 "$venv/bin/python" "$WORKERS/${kind}_worker.py" --smoke \
+        "$ROOT/src/viip/robots/hoap1/hoap1.xml" 2> "$venv/logs/smoke.log" || {
+        tail -n 20 "$venv/logs/smoke.log" >&2
+        say "$kind smoke check failed (log: $venv/logs/smoke.log)"
+        exit 1
+    }
 }
 
 # libtsid: only a source distribution is published. It is compiled (cmeel + CMake, tests off,
@@ -106,9 +122,7 @@ setup_tsid() {
         pip_install "$venv" "$req" --find-links "$venv/wheels"
         mark_done "$venv" install "$h"
     fi
-    say ".venv-tsid: smoke check"
-    # TSID's bindings use OpenMP: one thread (the benchmark times one core's work)
-    OMP_NUM_THREADS=1 "$venv/bin/python" "$WORKERS/tsid_worker.py" --smoke "$ROOT/src/viip/robots/hoap1/hoap1.xml"
+    smoke "$venv" tsid
 }
 
 peers=("$@")

@@ -174,8 +174,10 @@ def serve(make_peer, stdin=None):
 
 def smoke(make_peer, mjcf: str, tol: float = 1e-4) -> int:
     """``--smoke MJCF``: set up hoap1 at its MJCF's neutral posture (knees straight, base at the
-    origin), time 20 steps, move the COM target 5 mm forward; print one line, 0 if all went."""
+    origin), time 20 steps, move the COM target 5 mm forward; print one line on stdout (what the
+    libraries print goes to stderr), 0 if all went."""
     import pinocchio as pin
+    out = _protocol_stream()
     model = pin.buildModelFromMJCF(mjcf)
     names = [model.names[j] for j in range(2, model.njoints)]
     q0 = pin.neutral(model)
@@ -187,7 +189,7 @@ def smoke(make_peer, mjcf: str, tol: float = 1e-4) -> int:
     ok = bool(err <= tol and all(t > 0 for t in ns))
     print(f"smoke {'ok' if ok else 'FAILED'}: {info['versions']}; hoap1 nv={info['nv']}, {info['variables']} variables, "
           f"{info['equalities']} equalities, {info['inequalities']} inequalities; step {np.median(ns) / 1e3:.1f} us "
-          f"(median of 20); COM error after 200 steps toward +5 mm: {err:.2e} m (tolerance {tol:g})", flush=True)
+          f"(median of 20); COM error after 200 steps toward +5 mm: {err:.2e} m (tolerance {tol:g})", file=out, flush=True)
     return 0 if ok else 1
 
 
