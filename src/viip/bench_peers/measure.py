@@ -97,8 +97,8 @@ def run(kinds=tuple(KINDS), robots=tuple(ROBOTS), warmup: int = 300, n: int = 30
                 peers[(kind, robot)] = peer
                 info = peer.setup(**args)
                 check_same_robot(kind, robot, info, expect)
-                res["problems"][f"{kind}/{robot}"] = {k: info[k] for k in
-                                                      ("nv", "variables", "equalities", "inequalities", "versions", "tasks")}
+                keep = ("nv", "variables", "equalities", "inequalities", "versions", "tasks")
+                res["problems"][f"{kind}/{robot}"] = {k: info[k] for k in keep}
                 err = peer.converge(OFFSET, STEPS)
                 res["com_error"][f"{kind}/{robot}"] = err
                 if not err <= CONVERGE_TOL:

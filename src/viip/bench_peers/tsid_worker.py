@@ -167,7 +167,6 @@ class TsidPeer:
             return float(np.linalg.norm(com - target))
         finally:
             self.com_task.setReference(self.com_traj.computeNext())
-            self.q, self.v = self.q0.copy(), self.v0.copy()
             self.reset()
 
 

@@ -187,9 +187,10 @@ def smoke(make_peer, mjcf: str, tol: float = 1e-4) -> int:
     ns = time_steps(peer, 10, 20)
     err = peer.converge(np.array([0.005, 0.0, 0.0]), 200)
     ok = bool(err <= tol and all(t > 0 for t in ns))
-    print(f"smoke {'ok' if ok else 'FAILED'}: {info['versions']}; hoap1 nv={info['nv']}, {info['variables']} variables, "
-          f"{info['equalities']} equalities, {info['inequalities']} inequalities; step {np.median(ns) / 1e3:.1f} us "
-          f"(median of 20); COM error after 200 steps toward +5 mm: {err:.2e} m (tolerance {tol:g})", file=out, flush=True)
+    print(f"smoke {'ok' if ok else 'FAILED'}: {info['versions']}; hoap1 nv={info['nv']}, {info['variables']} "
+          f"variables, {info['equalities']} equalities, {info['inequalities']} inequalities; step "
+          f"{np.median(ns) / 1e3:.1f} us (median of 20); COM error after 200 steps toward +5 mm: {err:.2e} m "
+          f"(tolerance {tol:g})", file=out, flush=True)
     return 0 if ok else 1
 
 
