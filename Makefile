@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
 
-.PHONY: demo test mutants venv bench clean
+.PHONY: demo test mutants venv bench bench-peers clean
 
 $(STAMP): pyproject.toml setup.py src/viip/core/_core.cpp
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -30,5 +30,9 @@ bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e ".[bench]"
 	$(BIN)/viip bench
 
+# PlaCo and TSID need other pinocchio versions: each gets its own virtual environment
+bench-peers:
+	bash bench/peers/setup.sh
+
 clean:
-	rm -rf $(VENV) build *.egg-info src/*.egg-info src/viip/core/_core*.so src/viip/_core*.so
+	rm -rf $(VENV) .venv-placo .venv-tsid build *.egg-info src/*.egg-info src/viip/core/_core*.so src/viip/_core*.so

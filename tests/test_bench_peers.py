@@ -159,7 +159,7 @@ def test_map_configuration_places_the_torso_where_viip_has_it():
         import worker_common as wc
     finally:
         sys.path.remove(str(client.HERE))
-    from viip.robot import load_robot
+    from viip.model.loading import load_robot
     model = load_robot("hoap1").model
     names = [model.names[j] for j in range(2, model.njoints)]
     rng = np.random.default_rng(1)

@@ -34,7 +34,7 @@ class IkProblem:
     mj_feet_type: str = "site"
 
 
-def _base_body_frame(model) -> str:
+def base_body_frame(model) -> str:
     import pinocchio as pin
     for f in model.frames:
         if f.type == pin.FrameType.BODY and f.parentJoint == 1:
@@ -57,7 +57,7 @@ def ik_problem(case: CaseSetup, mj_model=None, mj_feet=None, mj_feet_type="site"
     """The peers' problem on a standing case: its robot and its measured configurations."""
     robot = case.robot
     qs = [q_of_measurement(robot, m) for m in case.measurements]
-    return IkProblem(robot=robot, qs=qs, base_frame=_base_body_frame(robot.model), mj_model=mj_model,
+    return IkProblem(robot=robot, qs=qs, base_frame=base_body_frame(robot.model), mj_model=mj_model,
                      mj_feet=mj_feet or {}, mj_feet_type=mj_feet_type)
 
 

@@ -6,7 +6,7 @@ For every peer and robot: the worker is set up at the case's first measured conf
 (same model files, same sole frames, same floating-base body pose; the worker's COM and sole
 positions are checked against viip's to ``SAME_TOL``), the COM-convergence check is run (target
 moved by ``OFFSET`` for ``STEPS`` steps), then every row is timed in ``rounds`` interleaved rounds
-of ``n`` calls after ``warmup`` calls each (viip's tick through ``viip.bench.time_calls``, the
+of ``n`` calls after ``warmup`` calls each (viip's tick through ``viip.timing.time_calls``, the
 peers' steps inside their workers). Times are µs per call. Runs in viip's venv.
 """
 
@@ -19,11 +19,12 @@ import sys
 
 import numpy as np
 
-from .. import bench
+from ..bench import peers as bench_peers_mod
+from ..bench import setups, timing
 from .client import KINDS, PeerError, PeerProcess, find_peer_python
 
 #: robot -> viip.bench setup function of its standing case
-ROBOTS = {"hoap1": bench.setup_hoap1_stand, "talos": bench.setup_talos_stand}
+ROBOTS = {"hoap1": setups.setup_hoap1_stand, "talos": setups.setup_talos_stand}
 OFFSET = (0.01, 0.0, 0.0)
 STEPS = 200
 CONVERGE_TOL = 1e-4
@@ -41,14 +42,14 @@ def peer_problem(case) -> tuple[dict, dict]:
     import pinocchio as pin
     robot = case.robot
     model = robot.model
-    q0 = bench._q_of(robot, case.measurements[0])
+    q0 = setups.q_of_measurement(robot, case.measurements[0])
     data = model.createData()
     pin.framesForwardKinematics(model, data, q0)
-    torso = bench._base_body_frame(model)
+    torso = bench_peers_mod.base_body_frame(model)
     if robot.mjcf_path is not None:
         paths = {"mjcf": robot.mjcf_path}
     else:
-        urdf, srdf = bench.talos_paths()
+        urdf, srdf = setups.talos_paths()
         paths = {"urdf": urdf, "srdf": srdf}
     args = {"robot": robot.name, "paths": paths, "q0": q0, "dt": 0.001,
             "joint_names": [model.names[j] for j in range(2, model.njoints)],
@@ -111,15 +112,15 @@ def run(kinds=tuple(KINDS), robots=tuple(ROBOTS), warmup: int = 300, n: int = 30
                 who, robot = key
                 if who == "viip":
                     case = cases[robot]
-                    ns = bench.time_calls(case.ctrl.tick, [(m,) for m in case.measurements], warmup, n)
+                    ns = timing.time_calls(case.ctrl.tick, [(m,) for m in case.measurements], warmup, n)
                 else:
                     ns = peers[key].time(warmup, n)
                 timed[key].append(ns)
         for robot, case in cases.items():
-            bench._check_case(case)
+            timing.check_case(case)
         for (who, robot), parts in timed.items():
             name = f"{who}/{robot}"
-            res["step_us" if who != "viip" else "tick_us"][name] = bench.stats_us(np.concatenate(parts))
+            res["step_us" if who != "viip" else "tick_us"][name] = timing.stats_us(np.concatenate(parts))
             res["round_medians_us"][name] = [float(np.median(p)) / 1e3 for p in parts]
     finally:
         for peer in peers.values():
