@@ -169,7 +169,7 @@ def test_map_configuration_places_the_torso_where_viip_has_it():
     fid = model.getFrameId("waist")
     target = pin.SE3ToXYZQUAT(data.oMf[fid])
     # another parser's model: the free joint at the MJCF body's position, joints in another order
-    other = pin.buildModelFromMJCF(str(load_robot("hoap1").mjcf_path))
+    other = pin.buildModelFromMJCF(load_robot("hoap1").source)
     other.jointPlacements[1] = pin.SE3(pin.rpy.rpyToMatrix(0.1, -0.2, 0.3), np.array([0.0, 0.0, 0.295]))
     perm = rng.permutation(len(names))
     q = wc.map_configuration(other, list(q0[:7]) + [q0[7 + i] for i in perm],
