@@ -46,8 +46,8 @@ def peer_problem(case) -> tuple[dict, dict]:
     data = model.createData()
     pin.framesForwardKinematics(model, data, q0)
     torso = bench_peers_mod.base_body_frame(model)
-    if robot.mjcf_path is not None:
-        paths = {"mjcf": robot.mjcf_path}
+    if robot.source.endswith(".xml"):
+        paths = {"mjcf": robot.source}
     else:
         urdf, srdf = setups.talos_paths()
         paths = {"urdf": urdf, "srdf": srdf}
