@@ -373,8 +373,11 @@ def test_module_path_help():
 def test_push_dir_accepts_a_negative_axis(tmp_path, capsys):
     rc = main(["stand", "--duration", "0.3", "--push", "0.05", "--push-time", "0.1", "--push-dir", "-x",
                "--out", str(tmp_path / "r"), "--quiet"])
-    assert rc == 0, capsys.readouterr().err
     import json
+    metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    # the run ran; its verdict fails: it ends before the 2 s after the push the stand is judged at
+    assert metrics["status"] == "ok" and metrics["verdict"] == "fail" and rc == 1
+    assert metrics["targets"]["com_height_error_2s_after_push_m"]["value"] is None
     cfg = json.loads((tmp_path / "r" / "config.json").read_text())
     assert cfg["push_dir"] == "-x"
 

@@ -155,6 +155,13 @@ def test_each_ankle_sensor_reads_its_own_sole_under_an_asymmetric_load(robot, sh
         body = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, f"{side[0]}_foot")
         foot_weight = sim.model.body_subtreemass[body] * robot.gravity
         assert st.fz[k] == pytest.approx(_sole_contact_fz(sim, side) - foot_weight, rel=0.02, abs=0.05), side
+    truth = {k: np.zeros(s) for k, s in (("com", 3), ("com_vel", 3), ("ang_mom", 3), ("grf", 3), ("sole_fz", 2),
+                                         ("sole_pos", (2, 3)), ("sole_yaw", 2), ("tau", robot.n_joints))}
+    truth.update(contact=np.zeros(2, bool), torso_tilt=np.zeros(()), floor_z=np.zeros(()),
+                 tau_clipped=np.zeros((), int))
+    sim.truth(truth)  # the logged per-sole force is that sole's contact force
+    np.testing.assert_allclose(truth["sole_fz"], [_sole_contact_fz(sim, s) for s in ("left", "right")], rtol=1e-12)
+    assert truth["sole_fz"].sum() == pytest.approx(truth["grf"][2], rel=1e-12)
     loaded, light = (0, 1) if shift > 0 else (1, 0)
     assert st.fz[loaded] > 1.1 * st.fz[light]  # (stiff legs on two soles share it unevenly)
     mid = 0.5 * (st.foot_pos["left"][1] + st.foot_pos["right"][1])

@@ -197,6 +197,7 @@ def reference_run_log(robot, duration):
     field-by-field copy into the log."""
     ctrl, sim = jump_loop(robot)
     fields = schema_fields(nq=robot.nq, nu=robot.n_joints, n_residual=len(ctrl.stack.block_names))
+    fields.pop("sole_fz")  # newer than the reference loop (tests/test_harness.py checks it)
     log = RunLog(fields, capacity_hint=10)
     truth = truth_dict(robot)
     ctrl.reset(sim.measure())

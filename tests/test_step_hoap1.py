@@ -96,7 +96,7 @@ def test_forward_step_ends_on_the_new_stance(long_step):
 
 def test_cli_step_hoap1_writes_its_folder(tmp_path, capsys):
     out = tmp_path / "s"
-    rc = main(["step", "--model", "robot", "--duration", "0.3", "--out", str(out)])
+    rc = main(["step", "--model", "robot", "--duration", "1.2", "--out", str(out)])
     assert rc == 0, capsys.readouterr().err
     for f in ("log.npz", "config.json", "metrics.json", "legs.png", "loci.png", "snapshots.png"):
         assert (out / f).is_file(), f

@@ -91,6 +91,7 @@ SCHEMA: dict[str, FieldSpec] = {
     "grf": _f((3,), "N", "total ground reaction force (truth)"),
     "contact": FieldSpec((2,), "b", True, True, "-", "[left, right] sole touches the floor with positive normal force (truth)"),
     "floor_z": _f((), "m", "floor height under the robot"),
+    "sole_fz": _f((2,), "N", "[left, right] the floor's vertical force on each sole (truth)", required=False),
     "q": _f(("nq",), "m, -, rad", "pinocchio configuration: base xyz, quaternion xyzw, joints", required=False),
     "tau": _f(("nu",), "N*m", "applied joint torques", required=False),
     "tau_clipped": FieldSpec((), "i", True, False, "-", "number of joints clipped at their torque limit this tick"),
@@ -124,7 +125,7 @@ def schema_fields(nq: int | None = None, nu: int | None = None, n_residual: int 
     """
     sizes = {"nq": nq, "nu": nu, "B": n_residual}
     needs = {"q": "nq", "tau": "nu", "tau_clipped": "nu", "residual": "B"}
-    default_optional = ("sole_yaw", "torso_tilt", "ang_mom", "zmp_true") + tuple(k for k, s in needs.items() if sizes[s] is not None)
+    default_optional = ("sole_yaw", "torso_tilt", "ang_mom", "zmp_true", "sole_fz") + tuple(k for k, s in needs.items() if sizes[s] is not None)
     wanted = default_optional if include is None else tuple(include)
     out: dict[str, tuple[tuple[int, ...], Any]] = {}
     for name, spec in SCHEMA.items():

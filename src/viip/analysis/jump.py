@@ -293,7 +293,7 @@ def jump_metrics(log: Mapping, config: Mapping | None = None) -> dict[str, Any]:
             out["model_peak_grf_bw"] = 1.0 + v_td * v_td / (g * depth)
         airborne_after = ~contact[i:].any(axis=1)
         out["reflight"] = _m.off_for_at_least(~airborne_after, t[i:], LIFT_MIN_S)
-        out["foot_lift_after_touchdown"] = any(_sole_lifted_after(contact[:, k], t, i)
+        out["foot_lift_after_touchdown"] = any(_sole_lifted_after(_m.sole_on(log, k), t, i)
                                                for k in range(contact.shape[1]))
         out["settle_time_s"] = None if ev.settled is None else float(t[ev.settled] - t[i])
 

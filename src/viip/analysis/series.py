@@ -249,3 +249,23 @@ def config_value(config: Mapping, key: str, motion: str):
     if key not in config:
         raise ValueError(f"{motion}_metrics: config has no {key!r} (keys: {', '.join(sorted(config)) or 'none'})")
     return config[key]
+
+
+#: a sole counts as down while MuJoCo presses it, it carries at least this share of the
+#: weight and its bottom is within this height of the floor; as lifted when it is not down
+#: for at least ``LIFT_MIN_S`` (docs/log-format.md, the verdict table)
+LIFT_FORCE_BW = 0.01
+LIFT_HEIGHT_M = 1e-3
+LIFT_MIN_S = 0.005
+
+
+def sole_on(log: Mapping, k: int) -> np.ndarray:
+    """(N,) bool: sole ``k`` (0 left, 1 right) is down (see above). Logs without the
+    per-sole force or heights use what they have (the contact flags at least)."""
+    on = np.asarray(log["contact"], dtype=bool)[:, k].copy()
+    if "sole_fz" in log and "mass" in log and "g" in log:
+        on &= np.asarray(log["sole_fz"], dtype=float)[:, k] >= LIFT_FORCE_BW * float(log["mass"]) * float(log["g"])
+    if "sole_pos" in log and "floor_z" in log:
+        z = np.asarray(log["sole_pos"], dtype=float)[:, k, 2] - np.asarray(log["floor_z"], dtype=float)
+        on &= ~(z > LIFT_HEIGHT_M)
+    return on

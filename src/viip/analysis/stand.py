@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .series import (T_EPS, config_value, nanmax, num, off_for_at_least, peak_torque_ratio, support_centre,
+from .series import (T_EPS, sole_on, config_value, nanmax, num, off_for_at_least, peak_torque_ratio, support_centre,
                      zmp_margin_min)
 
 
@@ -18,7 +18,7 @@ STAND_KEYS = (
     "max_com_horizontal_excursion_m", "foot_lifted", "max_torso_tilt_rad",
     "tau_clip_ticks", "peak_torque_ratio",
 )
-STAND_PUSH_KEYS = ("recovered_time_after_push_s", "com_error_2s_after_push_m")
+STAND_PUSH_KEYS = ("recovered_time_after_push_s", "com_error_2s_after_push_m", "com_height_error_2s_after_push_m")
 
 
 def stand_errors(log: Mapping, config: Mapping) -> tuple[np.ndarray, np.ndarray]:
@@ -59,7 +59,7 @@ def stand_metrics(log: Mapping, config: Mapping | None = None, *, tol: float = 1
     out["com_xy_error_final_m"] = num(horiz[-1])
     out["zmp_margin_min_m"] = num(zmp_margin_min(log, contact.any(axis=1)))
     out["max_com_horizontal_excursion_m"] = nanmax(np.linalg.norm(com[:, :2] - com[0, :2], axis=1))
-    out["foot_lifted"] = any(off_for_at_least(contact[:, k], t, lift_min_s) for k in range(contact.shape[1]))
+    out["foot_lifted"] = any(off_for_at_least(sole_on(log, k), t, lift_min_s) for k in range(contact.shape[1]))
     out["max_torso_tilt_rad"] = nanmax(log["torso_tilt"]) if "torso_tilt" in log else None
     out["tau_clip_ticks"] = int(np.sum(log["tau_clipped"])) if "tau_clipped" in log else None
     out["peak_torque_ratio"] = peak_torque_ratio(log)
@@ -85,4 +85,5 @@ def stand_metrics(log: Mapping, config: Mapping | None = None, *, tol: float = 1
         if j.size == 0 and n and t[-1] >= t2 - dt - T_EPS:
             j = np.array([n - 1])
         out["com_error_2s_after_push_m"] = num(err[j[0]]) if j.size else None
+        out["com_height_error_2s_after_push_m"] = num(vert[j[0]]) if j.size else None
     return out

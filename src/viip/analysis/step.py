@@ -128,10 +128,10 @@ def step_metrics(log: Mapping, config: Mapping | None = None) -> dict[str, Any]:
     if ev.touchdown is not None:
         out["touchdown_time_s"] = float(t[ev.touchdown] - t_inc)
         out["swing_time_s"] = float(t[ev.touchdown] - t[ev.liftoff])
-        out["reflight"] = _m.off_for_at_least(contact[ev.touchdown:, iK], t[ev.touchdown:], LIFT_MIN_S)
+        out["reflight"] = _m.off_for_at_least(_m.sole_on(log, iK)[ev.touchdown:], t[ev.touchdown:], LIFT_MIN_S)
         if ev.settled is not None:
             out["settle_time_s"] = float(t[ev.settled] - t[ev.touchdown])
-    out["support_foot_lifted"] = _m.off_for_at_least(contact[:, iS], t, LIFT_MIN_S)
+    out["support_foot_lifted"] = _m.off_for_at_least(_m.sole_on(log, iS), t, LIFT_MIN_S)
     out["final_com_height_m"] = _m.num(h[-1])
     tail = t >= t[-1] - SPREAD_WINDOW_S - 1e-9
     if t[-1] - t[0] >= SPREAD_WINDOW_S - 1e-9 and np.isfinite(h[tail]).all():

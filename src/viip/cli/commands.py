@@ -38,14 +38,18 @@ def execute(out, label, keys, run_fn):
         remove_if_empty(created)  # e.g. the viewer did not open: leave no empty folder behind
         raise
     m = res.metrics
-    print(f"{label}: {res.status} ({res.reason})")
+    print(f"{label}: {res.status} ({res.reason}); verdict {m.get('verdict', 'fail')}")
     for k in keys:
         if k in m:
             print(f"  {k} = {m[k]}")
+    failed = [f"{k} = {row['value']} (target {row['target']})" for k, row in m.get("targets", {}).items()
+              if not row["ok"]]
+    if failed:
+        print(f"  missed: {'; '.join(failed)}")
     files = ["log.npz", "config.json", "metrics.json"] + sorted(p.name for p in out.glob("*.png")) + \
         sorted(p.name for p in out.glob("*.mp4"))
     print(f"  wrote {out}/{', '.join(files)}")
-    return 0 if res.status == "ok" else EXIT_RUN_NOT_OK
+    return 0 if m.get("verdict") == "pass" else EXIT_RUN_NOT_OK
 
 
 def cmd_stand(args):
@@ -273,6 +277,9 @@ def cmd_metrics(args):
     for k in ("wall_time_s", "realtime_factor"):
         if k in log.metrics:
             m[k] = log.metrics[k]
+    from ..analysis.verdict import verdict
+    if status in ("ok", "fell", "diverged", "interrupted"):
+        m.update(verdict(log.config.get("motion"), m, log.config, status))
     try:
         write_metrics(args.run_dir, m, status=status, reason=reason)
     except ValueError as exc:  # e.g. an unknown status in the old metrics.json

@@ -224,9 +224,11 @@ class MujocoSim:
         out["com"][row] = self._subtree_com
         out["com_vel"][row] = self._subtree_linvel
         out["ang_mom"][row] = self._subtree_angmom
-        grf, cop, pressed, bad = self._floor_contacts()
+        grf, cop, pressed, bad, sole_fz = self._floor_contacts()
         out["grf"][row] = grf
         out["contact"][row] = pressed
+        if "sole_fz" in out:
+            out["sole_fz"][row] = sole_fz
         if "zmp_true" in out:
             out["zmp_true"][row] = cop
         out["sole_pos"][row] = self._sole_xpos if self._sole_xpos is not None else self.data.site_xpos[self.sole_site]
@@ -242,20 +244,22 @@ class MujocoSim:
         return bad
 
     def _floor_contacts(self):
-        """The floor contacts: (grf, cop, pressed, bad).
+        """The floor contacts: (grf, cop, pressed, bad, sole_fz).
 
         grf: total force of the floor on the robot (world); cop: its centre of pressure over
         the contacts pushing up (NaN without one); pressed: [left, right] sole with a positive
-        normal force; bad: the id of another geom with a positive normal force, else -1.
+        normal force; bad: the id of another geom with a positive normal force, else -1;
+        sole_fz: [left, right] the floor's vertical force on each sole box (N).
         The contacts are read once as Python lists and summed as Python floats: a numpy call
         per contact field would cost more than the arithmetic on a few contacts (8 standing)."""
         d = self.data
         ncon = d.ncon
         if not ncon:
-            return (0.0, 0.0, 0.0), math.nan, (False, False), -1
+            return (0.0, 0.0, 0.0), math.nan, (False, False), -1, (0.0, 0.0)
         m, con, cf, floor, soles = self.model, d.contact, self._cf, self.floor_geoms, self._sole_gids
         contact_force = mujoco.mj_contactForce
         pressed = [False, False]
+        sole_fz = [0.0, 0.0]
         bad = -1
         gx = gy = gz = cop_x = cop_y = fz_sum = 0.0
         for i, g1, g2, r, p in zip(range(ncon), con.geom1.tolist(), con.geom2.tolist(),
@@ -282,14 +286,16 @@ class MujocoSim:
                 fz_sum += fz
                 cop_x += fz * p[0]
                 cop_y += fz * p[1]
+            k = soles.get(other)
+            if k is not None:
+                sole_fz[k] += fz
             if c0 > 0:
-                k = soles.get(other)
                 if k is None:
                     bad = other
                 else:
                     pressed[k] = True
         cop = (cop_x / fz_sum, cop_y / fz_sum) if fz_sum > 0 else math.nan
-        return (gx, gy, gz), cop, pressed, bad
+        return (gx, gy, gz), cop, pressed, bad, sole_fz
 
     def _sole_yaw(self):
         """[left, right] sole yaw from the sites' rotation matrices (row-major: R[1, 0], R[0, 0])."""

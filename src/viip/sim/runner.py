@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.verdict import verdict
 from ..errors import ParameterError
 from ..files import atomic_write
 from ..log import RunLog, schema_fields, write_json, write_metrics
@@ -217,6 +218,7 @@ def save_run(out_dir, log: RunLog, extra: dict, config: dict, status: str, reaso
         metrics = metrics_fn(log.to_log(extra=extra, config=config), config)
     metrics["wall_time_s"] = wall
     metrics["realtime_factor"] = (len(log) * dt) / wall if wall > 0 else None
+    metrics.update(verdict(config.get("motion"), metrics, config, status))
     write_metrics(out_dir, metrics, status=status, reason=reason)
     if plots_fn is not None and len(log) > 1:
         plots_fn(log.to_log(extra=extra, config=config, metrics=metrics), out_dir)
