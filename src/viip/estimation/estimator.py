@@ -1,0 +1,487 @@
+"""The base estimator: trunk IMU + joint encoders + ankle F/T -> base pose, twist, COG velocity.
+
+``BaseEstimator`` wraps the invariant EKF (``viip.estimation.ekf``) with what a robot needs
+around it: the leg kinematics (pinocchio), the start-up calibration, the contact logic
+(debounced F/T force), touchdown anchoring, slip detection and the IMU fault handling.
+No MuJoCo here. docs/estimation.md derives the filter and gives the measured errors.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntFlag
+
+import numpy as np
+import pinocchio as pin
+
+from .ekf import BA_, BG_, CHI2_3_999, D_, P_, R_, InvariantEKF
+from .lie import cross3, quat_xyzw_from_matrix, rot_z, yaw_of
+
+SIDES = ("left", "right")
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class Flag(IntFlag):
+    """Bits of ``Estimate.flags``."""
+
+    CALIBRATING = 1       # the start-up calibration is running (the EKF has not started)
+    CALIB_MOTION = 2      # the robot moved during the calibration: it ended early
+    IMU_FAULT = 4         # a NaN / dropped IMU sample: propagated with the last good one
+    ACC_SATURATED = 8     # an accelerometer axis at its range: its noise inflated
+    SLIP_LEFT = 16        # the left foothold failed its chi^2 gate or moves: down-weighted
+    SLIP_RIGHT = 32
+    CONTACT_LEFT = 64     # the left foothold is in the filter this tick
+    CONTACT_RIGHT = 128
+    ANCHOR_LEFT = 256     # a new left foothold was anchored this tick
+    ANCHOR_RIGHT = 512
+    CONTACT_GLITCH = 1024  # an F/T reading that contradicts the debounced contact was ignored
+    BAD_INPUT = 2048      # non-finite encoder or F/T values (the kinematics of the last tick kept)
+
+
+SLIP = (Flag.SLIP_LEFT, Flag.SLIP_RIGHT)
+CONTACT = (Flag.CONTACT_LEFT, Flag.CONTACT_RIGHT)
+ANCHOR = (Flag.ANCHOR_LEFT, Flag.ANCHOR_RIGHT)
+
+
+def flag_names(flags: int) -> list[str]:
+    return [f.name for f in Flag if flags & f]
+
+
+@dataclass
+class EstimatorParams:
+    """Noise and logic parameters (SI). ``from_sensor_model`` fills the sensor part from a
+    ``viip.sim.sensors.SensorModel``; the rest are modelling choices (docs/estimation.md)."""
+
+    gyro_noise: float = 0.014 * math.pi / 180      # rad/s/sqrt(Hz)
+    gyro_bias_rw: float = 2.5e-6                   # rad/s^2/sqrt(Hz)
+    gyro_bias_spread: float = 1.0 * math.pi / 180  # rad/s, prior without calibration
+    acc_noise: float = 175e-6 * 9.80665            # m/s^2/sqrt(Hz)
+    acc_bias_rw: float = 7e-5                      # m/s^3/sqrt(Hz)
+    acc_bias_bound: float = 20e-3 * 9.80665        # m/s^2 per axis (uniform)
+    acc_range: float = 16 * 9.80665                # m/s^2: |a_i| at or beyond = saturated
+    encoder_std: float = 2.0 * math.pi / 2 ** 14 / math.sqrt(12.0)  # rad (quantization + noise)
+    fk_std: float = 2e-4            # m: foot position model error (sole compliance, rolling)
+    foothold_rw: float = 1e-4       # m/sqrt(s): random walk of a foothold in contact
+    foothold_init_std: float = 2e-3  # m: extra uncertainty of a new foothold
+    slip_speed: float = 0.5         # m/s: foothold velocity allowed while slipping
+    slip_foot_speed: float = 0.15   # m/s: low-passed kinematic foot speed that counts as a slip
+    slip_filter_tau: float = 0.02   # s
+    gate: float = CHI2_3_999        # chi^2 gate on a foot's innovation (3 dof)
+    fz_on: float | None = None      # N: contact above (default 0.15 m g)
+    fz_off: float | None = None     # N: no contact below (default 0.05 m g)
+    n_on: int = 3                   # ticks above fz_on before a foothold is anchored
+    n_off: int = 2                  # ticks below fz_off before a foothold is dropped
+    calib_time: float = 0.5         # s standing still at the start (0: no calibration)
+    calib_min_time: float = 0.05    # s: the shortest calibration that is used
+    calib_gyro_motion: float = 0.05  # rad/s from the running mean: motion during calibration
+    calib_acc_motion: float = 1.0   # m/s^2 from the running mean: motion during calibration
+    v0_std: float = 2e-3            # m/s: velocity at the end of the calibration (still)
+    p0_std: float = 1e-3            # m: the base position guess
+    yaw0_std: float = 1e-3          # rad: the given yaw
+    imu_hold_acc_var: float = 1.0   # (m/s^2)^2/Hz added while a held IMU sample is used
+    imu_hold_gyro_var: float = 1e-4  # (rad/s)^2/Hz
+    sat_acc_std: float | None = None  # m/s^2/sqrt(Hz) added when saturated (default: acc_range)
+
+    @classmethod
+    def from_sensor_model(cls, model, **overrides) -> "EstimatorParams":
+        step = model.encoder_step
+        kw = dict(gyro_noise=model.gyro_noise_density, gyro_bias_rw=model.gyro_bias_rw,
+                  gyro_bias_spread=model.gyro_bias_spread, acc_noise=model.acc_noise_density,
+                  acc_bias_rw=model.acc_bias_rw, acc_bias_bound=model.acc_bias_bound,
+                  acc_range=model.acc_range,
+                  encoder_std=math.sqrt(step * step / 12.0 + model.encoder_noise ** 2))
+        # a filter needs some noise: floors well below any real sensor
+        kw["gyro_noise"] = max(kw["gyro_noise"], 1e-5)
+        kw["acc_noise"] = max(kw["acc_noise"], 1e-4)
+        kw["gyro_bias_rw"] = max(kw["gyro_bias_rw"], 1e-7)
+        kw["acc_bias_rw"] = max(kw["acc_bias_rw"], 1e-6)
+        kw["gyro_bias_spread"] = max(kw["gyro_bias_spread"], 1e-4)
+        kw["acc_bias_bound"] = max(kw["acc_bias_bound"], 1e-3)
+        kw["encoder_std"] = max(kw["encoder_std"], 1e-6)
+        kw.update(overrides)
+        return cls(**kw)
+
+
+@dataclass
+class Estimate:
+    """One tick's estimate (the same object, rewritten every tick: copy what must outlive it).
+
+    base_pos (3) world; base_quat (4) x y z w (pinocchio's), world <- base; base_linvel (3)
+    world; base_angvel (3) base frame; com_pos, com_vel (3) world; cov_diag (21) the filter's
+    covariance diagonal (ekf.R_, V_, P_, D_, BG_, BA_ slices; IMU frame quantities);
+    contact (2) the footholds in use; flags (int, ``Flag`` bits)."""
+
+    t: float = 0.0
+    base_pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    base_quat: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.0, 1.0]))
+    base_linvel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    base_angvel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    base_rot: np.ndarray = field(default_factory=lambda: np.eye(3))
+    com_pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    com_vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    cov_diag: np.ndarray = field(default_factory=lambda: np.zeros(21))
+    contact: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=bool))
+    flags: int = 0
+
+    def flag_names(self) -> list[str]:
+        return flag_names(self.flags)
+
+
+class BaseEstimator:
+    """IMU + leg-kinematics base estimator (contact-aided invariant EKF).
+
+    Parameters
+    ----------
+    pin_model : pinocchio.Model with a free-flyer root (joint 1) and 1-DOF joints
+    foot_frame_ids : {"left": frame id, "right": frame id} — the sole frames (contact points)
+    imu_placement : pinocchio.SE3 — the IMU frame in the root joint's frame
+    params : EstimatorParams
+
+    ``reset(...)`` then ``update(...)`` every control tick; joint arrays in pinocchio's joint
+    order (joints 2 .. njoints-1).
+    """
+
+    def __init__(self, pin_model, foot_frame_ids: dict, imu_placement=None, params: EstimatorParams | None = None):
+        self.model = pin_model
+        self.data = pin_model.createData()
+        self.params = p = params or EstimatorParams()
+        self.fids = [int(foot_frame_ids[s]) for s in SIDES]
+        pl = imu_placement if imu_placement is not None else pin.SE3.Identity()
+        self.R_bi = np.array(pl.rotation, dtype=float)   # base <- IMU
+        self.p_bi = np.array(pl.translation, dtype=float)
+        self.R_ib = self.R_bi.T.copy()
+        self.n = pin_model.nv - 6
+        self.mass = float(sum(pin_model.inertias[j].mass for j in range(pin_model.njoints)))
+        g = np.array(pin_model.gravity.linear, dtype=float)
+        self.g = g
+        self.g_norm = float(np.linalg.norm(g))
+        mg = self.mass * self.g_norm
+        self.fz_on = 0.15 * mg if p.fz_on is None else float(p.fz_on)
+        self.fz_off = 0.05 * mg if p.fz_off is None else float(p.fz_off)
+        self.sat_var = (p.acc_range if p.sat_acc_std is None else p.sat_acc_std) ** 2
+        self.ekf = InvariantEKF(g, p.gyro_noise, p.acc_noise, p.gyro_bias_rw, p.acc_bias_rw, p.foothold_rw)
+        self.est = Estimate()
+        # kinematics buffers (base at the origin: pinocchio's world = the base frame)
+        self._q = pin.neutral(pin_model)
+        self._q[0:7] = (0, 0, 0, 0, 0, 0, 1)
+        self._qj = self._q[7:]
+        self._v = np.zeros(pin_model.nv)
+        self.y = np.zeros((2, 3))              # foot positions, IMU frame
+        self.Sigma_y = np.zeros((2, 3, 3))
+        self.Jy = np.zeros((2, 3, self.n))     # foot position Jacobians, IMU frame, joint columns
+        self.com_b = np.zeros(3)               # COG, base frame
+        self.Jcom = self.data.Jcom
+        self._gyro_good = np.zeros(3)
+        self._acc_good = np.array([0.0, 0.0, self.g_norm])
+        self._foot_v = np.zeros((2, 3))        # low-passed kinematic foot velocity, world
+        self.reset_called = False
+
+    # -- kinematics -------------------------------------------------------------------------
+    def _kinematics(self, q_joints):
+        """Foot positions and Jacobians in the IMU frame; COG and COG Jacobian in the base
+        frame (one pinocchio pass with the base at the origin)."""
+        m, d = self.model, self.data
+        self._qj[:] = q_joints
+        pin.computeJointJacobians(m, d, self._q)
+        pin.updateFramePlacements(m, d)
+        pin.jacobianCenterOfMass(m, d, False)
+        self.com_b[:] = d.com[0]
+        s2 = self.params.encoder_std ** 2
+        f2 = self.params.fk_std ** 2
+        for k, fid in enumerate(self.fids):
+            pb = d.oMf[fid].translation
+            self.y[k] = self.R_ib @ (pb - self.p_bi)
+            J = pin.getFrameJacobian(m, d, fid, _LWA)
+            np.matmul(self.R_ib, J[:3, 6:], out=self.Jy[k])
+            S = self.Sigma_y[k]
+            np.matmul(self.Jy[k], self.Jy[k].T, out=S)
+            S *= s2
+            S[0, 0] += f2
+            S[1, 1] += f2
+            S[2, 2] += f2
+
+    # -- start ---------------------------------------------------------------------------
+    def reset(self, q_joints, acc, gyro, t, base_pos_guess=None, yaw: float = 0.0):
+        """Start (or restart): the robot stands still with both soles on the floor.
+
+        ``base_pos_guess`` (world, m) defines the world origin (default: x = y = 0 and the
+        soles' mean height 0); ``yaw`` (rad) the base heading, unobservable. With
+        ``params.calib_time > 0`` the next ``update`` calls average gyro and accelerometer
+        (gyro bias, roll and pitch) before the filter starts."""
+        p = self.params
+        self.t = float(t)
+        self.t0 = float(t)
+        self.yaw0 = float(yaw)
+        self.pos_guess = None if base_pos_guess is None else np.array(base_pos_guess, dtype=float)
+        self._kinematics(q_joints)
+        self._sum_g = np.zeros(3)
+        self._sum_a = np.zeros(3)
+        self._n_cal = 0
+        self._calib_motion = False
+        self._calib_motion_flag = False
+        self._cal_ticks = 0
+        self.ekf.active[:] = False
+        self._stance = np.zeros(2, dtype=bool)   # debounced contact
+        self._on_count = np.zeros(2, dtype=int)
+        self._off_count = np.zeros(2, dtype=int)
+        self._slip_count = np.zeros(2, dtype=int)
+        self._foot_v[:] = 0.0
+        self.reset_called = True
+        self.d2 = np.zeros(2)
+        ok = _finite3(acc) and _finite3(gyro)
+        if ok:
+            self._gyro_good[:] = gyro
+            self._acc_good[:] = acc
+        if p.calib_time > 0:
+            self.calibrating = True
+            if ok:
+                self._accumulate(gyro, acc)
+            self._stationary_output(q_joints)
+        else:
+            self.calibrating = False
+            self._start_filter(self._acc_good, self._gyro_good, averaged_time=0.0)
+            self._output(self._gyro_good, np.zeros(self.n), 0)
+
+    def _accumulate(self, gyro, acc):
+        if self._n_cal >= 10:  # a still robot: samples stay near the running mean
+            mg = self._sum_g / self._n_cal
+            ma = self._sum_a / self._n_cal
+            if (np.abs(gyro - mg).max() > self.params.calib_gyro_motion
+                    or np.abs(acc - ma).max() > self.params.calib_acc_motion):
+                self._calib_motion = True
+                return
+        self._sum_g += gyro
+        self._sum_a += acc
+        self._n_cal += 1
+
+    def _tilt_rotation(self, f):
+        """IMU rotation (world <- IMU) whose z axis is along the measured specific force f and
+        whose base heading is the given yaw."""
+        fx, fy, fz = (np.asarray(f) / np.linalg.norm(f)).tolist()
+        roll = math.atan2(fy, fz)
+        pitch = math.atan2(-fx, math.hypot(fy, fz))
+        cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+        R = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])  # Ry(pitch) Rx(roll)
+        Rb = R @ self.R_ib
+        return rot_z(self.yaw0 - yaw_of(Rb)) @ R
+
+    def _start_filter(self, f, gyro_mean, averaged_time: float):
+        """Initial mean and covariance from the (averaged) accelerometer and gyro: tilt from
+        gravity, the accelerometer bias along gravity from |f| - g, the gyro bias from the mean
+        (docs/estimation.md, "Calibration")."""
+        p, ekf = self.params, self.ekf
+        s, P = ekf.s, ekf.P
+        P.fill(0.0)
+        R = self._tilt_rotation(f)
+        fn = float(np.linalg.norm(f))
+        u = np.asarray(f) / fn           # world z in the IMU frame
+        s.R[:] = R
+        s.v[:] = 0.0
+        s.ba[:] = u * (fn - self.g_norm)
+        T = averaged_time
+        if T >= p.calib_min_time:
+            s.bg[:] = gyro_mean
+            var_g = p.gyro_noise ** 2 / T + p.gyro_bias_rw ** 2 * T
+            var_n = p.acc_noise ** 2 / T
+        else:
+            s.bg[:] = 0.0
+            var_g = p.gyro_bias_spread ** 2
+            var_n = p.acc_noise ** 2 / max(T, self._dt_nominal())
+        var_b = p.acc_bias_bound ** 2 / 3.0
+        # tilt error xi_R (world) = A w and bias error zeta_a = u u^T n - (I - u u^T) b_a,
+        # w = b_a + n: the horizontal bias is read as tilt
+        A = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]) @ R / self.g_norm
+        Pu = np.outer(u, u)
+        Ph = np.eye(3) - Pu
+        P[R_, R_] = (var_b + var_n) * (A @ A.T)
+        P[2, 2] += p.yaw0_std ** 2
+        P[R_, BA_] = A @ (-var_b * Ph + var_n * Pu)
+        P[BA_, R_] = P[R_, BA_].T
+        P[BA_, BA_] = var_b * Ph + var_n * Pu + 1e-10 * np.eye(3)
+        P[R_, R_] += 1e-10 * np.eye(3)
+        P[BG_, BG_] = var_g * np.eye(3)
+        P[3:6, 3:6] = p.v0_std ** 2 * np.eye(3)
+        P[6:9, 6:9] = p.p0_std ** 2 * np.eye(3)
+        # position: the guess (base origin) -> the IMU's; default: soles' mean height 0
+        Rb = R @ self.R_ib
+        if self.pos_guess is not None:
+            s.p[:] = self.pos_guess + Rb @ self.p_bi
+        else:
+            s.p[:] = 0.0
+            s.p[2] = -float(np.mean([(R @ self.y[k])[2] for k in range(2)]))
+        ekf.active[:] = False
+        for k in range(2):
+            if self._stance[k] or not self._stance.any():
+                ekf.anchor_foot(k, self.y[k], self.Sigma_y[k], p.foothold_init_std ** 2)
+                self._stance[k] = True
+        self.calibrating = False
+
+    def _dt_nominal(self):
+        return 1e-3
+
+    # -- the tick ------------------------------------------------------------------------
+    def update(self, t, q_joints, v_joints, gyro, acc, contact, ankle_fz) -> Estimate:
+        """One control tick. ``gyro`` (rad/s), ``acc`` (m/s^2, specific force) in the IMU frame,
+        the mean over the period ending at t; ``contact`` (2,) bool: the caller's contact
+        (ANDed with the estimator's debounced F/T test); ``ankle_fz`` (2,) N."""
+        if not self.reset_called:
+            raise RuntimeError("BaseEstimator.update before reset")
+        p, ekf = self.params, self.ekf
+        flags = 0
+        dt = float(t) - self.t
+        self.t = float(t)
+        # IMU sample: a non-finite one is replaced by the last good one
+        imu_ok = _finite3(gyro) and _finite3(acc)
+        if imu_ok:
+            self._gyro_good[:] = gyro
+            self._acc_good[:] = acc
+        else:
+            flags |= Flag.IMU_FAULT
+        gyro, acc = self._gyro_good, self._acc_good
+        if math.isfinite(sum(np.asarray(q_joints).tolist())) and math.isfinite(sum(np.asarray(ankle_fz).tolist())):
+            self._kinematics(q_joints)
+        else:
+            flags |= Flag.BAD_INPUT
+            ankle_fz = (0.0, 0.0) if not math.isfinite(sum(np.asarray(ankle_fz).tolist())) else ankle_fz
+        if v_joints is None or not math.isfinite(sum(np.asarray(v_joints).tolist())):
+            v_joints = self._v[6:]
+            flags |= Flag.BAD_INPUT
+        # contact: debounced on the F/T force (ANDed with the caller's flag)
+        new_contact = [False, False]
+        usable = [False, False]
+        for k in range(2):
+            fz = float(ankle_fz[k])
+            want = bool(contact[k]) and fz > self.fz_on
+            below = (not bool(contact[k])) or fz < self.fz_off
+            if self._stance[k]:
+                if below:
+                    self._off_count[k] += 1
+                    if self._off_count[k] >= p.n_off:
+                        self._stance[k] = False
+                        self._on_count[k] = 0
+                    else:
+                        flags |= Flag.CONTACT_GLITCH
+                else:
+                    self._off_count[k] = 0
+                    usable[k] = True
+            else:
+                if want:
+                    self._on_count[k] += 1
+                    if self._on_count[k] >= p.n_on:
+                        self._stance[k] = True
+                        self._off_count[k] = 0
+                        new_contact[k] = True
+                    else:
+                        flags |= Flag.CONTACT_GLITCH
+                else:
+                    self._on_count[k] = 0
+        if self.calibrating:
+            if imu_ok:
+                self._accumulate(gyro, acc)
+            self._cal_ticks += 1
+            if self._calib_motion or self.t - self.t0 >= p.calib_time - 1e-9:
+                n = max(self._n_cal, 1)
+                avg_time = (self.t - self.t0) * self._n_cal / self._cal_ticks
+                self._calib_motion_flag = self._calib_motion
+                self._start_filter(self._sum_a / n, self._sum_g / n, averaged_time=avg_time)
+            else:
+                self._stationary_output(q_joints)
+                self.est.flags = int(flags | Flag.CALIBRATING)
+                return self.est
+        # prediction
+        acc_var = 0.0
+        gyro_var = 0.0
+        if not imu_ok:
+            acc_var += p.imu_hold_acc_var
+            gyro_var += p.imu_hold_gyro_var
+        if float(np.abs(acc).max()) >= p.acc_range * (1.0 - 1e-9):
+            flags |= Flag.ACC_SATURATED
+            acc_var += self.sat_var
+        foot_var = [0.0, 0.0]
+        for k in range(2):
+            if self._slip_count[k] > 0:
+                foot_var[k] = p.slip_speed ** 2 * max(dt, 1e-6)
+        ekf.propagate(gyro, acc, dt, acc_var, gyro_var, foot_var)
+        # contacts: drop, anchor, correct
+        s = ekf.s
+        w_imu = gyro - s.bg
+        a_lp = min(1.0, max(dt, 0.0) / p.slip_filter_tau)
+        for k in range(2):
+            if ekf.active[k] and not self._stance[k]:
+                ekf.drop_foot(k)
+            if new_contact[k]:
+                ekf.anchor_foot(k, self.y[k], self.Sigma_y[k], p.foothold_init_std ** 2)
+                flags |= ANCHOR[k]
+                self._foot_v[k] = 0.0
+                self._slip_count[k] = 0
+            if ekf.active[k]:
+                # kinematic foot velocity (world): v + R (w x y + J qdot)
+                vf = s.v + s.R @ (cross3(w_imu, self.y[k]) + self.Jy[k] @ v_joints)
+                self._foot_v[k] += a_lp * (vf - self._foot_v[k])
+                if usable[k]:
+                    d2 = ekf.update_foot(k, self.y[k], self.Sigma_y[k], p.gate)
+                    self.d2[k] = d2
+                    moving = float(np.linalg.norm(self._foot_v[k])) > p.slip_foot_speed
+                    if d2 > p.gate or moving:
+                        flags |= SLIP[k]
+                        self._slip_count[k] = 3
+                    elif self._slip_count[k] > 0:
+                        self._slip_count[k] -= 1
+                flags |= CONTACT[k]
+        if self._calib_motion_flag:
+            flags |= Flag.CALIB_MOTION
+        self._output(gyro, v_joints, flags)
+        return self.est
+
+    # -- outputs ---------------------------------------------------------------------------
+    def _stationary_output(self, q_joints):
+        """During the calibration: still, tilt from the running accelerometer mean."""
+        e = self.est
+        f = self._sum_a / self._n_cal if self._n_cal else self._acc_good
+        R = self._tilt_rotation(f)
+        Rb = R @ self.R_ib
+        e.t = self.t
+        e.base_rot[:] = Rb
+        quat_xyzw_from_matrix(Rb, e.base_quat)
+        if self.pos_guess is not None:
+            e.base_pos[:] = self.pos_guess
+        else:
+            e.base_pos[:] = 0.0
+            e.base_pos[2] = -float(np.mean([(R @ self.y[k])[2] for k in range(2)])) - (Rb @ self.p_bi)[2]
+        e.base_linvel[:] = 0.0
+        e.base_angvel[:] = 0.0
+        e.com_pos[:] = e.base_pos + Rb @ self.com_b
+        e.com_vel[:] = 0.0
+        e.cov_diag[:] = np.nan
+        e.contact[:] = True
+
+    def _output(self, gyro, v_joints, flags):
+        e, s = self.est, self.ekf.s
+        Rb = e.base_rot
+        np.matmul(s.R, self.R_ib, out=Rb)
+        quat_xyzw_from_matrix(Rb, e.base_quat)
+        w_b = self.R_bi @ (gyro - s.bg)                 # base angular velocity, base frame
+        w_w = Rb @ w_b
+        r = Rb @ self.p_bi
+        e.t = self.t
+        e.base_pos[:] = s.p - r
+        e.base_linvel[:] = s.v - cross3(w_w, r)
+        e.base_angvel[:] = w_b
+        v = self._v
+        v[0:3] = Rb.T @ e.base_linvel
+        v[3:6] = w_b
+        v[6:] = v_joints
+        e.com_pos[:] = e.base_pos + Rb @ self.com_b
+        e.com_vel[:] = Rb @ (self.Jcom @ v)
+        e.cov_diag[:] = np.diagonal(self.ekf.P)
+        e.contact[:] = self.ekf.active
+        e.flags = int(flags)
+
+
+def _finite3(x) -> bool:
+    try:
+        a, b, c = float(x[0]), float(x[1]), float(x[2])
+    except (TypeError, IndexError, ValueError):
+        return False
+    return math.isfinite(a + b + c)
