@@ -272,6 +272,14 @@ class InvariantEKF:
         self.P[:, dk] = 0.0
         self.active[k] = False
 
+    def mahalanobis(self, k: int, y, Sigma_y) -> float:
+        """Squared Mahalanobis distance of foot k's innovation (no update)."""
+        s, P = self.s, self.P
+        dk = D_[k]
+        z = s.R @ y - s.d[k] + s.p
+        S = P[P_, P_] - P[P_, dk] - P[dk, P_] + P[dk, dk] + s.R @ Sigma_y @ s.R.T
+        return float(z @ inv3(S, self._Si) @ z)
+
     def update_foot(self, k: int, y, Sigma_y, gate: float = CHI2_3_999, inflate_beyond_gate: bool = True):
         """Correct with foot k's position from the leg kinematics, y (IMU frame), its
         covariance Sigma_y. Returns the squared Mahalanobis distance of the innovation; beyond

@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from .ekf import BA_, BG_, CHI2_3_999, D_, P_, R_, InvariantEKF
-from .lie import cross3, quat_xyzw_from_matrix, rot_z, yaw_of
+from .lie import cross3, quat_xyzw_from_matrix, rot_z, skew, yaw_of
 
 SIDES = ("left", "right")
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -26,7 +26,7 @@ class Flag(IntFlag):
     """Bits of ``Estimate.flags``."""
 
     CALIBRATING = 1       # the start-up calibration is running (the EKF has not started)
-    CALIB_MOTION = 2      # the robot moved during the calibration: it ended early
+    CALIB_MOTION = 2      # the robot moved during the calibration (its average restarted)
     IMU_FAULT = 4         # a NaN / dropped IMU sample: propagated with the last good one
     ACC_SATURATED = 8     # an accelerometer axis at its range: its noise inflated
     SLIP_LEFT = 16        # the left foothold failed its chi^2 gate or moves: down-weighted
@@ -64,6 +64,9 @@ class EstimatorParams:
     fk_std: float = 2e-4            # m: foot position model error (sole compliance, rolling)
     foothold_rw: float = 1e-4       # m/sqrt(s): random walk of a foothold in contact
     foothold_init_std: float = 2e-3  # m: extra uncertainty of a new foothold
+    touchdown_window: float = 0.06  # s after an anchoring: the sole settles (compliance, rocking)
+    touchdown_fk_std: float = 2e-3  # m: foot position model error in that window
+    touchdown_foot_speed: float = 0.05  # m/s: foothold velocity allowed in that window
     slip_speed: float = 0.5         # m/s: foothold velocity allowed while slipping
     slip_foot_speed: float = 0.15   # m/s: low-passed kinematic foot speed that counts as a slip
     slip_filter_tau: float = 0.02   # s
@@ -72,10 +75,13 @@ class EstimatorParams:
     fz_off: float | None = None     # N: no contact below (default 0.05 m g)
     n_on: int = 3                   # ticks above fz_on before a foothold is anchored
     n_off: int = 2                  # ticks below fz_off before a foothold is dropped
-    calib_time: float = 0.5         # s standing still at the start (0: no calibration)
-    calib_min_time: float = 0.05    # s: the shortest calibration that is used
+    calib_time: float = 0.5         # s of still samples averaged at the start (0: no calibration)
+    calib_timeout: float = 1.5      # s: the filter starts then with what it has
+    calib_min_time: float = 0.05    # s: the shortest average that is used (else the priors)
     calib_gyro_motion: float = 0.05  # rad/s from the running mean: motion during calibration
     calib_acc_motion: float = 1.0   # m/s^2 from the running mean: motion during calibration
+    calib_acc_floor: float = 0.01   # m/s^2: accelerometer bias left by a not-quite-still calibration
+    calib_gyro_floor: float = 2e-4  # rad/s: the same for the gyro bias
     v0_std: float = 2e-3            # m/s: velocity at the end of the calibration (still)
     p0_std: float = 1e-3            # m: the base position guess
     yaw0_std: float = 1e-3          # rad: the given yaw
@@ -215,6 +221,7 @@ class BaseEstimator:
         self.yaw0 = float(yaw)
         self.pos_guess = None if base_pos_guess is None else np.array(base_pos_guess, dtype=float)
         self._kinematics(q_joints)
+        self._y_reset = self.y.copy()   # the soles at reset define the world (with the guess)
         self._sum_g = np.zeros(3)
         self._sum_a = np.zeros(3)
         self._n_cal = 0
@@ -226,6 +233,8 @@ class BaseEstimator:
         self._on_count = np.zeros(2, dtype=int)
         self._off_count = np.zeros(2, dtype=int)
         self._slip_count = np.zeros(2, dtype=int)
+        self._t_anchor = np.full(2, -math.inf)
+        self._Sig_td = np.zeros((3, 3))
         self._foot_v[:] = 0.0
         self.reset_called = True
         self.d2 = np.zeros(2)
@@ -244,13 +253,18 @@ class BaseEstimator:
             self._output(self._gyro_good, np.zeros(self.n), 0)
 
     def _accumulate(self, gyro, acc):
-        if self._n_cal >= 10:  # a still robot: samples stay near the running mean
-            mg = self._sum_g / self._n_cal
-            ma = self._sum_a / self._n_cal
-            if (np.abs(gyro - mg).max() > self.params.calib_gyro_motion
-                    or np.abs(acc - ma).max() > self.params.calib_acc_motion):
+        """Average still samples; one far from the running mean (motion: the robot settling
+        on its feet, a push) restarts the average."""
+        p = self.params
+        if self._n_cal >= 1:
+            n = self._n_cal
+            if (max(abs(float(gyro[i]) - float(self._sum_g[i]) / n) for i in range(3)) > p.calib_gyro_motion
+                    or max(abs(float(acc[i]) - float(self._sum_a[i]) / n) for i in range(3)) > p.calib_acc_motion):
                 self._calib_motion = True
-                return
+                self._sum_g[:] = 0.0
+                self._sum_a[:] = 0.0
+                self._n_cal = 0
+                self._cal_ticks = 0
         self._sum_g += gyro
         self._sum_a += acc
         self._n_cal += 1
@@ -282,8 +296,8 @@ class BaseEstimator:
         T = averaged_time
         if T >= p.calib_min_time:
             s.bg[:] = gyro_mean
-            var_g = p.gyro_noise ** 2 / T + p.gyro_bias_rw ** 2 * T
-            var_n = p.acc_noise ** 2 / T
+            var_g = p.gyro_noise ** 2 / T + p.gyro_bias_rw ** 2 * T + p.calib_gyro_floor ** 2
+            var_n = p.acc_noise ** 2 / T + p.calib_acc_floor ** 2
         else:
             s.bg[:] = 0.0
             var_g = p.gyro_bias_spread ** 2
@@ -305,11 +319,19 @@ class BaseEstimator:
         P[6:9, 6:9] = p.p0_std ** 2 * np.eye(3)
         # position: the guess (base origin) -> the IMU's; default: soles' mean height 0
         Rb = R @ self.R_ib
+        # the soles stayed where they were at reset: d_k = p(reset) + R y_k(reset); now
+        # p = mean_k (d_k - R y_k) (the robot may have settled on its feet since)
         if self.pos_guess is not None:
-            s.p[:] = self.pos_guess + Rb @ self.p_bi
+            p_reset = self.pos_guess + Rb @ self.p_bi
         else:
-            s.p[:] = 0.0
-            s.p[2] = -float(np.mean([(R @ self.y[k])[2] for k in range(2)]))
+            p_reset = np.zeros(3)
+            p_reset[2] = -float(np.mean([(R @ self._y_reset[k])[2] for k in range(2)]))
+        s.p[:] = p_reset + R @ (self._y_reset.mean(axis=0) - self.y.mean(axis=0))
+        # the invariant position error xi_p = (p_hat - p) + [p x] xi_R: it carries the tilt error
+        Sp = skew(s.p)
+        P[P_, :] += Sp @ P[R_, :]
+        P[:, P_] = P[P_, :].T
+        P[P_, P_] += Sp @ P[R_, R_] @ Sp.T
         ekf.active[:] = False
         for k in range(2):
             if self._stance[k] or not self._stance.any():
@@ -377,14 +399,15 @@ class BaseEstimator:
                 else:
                     self._on_count[k] = 0
         if self.calibrating:
-            if imu_ok:
+            if imu_ok and self._stance.all():
                 self._accumulate(gyro, acc)
-            self._cal_ticks += 1
-            if self._calib_motion or self.t - self.t0 >= p.calib_time - 1e-9:
+                self._cal_ticks += 1
+            avg_time = self._cal_ticks * max(dt, 0.0)
+            if avg_time >= p.calib_time - 1e-9 or self.t - self.t0 >= p.calib_timeout - 1e-9:
                 n = max(self._n_cal, 1)
-                avg_time = (self.t - self.t0) * self._n_cal / self._cal_ticks
                 self._calib_motion_flag = self._calib_motion
-                self._start_filter(self._sum_a / n, self._sum_g / n, averaged_time=avg_time)
+                self._start_filter(self._sum_a / n if self._n_cal else acc, self._sum_g / n if self._n_cal else gyro,
+                                   averaged_time=avg_time if self._n_cal else 0.0)
             else:
                 self._stationary_output(q_joints)
                 self.est.flags = int(flags | Flag.CALIBRATING)
@@ -399,9 +422,12 @@ class BaseEstimator:
             flags |= Flag.ACC_SATURATED
             acc_var += self.sat_var
         foot_var = [0.0, 0.0]
+        settling = [self.t - self._t_anchor[k] < p.touchdown_window for k in range(2)]
         for k in range(2):
             if self._slip_count[k] > 0:
-                foot_var[k] = p.slip_speed ** 2 * max(dt, 1e-6)
+                foot_var[k] = p.slip_speed ** 2 * max(dt, 1e-6)  # per tick: (speed dt)^2
+            elif settling[k]:
+                foot_var[k] = p.touchdown_foot_speed ** 2 * max(dt, 1e-6)
         ekf.propagate(gyro, acc, dt, acc_var, gyro_var, foot_var)
         # contacts: drop, anchor, correct
         s = ekf.s
@@ -413,24 +439,41 @@ class BaseEstimator:
             if new_contact[k]:
                 ekf.anchor_foot(k, self.y[k], self.Sigma_y[k], p.foothold_init_std ** 2)
                 flags |= ANCHOR[k]
+                self._t_anchor[k] = self.t
                 self._foot_v[k] = 0.0
                 self._slip_count[k] = 0
             if ekf.active[k]:
                 # kinematic foot velocity (world): v + R (w x y + J qdot)
                 vf = s.v + s.R @ (cross3(w_imu, self.y[k]) + self.Jy[k] @ v_joints)
                 self._foot_v[k] += a_lp * (vf - self._foot_v[k])
-                if usable[k]:
-                    d2 = ekf.update_foot(k, self.y[k], self.Sigma_y[k], p.gate)
-                    self.d2[k] = d2
-                    moving = float(np.linalg.norm(self._foot_v[k])) > p.slip_foot_speed
-                    if d2 > p.gate or moving:
-                        flags |= SLIP[k]
-                        self._slip_count[k] = 3
-                    elif self._slip_count[k] > 0:
-                        self._slip_count[k] -= 1
                 flags |= CONTACT[k]
-        if self._calib_motion_flag:
+        # slip: a foothold whose innovation fails the gate, or whose kinematic velocity is
+        # large, while another foothold agrees with the filter. When every foothold disagrees
+        # the filter is the one that is wrong: all are used at full weight.
+        use = [k for k in range(2) if ekf.active[k] and usable[k]]
+        d2 = [ekf.mahalanobis(k, self.y[k], self.Sigma_y[k]) for k in use]
+        fast = [float(np.linalg.norm(self._foot_v[k])) > p.slip_foot_speed for k in use]
+        bad = [a > p.gate or f for a, f in zip(d2, fast)]
+        all_bad = len(use) > 0 and all(bad) and len(use) == int(ekf.active.sum())
+        for k, b in zip(use, bad):
+            slip = b and not all_bad
+            Sig = self.Sigma_y[k]
+            if settling[k]:
+                Sig = self._Sig_td
+                Sig[:] = self.Sigma_y[k]
+                extra = p.touchdown_fk_std ** 2
+                Sig[0, 0] += extra
+                Sig[1, 1] += extra
+                Sig[2, 2] += extra
+            self.d2[k] = ekf.update_foot(k, self.y[k], Sig, p.gate if slip else math.inf)
+            if slip:
+                flags |= SLIP[k]
+                self._slip_count[k] = 3
+            elif self._slip_count[k] > 0:
+                self._slip_count[k] -= 1
+        if self._calib_motion_flag:  # reported once, when the filter starts
             flags |= Flag.CALIB_MOTION
+            self._calib_motion_flag = False
         self._output(gyro, v_joints, flags)
         return self.est
 
