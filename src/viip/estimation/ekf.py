@@ -188,7 +188,8 @@ class InvariantEKF:
                   foot_extra_var=(0.0, 0.0)):
         """One IMU step over dt (s) with the sample held; ``*_extra_var`` add white noise
         (variance density) to the accelerometer / gyro for this step (saturation, a held
-        sample), ``foot_extra_var`` (m^2/s) to each active foothold (a slip)."""
+        sample), ``foot_extra_var`` (m^2/s, per foothold a number or a (3,) of world axes) to
+        each active foothold (a slip, a settling sole)."""
         if not dt > 0:
             return
         s = self.s
@@ -243,13 +244,13 @@ class InvariantEKF:
             Q[6 + i, 6 + i] += 0.25 * qa * dt ** 3
             Q[15 + i, 15 + i] = self.sbg * self.sbg * dt
             Q[18 + i, 18 + i] = self.sba * self.sba * dt
+        sd2 = self.sd * self.sd
         for k in range(2):
             if self.active[k]:
-                qd = (self.sd * self.sd + foot_extra_var[k]) * dt
+                ex = foot_extra_var[k]
                 j = 9 + 3 * k
-                Q[j, j] += qd
-                Q[j + 1, j + 1] += qd
-                Q[j + 2, j + 2] += qd
+                for i in range(3):
+                    Q[j + i, j + i] += (sd2 + float(ex if np.ndim(ex) == 0 else ex[i])) * dt
         P += Q
 
     # -- contacts --------------------------------------------------------------------------
@@ -337,8 +338,8 @@ class InvariantEKF:
 
 
 def chi2_quantile(p: float, dof: float) -> float:
-    """Chi-square quantile by the Wilson-Hilferty approximation (relative error < 1e-3 for
-    dof >= 3 in the 2.5-97.5 % range; the NEES bounds)."""
+    """Chi-square quantile by the Wilson-Hilferty approximation (relative error < 3e-3 at
+    3 dof, < 1e-3 from 15 dof, in the 2.5-97.5 % range; the NEES bounds)."""
     z = _norm_ppf(p)
     h = 2.0 / (9.0 * dof)
     return dof * (1.0 - h + z * math.sqrt(h)) ** 3

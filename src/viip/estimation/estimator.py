@@ -65,8 +65,8 @@ class EstimatorParams:
     foothold_rw: float = 1e-4       # m/sqrt(s): random walk of a foothold in contact
     foothold_init_std: float = 2e-3  # m: extra uncertainty of a new foothold
     touchdown_window: float = 0.06  # s after an anchoring: the sole settles (compliance, rocking)
-    touchdown_fk_std: float = 2e-3  # m: foot position model error in that window
-    touchdown_foot_speed: float = 0.05  # m/s: foothold velocity allowed in that window
+    touchdown_fk_std: tuple = (3e-4, 2e-3)  # m (horizontal, vertical): sole position model error then
+    touchdown_foot_speed: tuple = (5e-3, 0.05)  # m/s (horizontal, vertical): foothold motion then
     slip_speed: float = 0.5         # m/s: foothold velocity allowed while slipping
     slip_foot_speed: float = 0.15   # m/s: low-passed kinematic foot speed that counts as a slip
     slip_filter_tau: float = 0.02   # s
@@ -235,6 +235,7 @@ class BaseEstimator:
         self._slip_count = np.zeros(2, dtype=int)
         self._t_anchor = np.full(2, -math.inf)
         self._Sig_td = np.zeros((3, 3))
+        self._foot_var = np.zeros((2, 3))
         self._foot_v[:] = 0.0
         self.reset_called = True
         self.d2 = np.zeros(2)
@@ -421,13 +422,15 @@ class BaseEstimator:
         if float(np.abs(acc).max()) >= p.acc_range * (1.0 - 1e-9):
             flags |= Flag.ACC_SATURATED
             acc_var += self.sat_var
-        foot_var = [0.0, 0.0]
+        foot_var = self._foot_var
+        foot_var[:] = 0.0
         settling = [self.t - self._t_anchor[k] < p.touchdown_window for k in range(2)]
         for k in range(2):
             if self._slip_count[k] > 0:
                 foot_var[k] = p.slip_speed ** 2 * max(dt, 1e-6)  # per tick: (speed dt)^2
             elif settling[k]:
-                foot_var[k] = p.touchdown_foot_speed ** 2 * max(dt, 1e-6)
+                h, v = p.touchdown_foot_speed
+                foot_var[k] = (h * h * max(dt, 1e-6), h * h * max(dt, 1e-6), v * v * max(dt, 1e-6))
         ekf.propagate(gyro, acc, dt, acc_var, gyro_var, foot_var)
         # contacts: drop, anchor, correct
         s = ekf.s
@@ -458,13 +461,12 @@ class BaseEstimator:
         for k, b in zip(use, bad):
             slip = b and not all_bad
             Sig = self.Sigma_y[k]
-            if settling[k]:
+            if settling[k]:  # world-axis (horizontal, vertical) error, into the IMU frame
                 Sig = self._Sig_td
-                Sig[:] = self.Sigma_y[k]
-                extra = p.touchdown_fk_std ** 2
-                Sig[0, 0] += extra
-                Sig[1, 1] += extra
-                Sig[2, 2] += extra
+                h, v = p.touchdown_fk_std
+                Rt = ekf.s.R.T
+                np.matmul(Rt * (h * h, h * h, v * v), ekf.s.R, out=Sig)
+                Sig += self.Sigma_y[k]
             self.d2[k] = ekf.update_foot(k, self.y[k], Sig, p.gate if slip else math.inf)
             if slip:
                 flags |= SLIP[k]
