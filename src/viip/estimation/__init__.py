@@ -8,6 +8,7 @@ figure. Theory and measured errors: docs/estimation.md.
 """
 
 from .ekf import InvariantEKF
-from .estimator import BaseEstimator, Estimate, EstimatorParams, Flag, flag_names
+from .estimator import BaseEstimator
+from .params import Estimate, EstimatorParams, Flag, flag_names
 
 __all__ = ["BaseEstimator", "Estimate", "EstimatorParams", "Flag", "flag_names", "InvariantEKF"]

@@ -9,129 +9,16 @@ No MuJoCo here. docs/estimation.md derives the filter and gives the measured err
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from enum import IntFlag
 
 import numpy as np
 import pinocchio as pin
 
-from .ekf import BA_, BG_, CHI2_3_999, D_, P_, R_, InvariantEKF
+from .ekf import BA_, BG_, P_, R_, InvariantEKF
 from .lie import cross3, quat_xyzw_from_matrix, rot_z, skew, yaw_of
+from .params import ANCHOR, CONTACT, SLIP, Estimate, EstimatorParams, Flag
 
 SIDES = ("left", "right")
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-
-class Flag(IntFlag):
-    """Bits of ``Estimate.flags``."""
-
-    CALIBRATING = 1       # the start-up calibration is running (the EKF has not started)
-    CALIB_MOTION = 2      # the robot moved during the calibration (its average restarted)
-    IMU_FAULT = 4         # a NaN / dropped IMU sample: propagated with the last good one
-    ACC_SATURATED = 8     # an accelerometer axis at its range: its noise inflated
-    SLIP_LEFT = 16        # the left foothold failed its chi^2 gate or moves: down-weighted
-    SLIP_RIGHT = 32
-    CONTACT_LEFT = 64     # the left foothold is in the filter this tick
-    CONTACT_RIGHT = 128
-    ANCHOR_LEFT = 256     # a new left foothold was anchored this tick
-    ANCHOR_RIGHT = 512
-    CONTACT_GLITCH = 1024  # an F/T reading that contradicts the debounced contact was ignored
-    BAD_INPUT = 2048      # non-finite encoder or F/T values (the kinematics of the last tick kept)
-
-
-SLIP = (Flag.SLIP_LEFT, Flag.SLIP_RIGHT)
-CONTACT = (Flag.CONTACT_LEFT, Flag.CONTACT_RIGHT)
-ANCHOR = (Flag.ANCHOR_LEFT, Flag.ANCHOR_RIGHT)
-
-
-def flag_names(flags: int) -> list[str]:
-    return [f.name for f in Flag if flags & f]
-
-
-@dataclass
-class EstimatorParams:
-    """Noise and logic parameters (SI). ``from_sensor_model`` fills the sensor part from a
-    ``viip.sim.sensors.SensorModel``; the rest are modelling choices (docs/estimation.md)."""
-
-    gyro_noise: float = 0.014 * math.pi / 180      # rad/s/sqrt(Hz)
-    gyro_bias_rw: float = 2.5e-6                   # rad/s^2/sqrt(Hz)
-    gyro_bias_spread: float = 1.0 * math.pi / 180  # rad/s, prior without calibration
-    acc_noise: float = 175e-6 * 9.80665            # m/s^2/sqrt(Hz)
-    acc_bias_rw: float = 7e-5                      # m/s^3/sqrt(Hz)
-    acc_bias_bound: float = 20e-3 * 9.80665        # m/s^2 per axis (uniform)
-    acc_range: float = 16 * 9.80665                # m/s^2: |a_i| at or beyond = saturated
-    encoder_std: float = 2.0 * math.pi / 2 ** 14 / math.sqrt(12.0)  # rad (quantization + noise)
-    fk_std: float = 2e-4            # m: foot position model error (sole compliance, rolling)
-    foothold_rw: float = 1e-4       # m/sqrt(s): random walk of a foothold in contact
-    foothold_init_std: float = 2e-3  # m: extra uncertainty of a new foothold
-    touchdown_window: float = 0.06  # s after an anchoring: the sole settles (compliance, rocking)
-    touchdown_fk_std: tuple = (3e-4, 2e-3)  # m (horizontal, vertical): sole position model error then
-    touchdown_foot_speed: tuple = (5e-3, 0.05)  # m/s (horizontal, vertical): foothold motion then
-    slip_speed: float = 0.5         # m/s: foothold velocity allowed while slipping
-    slip_foot_speed: float = 0.15   # m/s: low-passed kinematic foot speed that counts as a slip
-    slip_filter_tau: float = 0.02   # s
-    gate: float = CHI2_3_999        # chi^2 gate on a foot's innovation (3 dof)
-    fz_on: float | None = None      # N: contact above (default 0.15 m g)
-    fz_off: float | None = None     # N: no contact below (default 0.05 m g)
-    n_on: int = 3                   # ticks above fz_on before a foothold is anchored
-    n_off: int = 2                  # ticks below fz_off before a foothold is dropped
-    calib_time: float = 0.5         # s of still samples averaged at the start (0: no calibration)
-    calib_timeout: float = 1.5      # s: the filter starts then with what it has
-    calib_min_time: float = 0.05    # s: the shortest average that is used (else the priors)
-    calib_gyro_motion: float = 0.05  # rad/s from the running mean: motion during calibration
-    calib_acc_motion: float = 1.0   # m/s^2 from the running mean: motion during calibration
-    calib_acc_floor: float = 0.01   # m/s^2: accelerometer bias left by a not-quite-still calibration
-    calib_gyro_floor: float = 2e-4  # rad/s: the same for the gyro bias
-    v0_std: float = 2e-3            # m/s: velocity at the end of the calibration (still)
-    p0_std: float = 1e-3            # m: the base position guess
-    yaw0_std: float = 1e-3          # rad: the given yaw
-    imu_hold_acc_var: float = 1.0   # (m/s^2)^2/Hz added while a held IMU sample is used
-    imu_hold_gyro_var: float = 1e-4  # (rad/s)^2/Hz
-    sat_acc_std: float | None = None  # m/s^2/sqrt(Hz) added when saturated (default: acc_range)
-
-    @classmethod
-    def from_sensor_model(cls, model, **overrides) -> "EstimatorParams":
-        step = model.encoder_step
-        kw = dict(gyro_noise=model.gyro_noise_density, gyro_bias_rw=model.gyro_bias_rw,
-                  gyro_bias_spread=model.gyro_bias_spread, acc_noise=model.acc_noise_density,
-                  acc_bias_rw=model.acc_bias_rw, acc_bias_bound=model.acc_bias_bound,
-                  acc_range=model.acc_range,
-                  encoder_std=math.sqrt(step * step / 12.0 + model.encoder_noise ** 2))
-        # a filter needs some noise: floors well below any real sensor
-        kw["gyro_noise"] = max(kw["gyro_noise"], 1e-5)
-        kw["acc_noise"] = max(kw["acc_noise"], 1e-4)
-        kw["gyro_bias_rw"] = max(kw["gyro_bias_rw"], 1e-7)
-        kw["acc_bias_rw"] = max(kw["acc_bias_rw"], 1e-6)
-        kw["gyro_bias_spread"] = max(kw["gyro_bias_spread"], 1e-4)
-        kw["acc_bias_bound"] = max(kw["acc_bias_bound"], 1e-3)
-        kw["encoder_std"] = max(kw["encoder_std"], 1e-6)
-        kw.update(overrides)
-        return cls(**kw)
-
-
-@dataclass
-class Estimate:
-    """One tick's estimate (the same object, rewritten every tick: copy what must outlive it).
-
-    base_pos (3) world; base_quat (4) x y z w (pinocchio's), world <- base; base_linvel (3)
-    world; base_angvel (3) base frame; com_pos, com_vel (3) world; cov_diag (21) the filter's
-    covariance diagonal (ekf.R_, V_, P_, D_, BG_, BA_ slices; IMU frame quantities);
-    contact (2) the footholds in use; flags (int, ``Flag`` bits)."""
-
-    t: float = 0.0
-    base_pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    base_quat: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.0, 1.0]))
-    base_linvel: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    base_angvel: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    base_rot: np.ndarray = field(default_factory=lambda: np.eye(3))
-    com_pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    com_vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    cov_diag: np.ndarray = field(default_factory=lambda: np.zeros(21))
-    contact: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=bool))
-    flags: int = 0
-
-    def flag_names(self) -> list[str]:
-        return flag_names(self.flags)
 
 
 class BaseEstimator:
