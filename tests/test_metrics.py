@@ -159,6 +159,37 @@ def test_zmp_margin_known_points(pushed_log):
     assert np.isnan(m[[200, 400]]).all() and m[0] == pytest.approx(0.05)
 
 
+def test_true_zmp_margin_at_a_liftoff_keeps_the_soles_of_its_window(pushed_log):
+    """Bug kept as a test: the true ZMP is averaged over 5 ms; at a lift-off where the left
+    sole leaves 2 ticks before the right, the average (mostly the pressure between the soles
+    of the ticks before) was measured against the right sole alone and read as outside it. The polygon of an
+    averaged ZMP holds every sole in contact during its window."""
+    d = dict(pushed_log)
+    n = len(d["t"])
+    k = 1000
+    contact = np.array(d["contact"])
+    contact[k:k + 2, 0] = False            # left off first, 2 ticks before the right
+    contact[k + 2:, :] = False             # then in the air
+    cop = np.tile(np.mean(SOLES, axis=0), (n, 1))   # pressure centred between the soles ...
+    cop[k:k + 2] = SOLES[1]                          # ... then on the right sole alone
+    cop[k + 2:] = np.nan
+    grf = np.array(d["grf"])
+    grf[k:k + 2] *= 0.1                    # the right sole unloading as it leaves
+    grf[k + 2:] = 0.0
+    d.update(contact=contact, zmp_true=cop, grf=grf)
+    raw = M.zmp_margins(d, source="true_raw")
+    assert raw[k] == pytest.approx(0.03)             # instantaneous: the right sole's centre
+    m = M.zmp_margins(d)
+    assert np.nanmin(m) > 0.0
+    # the margin of the tick before the lift-off is the two soles' polygon's (the centre is
+    # 0.06 from its front edge), not the right sole's (0.03 from its side edges)
+    assert m[k - 1] == pytest.approx(0.06)
+    # a ZMP that really leaves the soles is still seen: 1 cm past the right sole's outer edge
+    cop[k:k + 2] = (SOLES[1][0], SOLES[1][1] - HALF[1] - 0.01)
+    cop[: k] = cop[k]
+    assert np.nanmin(M.zmp_margins(d)) == pytest.approx(-0.01, abs=1e-9)
+
+
 # --------------------------------------------------------------------------------------
 # stand metrics
 # --------------------------------------------------------------------------------------

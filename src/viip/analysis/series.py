@@ -120,13 +120,14 @@ def num(x) -> float | None:
 # ---------------------------------------------------------------------------------------
 
 
-def _soles_at(log: Mapping, i: int) -> list[tuple[np.ndarray, float]]:
+def _soles_at(log: Mapping, i: int, half_window: int = 0) -> list[tuple[np.ndarray, float]]:
     sole_pos = np.asarray(log["sole_pos"])
     contact = np.asarray(log["contact"])
     yaw = np.asarray(log["sole_yaw"]) if "sole_yaw" in log else None
     soles = []
+    lo, hi = max(0, i - half_window), i + half_window + 1
     for k in range(sole_pos.shape[1]):
-        if not contact[i, k]:
+        if not contact[lo:hi, k].any():
             continue
         c = sole_pos[i, k, :2]
         y = float(yaw[i, k]) if yaw is not None else 0.0
@@ -135,14 +136,15 @@ def _soles_at(log: Mapping, i: int) -> list[tuple[np.ndarray, float]]:
     return soles
 
 
-def support_polygon_at(log: Mapping, i: int) -> np.ndarray:
-    """Support polygon (m, 2) (CCW, world xy) of the soles in contact at tick ``i``.
+def support_polygon_at(log: Mapping, i: int, half_window: int = 0) -> np.ndarray:
+    """Support polygon (m, 2) (CCW, world xy) of the soles in contact at tick ``i`` (with
+    ``half_window``: at any tick within that many of ``i``, at their positions at ``i``).
 
     Built by ``viip.laws.support.support_polygon`` from sole_pos, sole_yaw (0 if absent),
     contact and sole_half_extents; (0, 2) when no sole is in contact (soles with a
     non-finite position or yaw count as not in contact).
     """
-    soles = _soles_at(log, i)
+    soles = _soles_at(log, i, half_window)
     if not soles:
         return np.zeros((0, 2))
     return np.asarray(support_polygon(soles, np.asarray(log["sole_half_extents"], dtype=float)), dtype=float)
@@ -183,12 +185,10 @@ def zmp_series(log: Mapping, source: str = "true") -> np.ndarray:
         return cop
     if source != "true":
         raise ValueError(f"source: got {source!r}; must be 'true', 'true_raw' or 'measured'")
-    t = np.asarray(log["t"], dtype=float)
-    dt = float(np.median(np.diff(t))) if t.size > 1 else 1e-3
     fz = np.asarray(log["grf"], dtype=float)[:, 2]
     ok = np.isfinite(cop).all(axis=1) & (fz > 0)
     w = np.where(ok, fz, 0.0)
-    k = max(1, int(round(ZMP_WINDOW_S / dt)))
+    k = _zmp_window_ticks(log)
     kern = np.ones(k)
     den = np.convolve(w, kern, mode="same")
     out = np.full_like(cop, np.nan)
@@ -201,22 +201,32 @@ def zmp_series(log: Mapping, source: str = "true") -> np.ndarray:
 
 def zmp_margins(log: Mapping, mask=None, source: str = "true") -> np.ndarray:
     """Signed margin (m, positive inside) of the ZMP (``zmp_series(log, source)``) in the
-    support polygon of the soles in contact, per tick.
+    support polygon of the soles in contact, per tick. The averaged true ZMP is the centre of
+    pressure of the forces of the whole window, so its polygon holds every sole in contact
+    during the window (at a lift-off the last sole's polygon alone would cut the average off).
 
     NaN where ``mask`` is False (default mask: any sole in contact), where no sole is in
     contact, or where the ZMP is NaN.
     """
     zmp = zmp_series(log, source)
+    half = _zmp_window_ticks(log) // 2 if source == "true" and "zmp_true" in log else 0
     n = zmp.shape[0]
     contact = np.asarray(log["contact"], dtype=bool)
     m = contact.any(axis=1) if mask is None else (np.asarray(mask, dtype=bool) & contact.any(axis=1))
     m &= np.isfinite(zmp).all(axis=1)
     out = np.full(n, np.nan)
     for i in np.flatnonzero(m):
-        poly = support_polygon_at(log, int(i))
+        poly = support_polygon_at(log, int(i), half)
         if poly.shape[0]:
             out[i] = float(signed_margin(zmp[i], poly))
     return out
+
+
+def _zmp_window_ticks(log: Mapping) -> int:
+    """Samples in the ZMP average of ``zmp_series`` (odd: centred)."""
+    t = np.asarray(log["t"], dtype=float)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1e-3
+    return max(1, int(round(ZMP_WINDOW_S / dt)))
 
 
 def zmp_margin_min(log: Mapping, mask=None, source: str = "true") -> float:
