@@ -51,6 +51,11 @@ class JumpScheme(Scheme):
         (0.15: about 9 N for hoap1, well above F/T sensor noise, reached within ~1 ms of impact).
     airborne_force_ratio : touchdown detection is armed only after the summed ankle f_z has
         stayed below this times m g for 3 ticks (the soles are really off the floor).
+    touchdown_ticks : consecutive ticks above the touchdown force that make a touchdown
+        (default 1, the paper's immediate switch; 2 reads a one-tick force-sensor spike after
+        the apex as no landing, at the price of a landing spring started 1 ms late: the
+        filtered peak GRF then runs 6-17 % under Eq. (12)'s, docs/estimation.md). Before the
+        apex a touchdown is not possible and no force is read as one.
     aerial_gains : joint gains from the apex until the end of the landing compression.
     """
 
@@ -58,7 +63,7 @@ class JumpScheme(Scheme):
 
     def __init__(self, liftoff_height=0.22, stoop_depth=0.05, jump_height=0.05, landing_depth=None,
                  landing_height=0.22, stoop_time=0.6, online_gain=True, touchdown_force_ratio=0.15,
-                 airborne_force_ratio=0.05,
+                 airborne_force_ratio=0.05, touchdown_ticks=1,
                  aerial_gains: Gains | None = None, tasks: TaskGains | None = None,
                  use_ang_mom=True, stand_omega=12.0, stand_zeta=1.2, landing_omega=20.0, landing_zeta=1.1,
                  momentum_priority=("stoop", "liftoff", "landing"), momentum_weights=(1e-4, 1.0), **kw):
@@ -76,6 +81,9 @@ class JumpScheme(Scheme):
         if not self.airborne_force_ratio < self.touchdown_force_ratio:
             raise ParameterError(f"airborne force ratio: got {airborne_force_ratio}; must be below the touchdown "
                              f"force ratio {touchdown_force_ratio}")
+        if isinstance(touchdown_ticks, bool) or not isinstance(touchdown_ticks, int) or not 1 <= touchdown_ticks <= 20:
+            raise ParameterError(f"touchdown ticks: got {touchdown_ticks!r}; must be an integer in [1, 20]")
+        self.touchdown_ticks = touchdown_ticks
         # soft legs from the apex to the end of the landing compression: stiff servos pull the
         # soles off the floor again and pass the impact straight into the joints
         self.aerial_gains = aerial_gains if aerial_gains is not None else Gains(
@@ -99,7 +107,8 @@ class JumpScheme(Scheme):
                 "landing_depth": self.landing_depth, "landing_height": self.landing_height,
                 "stoop_time": self.stoop_time, "online_gain": self.online_gain,
                 "touchdown_force_ratio": self.touchdown_force_ratio,
-                "airborne_force_ratio": self.airborne_force_ratio, "use_ang_mom": self.use_ang_mom,
+                "airborne_force_ratio": self.airborne_force_ratio, "touchdown_ticks": self.touchdown_ticks,
+                "use_ang_mom": self.use_ang_mom,
                 "aerial_gains": self.aerial_gains.as_dict(),
                 "stand_omega": self.stand_omega, "stand_zeta": self.stand_zeta,
                 "landing_omega": self.landing_omega, "landing_zeta": self.landing_zeta,
@@ -124,6 +133,7 @@ class JumpScheme(Scheme):
         self.apex_passed = False
         self.airborne = False
         self._unloaded_ticks = 0
+        self._loaded_ticks = 0
         self._set_priorities()
         plan.phase = self.phase
 
@@ -160,7 +170,8 @@ class JumpScheme(Scheme):
             if not self.airborne and self._unloaded_ticks >= 3:
                 self.airborne = True
                 self.events["airborne"] = st.t
-            if self.airborne and fz > self.touchdown_force_ratio * mg:
+            self._loaded_ticks = self._loaded_ticks + 1 if fz > self.touchdown_force_ratio * mg else 0
+            if self.airborne and self.apex_passed and self._loaded_ticks >= self.touchdown_ticks:
                 self._enter(st, LANDING)
         elif self.phase == LANDING:
             if zd >= 0.0:  # the compression stopped
