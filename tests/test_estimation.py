@@ -1,6 +1,6 @@
 """Base estimator (viip.estimation): the EKF's Jacobians against finite differences, a synthetic
-trajectory with exact and with realistic measurements (errors, NEES consistency), faults, slip,
-and the open-loop check beside the controller in MuJoCo."""
+trajectory with exact and with realistic measurements (errors, NEES consistency), faults, slip.
+The closed loop on the estimator in MuJoCo: tests/test_estimation_loop.py."""
 
 import math
 
@@ -12,8 +12,8 @@ from viip.estimation import BaseEstimator, EstimatorParams, Flag
 from viip.estimation import ekf as E
 from viip.estimation.lie import so3_exp, so3_log
 from viip.estimation.synthetic import PHASES, make_run
-from viip.posture import standing_posture
-from viip.robot import load_robot
+from viip import load_robot
+from viip.model.posture import standing_posture
 from viip.sim.sensors import G0, SensorModel, SensorSuite, SensorTruth
 
 G = np.array([0.0, 0.0, -9.81])
@@ -180,9 +180,11 @@ def test_synthetic_realistic_nees_consistent(robot, run):
     """Realistic sensors, 8 seeds: the average NEES of (R, v, p, b_g, b_a) (15 dof) inside its
     95 % chi^2 bounds on >= 90 % of the ticks after the calibration. The filter's model of the
     world matches the synthetic one: feet fixed (foothold random walk 1e-6), exact kinematics
-    (fk_std 0), exact start position and yaw."""
+    (fk_std 0), exact start position and yaw, soles exactly flat (level_tilt_std 0: the tilt
+    at the start is the encoders')."""
     m = SensorModel.realistic()
-    par = EstimatorParams.from_sensor_model(m, fk_std=0.0, foothold_rw=1e-6, p0_std=1e-5, yaw0_std=1e-5)
+    par = EstimatorParams.from_sensor_model(m, fk_std=0.0, foothold_rw=1e-6, p0_std=1e-5, yaw0_std=1e-5,
+                                            level_tilt_std=0.0)
     M = 8
     nees = np.array([_estimate(robot, run, m, seed=s, params=par)["nees"] for s in range(M)])
     avg = nees.mean(axis=0)
@@ -285,51 +287,8 @@ def test_per_tick_cost(robot, run):
     assert us < 5000
 
 
-# -- MuJoCo, beside the controller ---------------------------------------------------------------
-@pytest.fixture(scope="module")
-def imu_robot(tmp_path_factory):
-    from viip.estimation.mujoco_check import robot_with_imu
-
-    return robot_with_imu(folder=tmp_path_factory.mktemp("imu"))
-
-
-def test_loop_is_run_stand(imu_robot, tmp_path):
-    """The test-side loop drives the controller as viip.experiments.run_stand does (the model
-    with the IMU sensors added has the same physics): the truth of 0.3 s agrees to 1e-12."""
-    from viip.estimation import mujoco_check as mc
-    from viip.experiments import run_stand
-    from viip.log import load_log
-
-    run_stand(load_robot("hoap1"), tmp_path, duration=0.3, plots=False, progress=False)
-    ref = load_log(tmp_path)
-    T = mc.run("stand", 0, SensorModel.ideal(), duration=0.3, robot=imu_robot)
-    n = min(len(T.t), len(ref["t"]))
-    assert n >= 299
-    assert np.abs(np.asarray(ref["com_vel"])[:n] - T.true["com_vel"][:n]).max() < 1e-12
-
-
-@pytest.mark.parametrize("motion,seed", [("stand", 0), ("jump", 0), ("jump", 1)])
-def test_mujoco_open_loop(imu_robot, motion, seed):
-    """Realistic sensors, the estimator beside the controller (on truth): base velocity RMS
-    <= 1 cm/s over the contact phases and <= 2 cm/s over the 50 ms after touchdown; base
-    height drift <= 2 mm over the 3 s stand; finite throughout. Seeds 0 and 1; of the ten seeds
-    in docs/estimation.md, three (4, 5, 6) exceed the landing bound (up to 2.8 cm/s)."""
-    from viip.estimation import mujoco_check as mc
-
-    T = mc.run(motion, seed, SensorModel.realistic(), robot=imu_robot)
-    s = mc.summary(T)
-    print(motion, seed, {k: v for k, v in s.items() if not isinstance(v, dict)},
-          {k: round(v["base_vel_rms"], 4) for k, v in s.items() if isinstance(v, dict)})
-    assert s["finite"]
-    assert s["contact"]["base_vel_rms"] <= 0.01
-    if motion == "jump":
-        assert s["landing"]["base_vel_rms"] <= 0.02
-    else:
-        assert abs(s["height_drift"]) <= 2e-3
-
-
 def test_plot_estimate(tmp_path, run):
-    from viip.estimation.plots import plot_estimate
+    from viip.analysis.estimate_plots import plot_estimate
 
     est = {"base_pos": run.base_pos + 1e-4, "base_linvel": run.base_linvel + 1e-3, "com_vel": run.base_linvel}
     true = {"base_pos": run.base_pos, "base_linvel": run.base_linvel, "com_vel": run.base_linvel}

@@ -64,6 +64,8 @@ class BaseEstimator:
         self.Sigma_y = np.zeros((2, 3, 3))
         self.Jy = np.zeros((2, 3, self.n))     # foot position Jacobians, IMU frame, joint columns
         self.com_b = np.zeros(3)               # COG, base frame
+        self.sole_up = np.zeros((2, 3))        # the soles' z axes, IMU frame
+        self.Jw = np.zeros((2, 3, self.n))     # the soles' angular velocity Jacobians, IMU frame
         self.Jcom = self.data.Jcom
         self._gyro_good = np.zeros(3)
         self._acc_good = np.array([0.0, 0.0, self.g_norm])
@@ -85,8 +87,10 @@ class BaseEstimator:
         for k, fid in enumerate(self.fids):
             pb = d.oMf[fid].translation
             self.y[k] = self.R_ib @ (pb - self.p_bi)
+            np.matmul(self.R_ib, d.oMf[fid].rotation[:, 2], out=self.sole_up[k])
             J = pin.getFrameJacobian(m, d, fid, _LWA)
             np.matmul(self.R_ib, J[:3, 6:], out=self.Jy[k])
+            np.matmul(self.R_ib, J[3:, 6:], out=self.Jw[k])
             S = self.Sigma_y[k]
             np.matmul(self.Jy[k], self.Jy[k].T, out=S)
             S *= s2
@@ -168,13 +172,23 @@ class BaseEstimator:
         Rb = R @ self.R_ib
         return rot_z(self.yaw0 - yaw_of(Rb)) @ R
 
+    def _level_up(self):
+        """World z in the IMU frame if both soles lie flat on a level floor: their z axes'
+        mean (from the encoders)."""
+        u = self.sole_up[0] + self.sole_up[1]
+        return u / np.linalg.norm(u)
+
     def _start_filter(self, f, gyro_mean, averaged_time: float):
-        """Initial mean and covariance from the (averaged) accelerometer and gyro: tilt from
-        gravity, the accelerometer bias along gravity from |f| - g, the gyro bias from the mean
-        (docs/estimation.md, "Calibration")."""
+        """Initial mean and covariance from the (averaged) accelerometer and gyro: the gyro
+        bias from the mean; with ``level_start`` the tilt from the soles flat on the floor and
+        the whole accelerometer bias from f - R^T g, else the tilt from gravity and the bias
+        along gravity from |f| - g (docs/estimation.md, "Calibration")."""
         p, ekf = self.params, self.ekf
         s, P = ekf.s, ekf.P
         P.fill(0.0)
+        if p.level_start:
+            self._start_level(f, gyro_mean, averaged_time)
+            return
         R = self._tilt_rotation(f)
         fn = float(np.linalg.norm(f))
         u = np.asarray(f) / fn           # world z in the IMU frame
@@ -205,6 +219,12 @@ class BaseEstimator:
         P[BG_, BG_] = var_g * np.eye(3)
         P[3:6, 3:6] = p.v0_std ** 2 * np.eye(3)
         P[6:9, 6:9] = p.p0_std ** 2 * np.eye(3)
+        self._start_position_and_feet(R)
+
+    def _start_position_and_feet(self, R):
+        """The start's position (and its covariance's tilt terms) and the footholds."""
+        p, ekf = self.params, self.ekf
+        s, P = ekf.s, ekf.P
         # position: the guess (base origin) -> the IMU's; default: soles' mean height 0
         Rb = R @ self.R_ib
         # the soles stayed where they were at reset: d_k = p(reset) + R y_k(reset); now
@@ -226,6 +246,38 @@ class BaseEstimator:
                 ekf.anchor_foot(k, self.y[k], self.Sigma_y[k], p.foothold_init_std ** 2)
                 self._stance[k] = True
         self.calibrating = False
+
+    def _start_level(self, f, gyro_mean, T: float):
+        """``_start_filter`` on a level floor. The tilt error xi_R (world, horizontal) is the
+        soles' mean orientation error through the encoders, (1/4) sum_k J_w,k J_w,k^T
+        encoder_std^2, and their flatness on the floor, std ``level_tilt_std``; the bias
+        b_a = f - g u with u = R^T e_z, so its error zeta_a = n - g R^T [e_z x] xi_R (n: the
+        averaged accelerometer noise)."""
+        p, ekf = self.params, self.ekf
+        s, P = ekf.s, ekf.P
+        u = self._level_up()
+        R = self._tilt_rotation(u)
+        s.R[:] = R
+        s.v[:] = 0.0
+        s.ba[:] = np.asarray(f) - self.g_norm * (R.T @ np.array([0.0, 0.0, 1.0]))
+        long_enough = T >= p.calib_min_time
+        s.bg[:] = gyro_mean if long_enough else 0.0
+        var_g = (p.gyro_noise ** 2 / T + p.gyro_bias_rw ** 2 * T + p.calib_gyro_floor ** 2) if long_enough \
+            else p.gyro_bias_spread ** 2
+        var_n = p.acc_noise ** 2 / max(T, self._dt_nominal()) + p.calib_acc_floor ** 2
+        Jw = self.Jw
+        S_enc = R @ (Jw[0] @ Jw[0].T + Jw[1] @ Jw[1].T) @ R.T * (0.25 * p.encoder_std ** 2)
+        PRR = np.diag([p.level_tilt_std ** 2, p.level_tilt_std ** 2, p.yaw0_std ** 2])
+        PRR[0:2, 0:2] += S_enc[0:2, 0:2]
+        B = -self.g_norm * R.T @ skew(np.array([0.0, 0.0, 1.0]))   # d zeta_a / d xi_R
+        P[R_, R_] = PRR
+        P[BA_, R_] = B @ PRR
+        P[R_, BA_] = P[BA_, R_].T
+        P[BA_, BA_] = var_n * np.eye(3) + B @ PRR @ B.T
+        P[BG_, BG_] = var_g * np.eye(3)
+        P[3:6, 3:6] = p.v0_std ** 2 * np.eye(3)
+        P[6:9, 6:9] = p.p0_std ** 2 * np.eye(3)
+        self._start_position_and_feet(R)
 
     def _dt_nominal(self):
         return 1e-3
@@ -366,12 +418,18 @@ class BaseEstimator:
         self._output(gyro, v_joints, flags)
         return self.est
 
+    def covariance(self) -> np.ndarray:
+        """The filter's covariance (21, 21), ``viip.estimation.ekf`` error order (a view)."""
+        return self.ekf.P
+
     # -- outputs ---------------------------------------------------------------------------
     def _stationary_output(self, q_joints):
         """During the calibration: still, tilt from the running accelerometer mean."""
         e = self.est
-        f = self._sum_a / self._n_cal if self._n_cal else self._acc_good
-        R = self._tilt_rotation(f)
+        if self.params.level_start:
+            R = self._tilt_rotation(self._level_up())
+        else:
+            R = self._tilt_rotation(self._sum_a / self._n_cal if self._n_cal else self._acc_good)
         Rb = R @ self.R_ib
         e.t = self.t
         e.base_rot[:] = Rb

@@ -65,6 +65,10 @@ class EstimatorParams:
     fz_off: float | None = None     # N: no contact below (default 0.05 m g)
     n_on: int = 3                   # ticks above fz_on before a foothold is anchored
     n_off: int = 2                  # ticks below fz_off before a foothold is dropped
+    level_start: bool = True        # the robot starts with both soles flat on a level floor:
+    #                                 its tilt from the leg kinematics, the whole accelerometer bias
+    level_tilt_std: float = 2.5e-4  # rad: the soles' flatness on the floor then (sole compliance,
+    #                                 link flexibility; the encoders' part is added from their noise)
     calib_time: float = 0.5         # s of still samples averaged at the start (0: no calibration)
     calib_timeout: float = 1.5      # s: the filter starts then with what it has
     calib_min_time: float = 0.05    # s: the shortest average that is used (else the priors)
@@ -74,7 +78,7 @@ class EstimatorParams:
     calib_gyro_floor: float = 2e-4  # rad/s: the same for the gyro bias
     v0_std: float = 2e-3            # m/s: velocity at the end of the calibration (still)
     p0_std: float = 1e-3            # m: the base position guess
-    yaw0_std: float = 1e-3          # rad: the given yaw
+    yaw0_std: float = 2e-4          # rad: the given yaw
     imu_hold_acc_var: float = 1.0   # (m/s^2)^2/Hz added while a held IMU sample is used
     imu_hold_gyro_var: float = 1e-4  # (rad/s)^2/Hz
     sat_acc_std: float | None = None  # m/s^2/sqrt(Hz) added when saturated (default: acc_range)
