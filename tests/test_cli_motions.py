@@ -73,6 +73,30 @@ def test_step_inconsistent(capsys, tmp_path, argv, opt):
     assert not (tmp_path / "s").exists()
 
 
+@pytest.mark.parametrize("argv, opt", [
+    (["stand", "--sensor-model", "realistic"], "--sensor-model"),           # needs --estimator ekf
+    (["jump", "--estimator", "ekf", "--sensor-model", "nope.toml"], "--sensor-model"),
+    (["jump", "--estimator", "kalman"], "--estimator"),
+    (["stand", "--estimator", "ekf", "--base-vel-noise", "0.05"], "--base-vel-noise"),
+    (["step", "--model", "pointmass", "--estimator", "ekf"], "--estimator"),
+    (["step", "--seed", "-1"], "--seed"),
+])
+def test_sensing_options_refused(capsys, tmp_path, no_sim, argv, opt):
+    assert_bad(capsys, [*argv, "--out", str(tmp_path / "s")], opt)
+    assert not (tmp_path / "s").exists()
+
+
+def test_sensor_model_file_errors_are_one_line(capsys, tmp_path, no_sim):
+    bad = tmp_path / "imu.toml"
+    bad.write_text("[gyro]\nnoise_density = -1.0\n")
+    line = assert_bad(capsys, ["stand", "--estimator", "ekf", "--sensor-model", str(bad), "--out",
+                               str(tmp_path / "s")], "--sensor-model", "gyro_noise_density")
+    assert "-1.0" in line
+    bad.write_text("[gyro]\nwobble = 1\n")
+    assert_bad(capsys, ["stand", "--estimator", "ekf", "--sensor-model", str(bad), "--out", str(tmp_path / "s")],
+               "--sensor-model", "gyro.wobble")
+
+
 def _ran(capsys, tmp_path, argv, files):
     out = tmp_path / "run"
     rc = main([*argv, "--out", str(out)])
@@ -94,6 +118,16 @@ def test_stand_runs(capsys, tmp_path):
 def test_jump_runs(capsys, tmp_path):
     m, text = _ran(capsys, tmp_path, ["jump", "--quiet"], ("log.npz", "grf.png", "loci.png", "snapshots.png"))
     assert abs(m["apex_error_m"]) <= 2e-3 and "jump: ok" in text
+
+
+def test_jump_runs_on_the_estimator(capsys, tmp_path):
+    """--estimator ekf: the realistic sensors, the estimate in the log and estimate.png, the
+    estimate's errors printed with the verdict."""
+    m, text = _ran(capsys, tmp_path, ["jump", "--estimator", "ekf", "--seed", "4", "--quiet"],
+                   ("log.npz", "estimate.png", "grf.png"))
+    assert m["verdict"] == "pass" and "estimate: base velocity error RMS" in text
+    cfg = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert cfg["estimator"] == "ekf" and cfg["seed"] == 4 and cfg["sensor_model"].startswith("BMI088")
 
 
 @pytest.mark.parametrize("model", ["robot", "pointmass"])

@@ -34,6 +34,13 @@ class Measurement:
         through the ankle force/torque sensor, i.e. the ground reaction as seen at the
         sensor, expressed in the sensor frame at its origin. Standing still, f_z is about
         +m g / 2 per foot.
+    imu_gyro, imu_acc : (3,) arrays, optional
+        The trunk IMU: angular velocity (rad/s) and specific force (m/s^2, +g upward when
+        at rest) in the IMU frame, the mean over the control period ending at ``t``.
+
+    The base fields are the base state *estimate*: with an estimator in the controller
+    (``Controller(..., estimator=...)``) they are not read and may be None; the IMU fields
+    are then required.
     """
 
     t: float
@@ -44,6 +51,8 @@ class Measurement:
     base_linvel: np.ndarray
     base_angvel: np.ndarray
     ankle_wrench: np.ndarray
+    imu_gyro: np.ndarray | None = None
+    imu_acc: np.ndarray | None = None
 
 
 @dataclass(slots=True)

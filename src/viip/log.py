@@ -101,6 +101,19 @@ SCHEMA: dict[str, FieldSpec] = {
     "fz_ref": _f((), "N", "vertical force reference; NaN in flight"),
     "ang_mom": _f((3,), "kg*m^2/s", "centroidal angular momentum (truth)", required=False),
     "residual": _f(("B",), "-", "per-constraint-block residual norms; NaN when the block is inactive", required=False),
+    # the base estimator's output beside the truth (runs with --estimator ekf)
+    "base_pos_est": _f((3,), "m", "base position, the estimator's (its world: x = y = 0 at the base, z = 0 at the "
+                       "soles when it started)", required=False),
+    "base_quat_est": _f((4,), "-", "base orientation, the estimator's, quaternion x y z w, world <- base",
+                        required=False),
+    "base_vel_est": _f((3,), "m/s", "base origin velocity, world frame, the estimator's", required=False),
+    "base_vel": _f((3,), "m/s", "base origin velocity, world frame (truth)", required=False),
+    "com_vel_est": _f((3,), "m/s", "centre of mass velocity, the estimator's", required=False),
+    "est_cov": _f((21,), "SI", "the filter's covariance diagonal (rotation, velocity, position, 2 footholds, gyro "
+                  "bias, accelerometer bias; IMU frame quantities, docs/estimation.md)", required=False),
+    "est_cov_rv": _f((6, 6), "SI", "the filter's covariance of its rotation and velocity errors (the NEES of "
+                     "viip.analysis.estimate)", required=False),
+    "est_flags": FieldSpec((), "i", True, False, "-", "the estimator's flag bits (viip.estimation.Flag)"),
     # --- static -----------------------------------------------------------------
     "schema_version": FieldSpec((), "i", False, True, "-", "log format version"),
     "phase_names": FieldSpec(("P",), "U", False, True, "-", "phase names; index = phase id"),
@@ -114,19 +127,26 @@ SCHEMA: dict[str, FieldSpec] = {
 _KIND_DTYPE = {"f": np.float64, "i": np.int64, "b": np.bool_}
 
 
+#: the per-tick fields of a run on the base estimator
+ESTIMATE_FIELDS = ("base_pos_est", "base_quat_est", "base_vel_est", "base_vel", "com_vel_est", "est_cov", "est_cov_rv",
+                   "est_flags")
+
+
 def schema_fields(nq: int | None = None, nu: int | None = None, n_residual: int | None = None,
-                  include: tuple[str, ...] | None = None) -> dict[str, tuple[tuple[int, ...], Any]]:
+                  include: tuple[str, ...] | None = None,
+                  estimate: bool = False) -> dict[str, tuple[tuple[int, ...], Any]]:
     """The per-tick fields of the schema in the form ``RunLog`` takes.
 
     Optional fields are included when their size is given: ``q`` with ``nq``; ``tau``
     and ``tau_clipped`` with ``nu``; ``residual`` with ``n_residual``. ``sole_yaw``,
     ``torso_tilt`` and ``ang_mom`` are included unless ``include`` is given, in which
     case ``include`` lists exactly the optional fields wanted (sizes still needed).
+    ``estimate`` adds ``ESTIMATE_FIELDS``.
     """
     sizes = {"nq": nq, "nu": nu, "B": n_residual}
     needs = {"q": "nq", "tau": "nu", "tau_clipped": "nu", "residual": "B"}
     default_optional = ("sole_yaw", "torso_tilt", "ang_mom", "zmp_true", "sole_fz") + tuple(k for k, s in needs.items() if sizes[s] is not None)
-    wanted = default_optional if include is None else tuple(include)
+    wanted = (default_optional if include is None else tuple(include)) + (ESTIMATE_FIELDS if estimate else ())
     out: dict[str, tuple[tuple[int, ...], Any]] = {}
     for name, spec in SCHEMA.items():
         if not spec.per_tick:

@@ -29,6 +29,26 @@ def _extra_config(robot, command):
             "feet": dict(robot.foot_frames), "sensors": dict(robot.sensor_frames)}
 
 
+def sensing_options(args) -> dict:
+    """--estimator, --sensor-model and --seed as run keyword arguments (the sensor model
+    read and checked here, before any folder exists)."""
+    if args.estimator == "ideal":
+        if args.sensor_model is not None:
+            raise BadInput(f"--sensor-model: got {args.sensor_model!r}; sensor models are read by the estimator "
+                           "(--estimator ekf); --estimator ideal gives the controller the simulator's truth")
+        return {"estimator": "ideal", "seed": args.seed}
+    if getattr(args, "base_vel_noise", 0.0) or getattr(args, "delay", 0.0):
+        raise BadInput("--base-vel-noise / --delay: they perturb the simulator's truth (--estimator ideal); "
+                       "with --estimator ekf the sensor model sets the errors")
+    from ..errors import ParameterError
+    from ..sim.sensors import SensorModel
+    try:
+        model = SensorModel.load("realistic" if args.sensor_model is None else args.sensor_model)
+    except ParameterError as exc:
+        raise BadInput(f"--sensor-model: {one_line(exc)}") from None
+    return {"estimator": "ekf", "sensor_model": model, "seed": args.seed}
+
+
 def execute(out, label, keys, run_fn):
     """Create the folder last, run, print the summary; exit code 0 ok / 1 not ok."""
     created = make_out(out)
@@ -42,6 +62,11 @@ def execute(out, label, keys, run_fn):
     for k in keys:
         if k in m:
             print(f"  {k} = {m[k]}")
+    e = m.get("estimate")
+    if e:
+        rms = ", ".join(f"{k} {v * 1e3:.1f}" for k, v in e["base_vel_err_rms"].items() if v is not None)
+        print(f"  estimate: base velocity error RMS (mm/s) {rms}; height drift {e['height_drift_m'] * 1e3:.2f} mm; "
+              f"yaw drift {e['yaw_drift_rad'] * 1e3:.2f} mrad")
     failed = [f"{k} = {row['value']} (target {row['target']})" for k, row in m.get("targets", {}).items()
               if not row["ok"]]
     if failed:
@@ -53,6 +78,7 @@ def execute(out, label, keys, run_fn):
 
 
 def cmd_stand(args):
+    sensing = sensing_options(args)
     out, robot = prepare(args, "stand")
     prof = robot.profile
     height = prof.standing_height if args.height is None else args.height
@@ -71,7 +97,7 @@ def cmd_stand(args):
                     lambda: run_stand(robot, out, height=height, duration=args.duration, dt=args.dt,
                                       physics_dt=args.physics_dt, push=args.push, push_time=args.push_time,
                                       push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
-                                      delay=args.delay, seed=args.seed, gains=prof.joint_gains("contact"),
+                                      delay=args.delay, gains=prof.joint_gains("contact"), **sensing,
                                       progress=False if args.quiet else None,
                                       viewer_factory=open_viewer if args.viewer else None, config_extra=extra))
 
@@ -106,6 +132,7 @@ def cmd_jump(args):
         raise BadInput(f"--ground-offset: got {args.ground_offset} m; must be within -0.02 … 0.02 m")
     if args.video:
         check_video()
+    sensing = sensing_options(args)
     out, robot = prepare(args, "jump")
     z_lo, z_d, z_H, landing_depth, landing_height, note = _jump_design(args, robot)
     from ..errors import InfeasibleMotion
@@ -127,7 +154,7 @@ def cmd_jump(args):
                        landing_height=landing_height, ground_offset=args.ground_offset,
                        duration=args.duration, dt=args.dt, physics_dt=args.physics_dt, push=args.push,
                        push_time=args.push_time, push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
-                       delay=args.delay, seed=args.seed, gains=prof.joint_gains("contact"),
+                       delay=args.delay, gains=prof.joint_gains("contact"), **sensing,
                        aerial_gains=prof.joint_gains("aerial"), scheme_kwargs=timing,
                        progress=False if args.quiet else None,
                        viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
@@ -159,6 +186,9 @@ def cmd_step(args):
     if args.video or args.viewer:
         raise BadInput(f"--{'video' if args.video else 'viewer'}: the point-mass model is drawn in "
                        "snapshots.png, not rendered; these options are for --model robot")
+    if args.estimator != "ideal" or args.sensor_model is not None:
+        raise BadInput(f"--estimator: got {args.estimator!r}; the point-mass model has no sensors to estimate "
+                       "from (--model robot)")
     out = _step_out(args, increment)
     from ..sim.pointmass import run_pointmass_step
 
@@ -199,6 +229,7 @@ def _cmd_step_robot(args):
         check_viewer()
     if args.video:
         check_video()
+    sensing = sensing_options(args)
     from .checks import load_robot_option
     if args.increment is not None:  # a bad design is refused before the robot is loaded
         _step_out(args, args.increment)
@@ -223,6 +254,7 @@ def _cmd_step_robot(args):
                                     stance=stance, height=height, step_length=args.step_length,
                                     duration=args.duration, dt=args.dt, physics_dt=args.physics_dt,
                                     gains=robot.profile.joint_gains("step"), snapshots=True, video=args.video,
+                                    **sensing,
                                     progress=False if args.quiet else None,
                                     viewer_factory=open_viewer if args.viewer else None, config_extra=extra))
 

@@ -24,8 +24,20 @@ def _add_robot(p):
                    help="an SRDF with named postures [default: one beside the URDF or in a sibling srdf/ folder]")
 
 
+def _add_sensing(p):
+    p.add_argument("--estimator", choices=["ekf", "ideal"], default="ideal",
+                   help="ekf: the controller estimates its base state from the robot's sensors (trunk IMU, "
+                        "encoders, ankle F/T) with the contact-aided invariant EKF of docs/estimation.md; ideal: "
+                        "it is given the simulator's truth [default: ideal]")
+    p.add_argument("--sensor-model", default=None, metavar="ideal|realistic|FILE",
+                   help="the sensors the estimator reads: ideal (no error), realistic (a BMI088-class IMU, "
+                        "14-bit encoders, 0.5 %% F/T; docs/estimation.md) or a sensor model TOML file "
+                        "(--estimator ekf only) [default: realistic]")
+
+
 def _add_common(p):
     _add_robot(p)
+    _add_sensing(p)
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output folder, created if missing [default: runs/<motion>-<timestamp>/]")
     p.add_argument("--dt", type=finite("s", 0, True, 0.01), default=0.001, metavar="S",
@@ -106,6 +118,9 @@ def build_parser():
     st.add_argument("--physics-dt", type=finite("s", 0, True, 0.001), default=None, metavar="S",
                     help="MuJoCo timestep, s, <= 0.001 [default: 0.0005]")
     st.add_argument("--quiet", action="store_true", help="no progress line on stderr [default: off]")
+    _add_sensing(st)
+    st.add_argument("--seed", type=nonneg_int, default=0, metavar="N",
+                    help="random seed of the sensor noise, integer >= 0 [default: 0]")
     st.add_argument("--increment", type=finite("m", 0, True), default=None, metavar="M",
                     help="increment of the virtual neutral length, m [default: 0.02 for pointmass; for the robot "
                          "0.012, hoap1's (docs/step.md), scaled]")

@@ -108,7 +108,8 @@ def load_robot(name_or_path="hoap1", feet=None, sole_size=None, seed=None, srdf=
     joint_names = [model.names[j] for j in range(2, model.njoints)]
     half = np.asarray(scene.sole_half_extents["left"], dtype=float)
     robot = Robot(model, dict(scene.feet), sensor_frames=dict(scene.sensors), name=name, source=str(path),
-                  velocity_limit=_velocity_limits(scene.model, joint_names), sole_half_extents=half, scene=scene)
+                  velocity_limit=_velocity_limits(scene.model, joint_names), sole_half_extents=half, scene=scene,
+                  imu_frame=scene.imu_site)
     mj_mass = float(np.sum(scene.model.body_mass))
     if abs(mj_mass - robot.mass) > 1e-6 * max(robot.mass, 1.0):
         raise RobotModelError(f"robot: '{path}': the simulated mass {mj_mass:.6g} kg differs from the controller's "

@@ -59,7 +59,7 @@ class Robot:
     """
 
     def __init__(self, model, foot_frames, *, sensor_frames=None, name="robot", source="",
-                 velocity_limit=None, sole_half_extents=None, scene=None):
+                 velocity_limit=None, sole_half_extents=None, scene=None, imu_frame="imu"):
         if model.njoints < 2 or model.joints[1].shortname() != "JointModelFreeFlyer":
             raise RobotModelError(
                 f"robot model '{name}': joint 1 must be a free-flyer root (the floating base); "
@@ -97,6 +97,15 @@ class Robot:
             if fname is None or not model.existFrame(fname):
                 raise RobotModelError(f"sensor_frames['{side}']: frame {fname!r} is not in model '{name}'")
             self.sensor_frame_ids[side] = model.getFrameId(fname)
+        #: the trunk IMU's mount: ``imu_placement`` (pinocchio SE3, base <- IMU) of the frame
+        #: ``imu_frame`` on the root body; the base frame itself when the model has no such frame
+        self.imu_frame, self.imu_placement = None, pin.SE3.Identity()
+        if imu_frame and model.existFrame(imu_frame):
+            f = model.frames[model.getFrameId(imu_frame)]
+            if f.parentJoint != 1:
+                raise RobotModelError(f"imu_frame: frame '{imu_frame}' is on joint '{model.names[f.parentJoint]}'; "
+                                      "the trunk IMU must be on the root body")
+            self.imu_frame, self.imu_placement = imu_frame, pin.SE3(f.placement)
         self.nq, self.nv = model.nq, model.nv
         self.n_joints = model.nv - 6
         self.joint_names = [model.names[j] for j in range(2, model.njoints)]

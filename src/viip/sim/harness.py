@@ -52,7 +52,7 @@ class MujocoSim:
     physics_dt : float, optional — MuJoCo timestep (default: the model's, 0.5 ms for hoap1)
     """
 
-    def __init__(self, robot: Robot, physics_dt: float | None = None):
+    def __init__(self, robot: Robot, physics_dt: float | None = None, imu: bool = False):
         if robot.scene is None:
             raise SimError(f"robot '{robot.name}': the MuJoCo harness needs the robot's scene; load it with "
                            "viip.load_robot")
@@ -101,7 +101,14 @@ class MujocoSim:
         self._sole_gids = {self.sole_geom[s]: k for k, s in enumerate(SIDES)}
         self.sole_site = [name2id(mujoco.mjtObj.mjOBJ_SITE, robot.foot_frames[s]) for s in SIDES]
         self.push_force = np.zeros(3)
+        #: with ``imu``, ``measure`` gives the trunk IMU too (``step`` then averages it over the
+        #: physics substeps of the period, as a sensor sampled at the control rate would)
+        self.imu = bool(imu)
+        self._imu_gyro = np.zeros(3)
+        self._imu_acc = np.zeros(3)
         self._build_tick_views()
+        if self.imu:
+            self._imu_rest()
 
     def _build_tick_views(self):
         """Index arrays, scratch and views into MjData / MjModel read or written every tick.
@@ -156,6 +163,8 @@ class MujocoSim:
             self.conv.v_pin_to_mj(q, v, d.qvel)
         self.set_floor(floor_z)
         mujoco.mj_forward(self.model, d)
+        if self.imu:
+            self._imu_rest()
 
     def set_floor(self, z: float):
         self.data.mocap_pos[self.floor_mocap, 2] = z
@@ -184,6 +193,8 @@ class MujocoSim:
             base_linvel=v[0:3],   # MuJoCo free joint: world frame
             base_angvel=v[3:6],   # MuJoCo free joint: base frame
             ankle_wrench=w,
+            imu_gyro=self._imu_gyro.copy() if self.imu else None,
+            imu_acc=self._imu_acc.copy() if self.imu else None,
         )
 
     # -- actuation -----------------------------------------------------------------------------
@@ -209,7 +220,32 @@ class MujocoSim:
         """Advance the physics by ``duration`` (a whole number of timesteps)."""
         n = max(1, int(round(duration / self.model.opt.timestep)))
         self._xfrc_force[:] = self.push_force
-        mujoco.mj_step(self.model, self.data, nstep=n)
+        if not self.imu:
+            mujoco.mj_step(self.model, self.data, nstep=n)
+            return
+        # the IMU sample: the mean over the substeps of the true angular velocity and specific
+        # force R^T (dv/h - g) of the base, from the velocity change MuJoCo integrates (its
+        # accelerometer sensor reports the explicit acceleration, which implicitfast's damping
+        # correction makes differ by ~0.3 m/s^2 at the lift-off: docs/estimation.md)
+        m, d = self.model, self.data
+        h, qvel, xmat, g = m.opt.timestep, d.qvel, self._base_xmat, m.opt.gravity
+        gyro, acc = self._imu_gyro, self._imu_acc
+        gyro[:] = 0.0
+        acc[:] = 0.0
+        v0 = np.empty(3)
+        for _ in range(n):
+            v0[:] = qvel[0:3]
+            R = xmat.reshape(3, 3).copy()
+            mujoco.mj_step(m, d)
+            acc += R.T @ ((qvel[0:3] - v0) / h - g)
+            gyro += qvel[3:6]
+        gyro /= n
+        acc /= n
+
+    def _imu_rest(self):
+        """The IMU sample at rest at the current state: no rotation, specific force -R^T g."""
+        self._imu_gyro[:] = self.data.qvel[3:6]
+        self._imu_acc[:] = -self._base_xmat.reshape(3, 3).T @ self.model.opt.gravity
 
     # -- truth ----------------------------------------------------------------------------------
     def truth(self, out: dict, row=...):
@@ -241,6 +277,8 @@ class MujocoSim:
         out["tau_clipped"][row] = self._n_clipped(tau)
         if "q" in out:
             out["q"][row] = self._qpos[self._q_pin_idx]
+        if "base_vel" in out:
+            out["base_vel"][row] = self.data.qvel[0:3]  # free joint: world frame
         return bad
 
     def _floor_contacts(self):

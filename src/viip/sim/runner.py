@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis.verdict import verdict
-from ..errors import ParameterError
+from ..errors import ParameterError, SimError
 from ..files import atomic_write
 from ..log import RunLog, schema_fields, write_json, write_metrics
 from ..wbc.controller import Controller
@@ -112,6 +112,24 @@ def _log_controller(B: dict, i: int, t: float, ctrl: Controller):
     B["residual"][i] = ctrl.residual_array
     for name, value in plan.log.items():
         B[name][i] = value
+    if ctrl.estimator is not None:
+        ctrl.estimator.log(B, i)
+
+
+#: the longest start-up calibration a run waits for before it fails (s)
+MAX_CALIBRATION = 5.0
+
+
+def _calibrate(ctrl: Controller, sim: MujocoSim, sense, dt: float) -> float:
+    """Tick the controller, holding the robot still, while its estimator calibrates (the
+    ticks are not logged: the run's t = 0 is where the scheme starts). Returns the time it took."""
+    t0 = sim.time
+    while ctrl.calibrating:
+        if sim.time - t0 > MAX_CALIBRATION:
+            raise SimError(f"the estimator did not finish its calibration in {MAX_CALIBRATION:g} s")
+        sim.apply(ctrl.tick(sense(sim.measure())))
+        sim.step(dt)
+    return sim.time - t0
 
 
 def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict, *,
@@ -127,7 +145,7 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
     dt = ctrl.dt
     n_ticks = int(round(duration / dt))
     names = ctrl.stack.block_names
-    fields = schema_fields(nq=robot.nq, nu=robot.n_joints, n_residual=len(names))
+    fields = schema_fields(nq=robot.nq, nu=robot.n_joints, n_residual=len(names), estimate=ctrl.estimator is not None)
     fields.update({name: (tuple(shape), np.float64) for name, shape in ctrl.scheme.log_fields.items()})
     log = RunLog(fields, capacity_hint=n_ticks + 2)
     status, reason = "ok", f"completed {duration:g} s"
@@ -137,11 +155,13 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
     push_force = np.zeros(3)
     sim.push_force[:] = 0.0
     qpos, qvel = sim.data.qpos, sim.data.qvel
+    t_cal = 0.0
     try:
         meas = est(sim.measure())
         ctrl.reset(meas)
+        t_cal = _calibrate(ctrl, sim, est, dt)
         for k in range(n_ticks):
-            t = sim.time
+            t = sim.time - t_cal  # the run's clock: 0 where the scheme starts
             if events is not None:
                 events(sim, ctrl, t)
             meas = est(sim.measure())
@@ -174,9 +194,9 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
                 viewer.sync()
             prog.update(t)
     except KeyboardInterrupt:
-        status, reason = "interrupted", f"interrupted by the user at t = {sim.time:.3f} s"
+        status, reason = "interrupted", f"interrupted by the user at t = {sim.time - t_cal:.3f} s"
     except FloatingPointError as exc:
-        status, reason = "diverged", f"{exc} at t = {sim.time:.3f} s"
+        status, reason = "diverged", f"{exc} at t = {sim.time - t_cal:.3f} s"
     finally:
         prog.close()
     wall = time.perf_counter() - t_wall0
@@ -190,6 +210,8 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
     }
     config = dict(config)
     config.setdefault("sim_time_s", sim.time)
+    if ctrl.estimator is not None:
+        config["calibration_s"] = t_cal  # held still before t = 0 while the estimator calibrated
     config.update(ctrl.scheme.results())
     files = {}
     if robot.scene is not None:  # the scene simulated, and the profile the run used
@@ -198,8 +220,27 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
         from ..model.profile import to_toml
         files["profile.toml"] = to_toml(robot.profile)
         config.setdefault("profile", robot.profile.as_dict())
+    if ctrl.estimator is not None:  # the estimate scored against the truth, and its picture
+        metrics_fn, plots_fn = _with_estimate(metrics_fn, plots_fn)
     return save_run(out_dir, log, extra, config, status, reason, wall, dt, metrics_fn=metrics_fn, plots_fn=plots_fn,
                     files=files)
+
+
+def _with_estimate(metrics_fn, plots_fn):
+    from ..analysis.estimate import estimate_metrics
+
+    def metrics(log, config):
+        out = metrics_fn(log, config) if metrics_fn is not None else {}
+        out["estimate"] = estimate_metrics(log)
+        return out
+
+    def plots(log, out_dir):
+        if plots_fn is not None:
+            plots_fn(log, out_dir)
+            from ..analysis.estimate_plots import plot_estimate_log
+            plot_estimate_log(log, Path(out_dir) / "estimate.png")
+
+    return metrics, plots
 
 
 def save_run(out_dir, log: RunLog, extra: dict, config: dict, status: str, reason: str, wall: float, dt: float,

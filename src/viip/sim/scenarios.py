@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..analysis.stand import stand_metrics
+from ..errors import ParameterError
 from ..model.posture import standing_posture
 from ..model.robot import Robot
 from ..schemes.base import TaskGains
@@ -18,28 +19,57 @@ from .harness import MujocoSim
 from .runner import Push, RunResult, run
 from .sensing import NoisyTruth
 
+ESTIMATORS = ("ideal", "ekf")
+
+
+def _sensing(robot: Robot, dt: float, estimator: str, sensor_model, seed: int, base_vel_noise=0.0, delay=0.0,
+             sensor_faults=()):
+    """What the controller is given: ``estimator="ideal"``, the simulator's base state (with
+    the optional white velocity noise and delay of ``NoisyTruth``); ``"ekf"``, the robot's
+    sensors through ``sensor_model`` (``SensorModel.load``: ideal, realistic or a TOML file)
+    into the base estimator. Returns (sensing, the controller's estimator or None, config)."""
+    if estimator not in ESTIMATORS:
+        raise ParameterError(f"estimator: got {estimator!r}; must be one of {', '.join(ESTIMATORS)}")
+    if estimator == "ideal":
+        if sensor_model not in (None, "ideal"):
+            raise ParameterError(f"sensor model: got {sensor_model!r} with the ideal estimator (the simulator's "
+                                 "truth); sensor models need --estimator ekf")
+        return NoisyTruth(dt, base_vel_noise, 0.0, delay, seed), None, {"estimator": "ideal"}
+    if base_vel_noise or delay:
+        raise ParameterError("base velocity noise / sensing delay: they perturb the ideal estimator's truth; "
+                             "with --estimator ekf the sensor model sets the noise")
+    from ..estimation.base_state import StateEstimator
+    from .sensors import RobotSensors, SensorModel
+
+    model = SensorModel.load("realistic" if sensor_model is None else sensor_model)
+    est = StateEstimator(robot, sensor_model=model)
+    cfg = {"estimator": "ekf", "sensor_model": model.name, "sensor_model_params": model.to_toml(),
+           "estimator_compiled": type(est.filter).__name__ != "BaseEstimator"}
+    return RobotSensors(model, robot, dt, seed, sensor_faults), est, cfg
+
 
 def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, physics_dt=None,
               push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0, delay=0.0, seed=0,
               tasks: TaskGains | None = None, gains: Gains | None = None, plots=True,
-              progress=None, viewer_factory=None, config_extra=None) -> RunResult:
+              progress=None, viewer_factory=None, config_extra=None, estimator="ideal", sensor_model=None,
+              sensor_faults=()) -> RunResult:
     """Stand ``robot`` at ``height`` (m above the floor) for ``duration`` s, optionally pushed.
 
     Writes log.npz, config.json, metrics.json (and loci.png with ``plots``) into ``out_dir``.
     """
+    sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, base_vel_noise, delay, sensor_faults)
     q0 = standing_posture(robot, height)
-    sim = MujocoSim(robot, physics_dt=physics_dt)
+    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
     sim.set_state(q0)
     scheme = StandScheme(height=height, tasks=tasks)
-    ctrl = Controller(robot, scheme, dt=dt, gains=gains)
+    ctrl = Controller(robot, scheme, dt=dt, gains=gains, estimator=est)
     pushes = [Push(push, push_time, push_dir)] if push > 0 else []
-    sensing = NoisyTruth(dt, base_vel_noise, 0.0, delay, seed)
     config = {
         "motion": "stand", "robot": robot.name, "robot_source": robot.source, "height": height,
         "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
         "push_time": push_time, "push_dir": push_dir, "push_duration": pushes[0].duration if pushes else None,
         "base_vel_noise": base_vel_noise, "delay": delay, "seed": seed,
-        "scheme": scheme.config(), "gains": ctrl.gains.as_dict(),
+        "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg,
         **(config_extra or {}),
     }
     plots_fn = None
@@ -85,22 +115,22 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
              physics_dt=None, push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0, delay=0.0, seed=0,
              tasks: TaskGains | None = None, gains: Gains | None = None, aerial_gains: Gains | None = None,
              scheme_kwargs=None, plots=True, snapshots=False, video=False, progress=None, viewer_factory=None,
-             config_extra=None) -> RunResult:
+             config_extra=None, estimator="ideal", sensor_model=None, sensor_faults=()) -> RunResult:
     """The paper's Section 4 jump: stand at rest at z_lo, stoop, lift off, fly, land, stand.
 
     Writes log.npz, config.json, metrics.json, with ``plots`` loci.png and grf.png, with
     ``snapshots`` snapshots.png (rendered headless), with ``video`` jump.mp4."""
     landing_depth = stoop_depth if landing_depth is None else landing_depth
+    sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, base_vel_noise, delay, sensor_faults)
     q0 = standing_posture(robot, liftoff_height)
-    sim = MujocoSim(robot, physics_dt=physics_dt)
+    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
     sim.set_state(q0)
     scheme = JumpScheme(liftoff_height, stoop_depth, jump_height, landing_depth, landing_height,
                         aerial_gains=aerial_gains, tasks=tasks, **(scheme_kwargs or {}))
-    ctrl = Controller(robot, scheme, dt=dt, gains=gains)
+    ctrl = Controller(robot, scheme, dt=dt, gains=gains, estimator=est)
     if duration is None:  # stoop + lift-off + flight + 1.5 s to settle
         duration = scheme.stoop_time + 0.6 + 2 * (2 * jump_height / robot.gravity) ** 0.5 + 1.5
     pushes = [Push(push, push_time, push_dir)] if push > 0 else []
-    sensing = NoisyTruth(dt, base_vel_noise, 0.0, delay, seed)
     offset = GroundOffset(ground_offset)
     config = {
         "motion": "jump", "robot": robot.name, "robot_source": robot.source,
@@ -108,7 +138,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
         "landing_depth": landing_depth, "landing_height": landing_height, "ground_offset": ground_offset,
         "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
         "push_time": push_time, "push_dir": push_dir, "base_vel_noise": base_vel_noise, "delay": delay,
-        "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **(config_extra or {}),
+        "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg, **(config_extra or {}),
     }
     from ..analysis.metrics import compute_metrics
 
@@ -139,7 +169,8 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
 def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stance=0.10, height=0.20,
              step_length=0.0, duration=2.0, dt=0.001, physics_dt=None, tasks: TaskGains | None = None,
              gains: Gains | None = None, design_kwargs=None, scheme_kwargs=None, plots=True, snapshots=False,
-             video=False, progress=None, viewer_factory=None, config_extra=None) -> RunResult:
+             video=False, progress=None, viewer_factory=None, config_extra=None, estimator="ideal",
+             sensor_model=None, sensor_faults=(), seed=0) -> RunResult:
     """The paper's Section 5 step on the whole robot: right leg S, left leg K (docs/step.md).
 
     Stands at rest with the COG ``height`` m above the floor, centred between the feet
@@ -160,22 +191,23 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
     from ..analysis.step import step_metrics
     from ..laws.mviip.step_design import StepDesign
 
+    sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, sensor_faults=sensor_faults)
     q0 = standing_posture(robot, height, stance_width=stance)
-    sim = MujocoSim(robot, physics_dt=physics_dt)
+    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
     sim.set_state(q0)
     dkw = {"support_law": "centripetal+pid", **(design_kwargs or {})}
     design = StepDesign(increment=increment, increment_leg=increment_leg, **dkw)
     scheme = StepScheme(design, support="right", step_length=step_length, tasks=tasks, **(scheme_kwargs or {}))
     if gains is None:  # joint damping 2 (not 1): docs/step.md, "hoap1" (swing-foot overshoot)
         gains = Gains(kp_leg=60.0, kd_leg=2.0)
-    ctrl = Controller(robot, scheme, dt=dt, gains=gains)
+    ctrl = Controller(robot, scheme, dt=dt, gains=gains, estimator=est)
     config = {
         "motion": "step", "model": "robot", "robot": robot.name, "robot_source": robot.source,
         "support_side": scheme.support, "kick_side": scheme.kick,
         "increment": increment, "increment_leg": increment_leg, "stance": stance, "height": height,
         "step_length": step_length, "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep,
         "increment_time": design.increment_time, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(),
-        **(config_extra or {}),
+        "seed": seed, **est_cfg, **(config_extra or {}),
     }
 
     def plots_fn(log, out):
@@ -198,7 +230,7 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
 
     viewer = viewer_factory(sim) if viewer_factory is not None else None
     try:
-        res = run(ctrl, sim, duration, out_dir, config, metrics_fn=step_metrics,
+        res = run(ctrl, sim, duration, out_dir, config, sensing=sensing, metrics_fn=step_metrics,
                   plots_fn=plots_fn if (plots or snapshots or video) else None, progress=progress, viewer=viewer)
     finally:
         if viewer is not None:

@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import ParameterError
+
 G0 = 9.80665  # standard gravity, m/s^2 (datasheet "g")
 DEG = math.pi / 180.0
 
@@ -129,6 +131,21 @@ class SensorModel:
             ft_noise_fraction=0.005,
             ft_offset_fraction=0.01,
         )
+
+    @classmethod
+    def load(cls, spec) -> "SensorModel":
+        """``"ideal"``, ``"realistic"`` or the path of a TOML file (a ``SensorModel`` passes)."""
+        if isinstance(spec, SensorModel):
+            return spec
+        if spec in ("ideal", "realistic"):
+            return getattr(cls, spec)()
+        path = Path(str(spec))
+        if path.suffix.lower() != ".toml" or not path.is_file():
+            raise ParameterError(f"sensor model: got {str(spec)!r}; must be 'ideal', 'realistic' or an existing .toml file")
+        try:
+            return cls.from_toml(path)
+        except (ValueError, tomllib.TOMLDecodeError) as exc:
+            raise ParameterError(f"sensor model: {path}: {exc}") from None
 
     # -- TOML ------------------------------------------------------------------------------
     @classmethod
@@ -352,6 +369,48 @@ class SensorSuite:
         return r
 
 
+class RobotSensors:
+    """What the controller of a real robot is given: the harness's true measurement through
+    the sensor models (``SensorSuite``) -- trunk IMU, encoders, ankle F/T -- and no base state.
+
+    Called as ``sensing(measurement)`` like ``viip.sim.sensing.NoisyTruth``: ``measurement``
+    comes from ``MujocoSim(..., imu=True).measure()``; the result's base fields are None (the
+    controller's ``StateEstimator`` makes them) and a dropped IMU sample is None too.
+    """
+
+    def __init__(self, model: SensorModel, robot, dt: float, seed: int = 0, faults=()):
+        self.suite = SensorSuite(model, robot, dt, seed)
+        for f in faults:  # (kind, start tick, count, value): SensorSuite.add_fault
+            self.suite.add_fault(*f)
+        self._truth = SensorTruth.zeros(robot.n_joints)
+        n = robot.n_joints
+        self._q, self._v, self._w = np.zeros(n), np.zeros(n), np.zeros((2, 6))
+        self._g, self._a = np.zeros(3), np.zeros(3)
+
+    def __call__(self, m):
+        if m.imu_gyro is None or m.imu_acc is None:
+            raise ValueError("RobotSensors: the measurement has no IMU sample; make the harness with MujocoSim(robot, imu=True)")
+        tr = self._truth
+        tr.gyro[:] = m.imu_gyro
+        tr.acc[:] = m.imu_acc
+        tr.q[:] = m.q_joints
+        tr.v[:] = m.v_joints
+        tr.wrench[:] = m.ankle_wrench
+        r = self.suite.sample(tr)
+        self._q[:] = r.q
+        self._v[:] = r.v
+        self._w[:] = r.wrench
+        m.q_joints, m.v_joints, m.ankle_wrench = self._q, self._v, self._w
+        if r.imu_valid:
+            self._g[:] = r.gyro
+            self._a[:] = r.acc
+            m.imu_gyro, m.imu_acc = self._g, self._a
+        else:
+            m.imu_gyro = m.imu_acc = None
+        m.base_pos = m.base_quat = m.base_linvel = m.base_angvel = None
+        return m
+
+
 def allan_deviation(x: np.ndarray, dt: float, taus) -> np.ndarray:
     """Overlapping Allan deviation of a rate signal ``x`` (samples every ``dt``) at ``taus``."""
     x = np.asarray(x, float)
@@ -364,4 +423,4 @@ def allan_deviation(x: np.ndarray, dt: float, taus) -> np.ndarray:
     return np.array(out)
 
 
-__all__ = ["SensorModel", "SensorSuite", "SensorTruth", "SensorReadings", "Fault", "allan_deviation", "G0", "DEG"]
+__all__ = ["RobotSensors", "SensorModel", "SensorSuite", "SensorTruth", "SensorReadings", "Fault", "allan_deviation", "G0", "DEG"]

@@ -63,10 +63,16 @@ class Controller:
         The compiled core (True), the Python path (False), or the core if available.
     blocks : list of Block, optional
         The block table (default :func:`viip.wbc.blocks.default_blocks`).
+    estimator : viip.estimation.StateEstimator, optional
+        The base state from the robot's sensors (IMU, encoders, F/T): every measurement
+        passes through it first and its base fields are not read. While it calibrates at
+        the start the controller holds the posture it was reset in (``calibrating``); the
+        scheme starts when the calibration ends. Without one, the measurement's base fields
+        are the base state (the simulator's truth or an external estimator).
     """
 
     def __init__(self, robot: Robot, scheme, dt: float = 0.001, gains: Gains | None = None,
-                 core: bool | None = None, blocks=None):
+                 core: bool | None = None, blocks=None, estimator=None):
         if not (math.isfinite(dt) and dt > 0):
             raise ParameterError(f"control period dt: got {dt}; must be finite and > 0 s")
         self.robot = robot
@@ -94,6 +100,9 @@ class Controller:
         self.damping_floor = DEFAULT_DAMPING_FLOOR
         self.damping_gain = DEFAULT_DAMPING_GAIN
         self.tick_count = 0
+        self.estimator = estimator
+        self._scheme_started = False
+        self._hold_tau = None
         #: the last solve (viip.wbc.solve.Workspace: damping, residuals), None before the first
         self.solution = None
         self._w6 = np.zeros(6)     # one sole's wrench, then both soles' (feed-forward)
@@ -128,11 +137,24 @@ class Controller:
 
     # -- set-up ----------------------------------------------------------------------------
     def reset(self, m: Measurement):
-        """Start from the measured state: theta_ref = measured joints; the scheme resets."""
-        st = self.state.update(m)
+        """Start from the measured state: theta_ref = measured joints; the scheme resets
+        (with an estimator: the estimator starts its calibration, the scheme starts after)."""
+        if self.estimator is not None:
+            m = self.estimator.reset(m)
         self.theta_ref[:] = m.q_joints
-        self.theta_dot_ref[:] = 0.0
         self.tick_count = 0
+        self._hold_tau = None
+        self._start_scheme(m)
+        self._scheme_started = self.estimator is None or not self.estimator.calibrating
+
+    @property
+    def calibrating(self) -> bool:
+        """True while the estimator calibrates: the controller holds the robot still."""
+        return self.estimator is not None and self.estimator.calibrating
+
+    def _start_scheme(self, m: Measurement):
+        st = self.state.update(m)
+        self.theta_dot_ref[:] = 0.0
         self.plan.gains = self.gains
         self.scheme.reset(st, self.plan, self.dt)
         self._apply_settings(self.plan)
@@ -162,6 +184,13 @@ class Controller:
     # -- the tick --------------------------------------------------------------------------
     def tick(self, m: Measurement) -> Command:
         """Measurement in, joint command out (docs/controller-interface.md)."""
+        if self.estimator is not None:
+            m = self.estimator(m)
+            if not self._scheme_started:
+                if self.estimator.calibrating:
+                    return self._hold(m)
+                self._start_scheme(m)   # the calibration ended: the scheme starts from here
+                self._scheme_started = True
         st = self.state.update(m)
         plan = self.scheme.step(st)
         if plan.gains is not self._gains_applied or plan.weights_version != self._weights_applied:
@@ -186,6 +215,24 @@ class Controller:
         _clip(theta, self._lo, self._hi, out=theta)
         self._feedforward(st, plan)
         self.tick_count += 1
+        return self.command
+
+    def _hold(self, m: Measurement) -> Command:
+        """Still during the calibration: the joints held where reset found them and a
+        constant feed-forward, the robot's weight shared by the sole centres at the first
+        hold tick. Constant, so that the hold does not feed the sensors' noise (the tilt
+        from a moving accelerometer average) back into the robot it is calibrating on."""
+        if self._hold_tau is None:
+            st = self.state.update(m)
+            self.plan.set_feedforward((0.0, 0.0, self.robot.mass * self.robot.gravity), (math.nan, math.nan),
+                                      ("left", "right"))
+            self.theta_dot_ref[:] = 0.0
+            if self.core is not None:
+                self.core.finish(self.dt)
+            else:
+                self._feedforward(st, self.plan)
+            self._hold_tau = self.tau_ff.copy()
+        self.tau_ff[:] = self._hold_tau
         return self.command
 
     @property

@@ -1,0 +1,127 @@
+"""How good the base estimate of a run was: estimate against the simulator's truth, per
+phase (docs/estimation.md, "Measured errors").
+
+Phases from the truth's contacts: ``flight`` (no sole on the floor), ``landing`` (the
+``LANDING_WINDOW`` after each touchdown that ends a flight), ``contact`` (the rest). The
+errors:
+
+- base velocity (world, m/s): RMS of the norm per phase, the worst sample;
+- COG velocity: RMS over the contact ticks;
+- base height: the error's drift from the first to the last tick (the estimator's world has
+  z = 0 at the soles when it started, the truth's at the floor: the offset is not an error,
+  its change is), horizontal drift, yaw drift, tilt RMS;
+- consistency: the normalized estimation error squared (NEES) of the filter's rotation and
+  velocity, ``xi^T P^-1 xi`` with ``xi`` the exact right-invariant error
+  (``viip.estimation.ekf.error``) and ``P`` the logged 6 x 6 block: the share of ticks inside
+  the two-sided 95 % chi-square interval of 6 degrees of freedom (a consistent filter: 95 %).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from .series import intervals
+
+#: after a touchdown that ends a flight (s)
+LANDING_WINDOW = 0.05
+#: the 2.5 % and 97.5 % quantiles of chi-square with 6 degrees of freedom
+CHI2_6_95 = (1.2373, 14.4494)
+
+
+def quat_xyzw_to_matrices(q: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotations (world <- body) of (N, 4) unit quaternions x y z w."""
+    q = np.asarray(q, float)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    x, y, z, w = q.T
+    R = np.empty((len(q), 3, 3))
+    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    R[:, 0, 1] = 2 * (x * y - w * z)
+    R[:, 0, 2] = 2 * (x * z + w * y)
+    R[:, 1, 0] = 2 * (x * y + w * z)
+    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    R[:, 1, 2] = 2 * (y * z - w * x)
+    R[:, 2, 0] = 2 * (x * z - w * y)
+    R[:, 2, 1] = 2 * (y * z + w * x)
+    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+def phase_masks(log: Mapping) -> dict:
+    """{"contact", "flight", "landing"}: (N,) bool masks from the truth's sole contacts."""
+    contact = np.asarray(log["contact"], bool)
+    t = np.asarray(log["t"], float)
+    air = ~contact.any(axis=1)
+    landing = np.zeros_like(air)
+    for a, b in intervals(air):
+        if b < len(t):  # the flight ended in a touchdown
+            landing |= (t >= t[b] - 1e-9) & (t < t[b] + LANDING_WINDOW - 1e-9)
+    landing &= ~air
+    return {"contact": ~air & ~landing, "flight": air, "landing": landing}
+
+
+def invariant_errors(R_est, v_est, R_true, v_true) -> np.ndarray:
+    """(N, 6) exact right-invariant errors (xi_R, xi_v) of ``viip.estimation.ekf.error``:
+    phi = log(R_est R_true^T), xi_v = J_l(phi)^-1 (v_est - R_est R_true^T v_true)."""
+    from ..estimation.lie import left_jacobian_inv, so3_log
+
+    out = np.empty((len(R_est), 6))
+    for i, (Re, ve, Rt, vt) in enumerate(zip(R_est, v_est, R_true, v_true)):
+        Rr = Re @ Rt.T
+        phi = so3_log(Rr)
+        out[i, :3] = phi
+        out[i, 3:] = left_jacobian_inv(phi) @ (ve - Rr @ vt)
+    return out
+
+
+def _rms(x, mask):
+    return float(np.sqrt(np.mean(np.sum(x[mask] ** 2, axis=1)))) if mask.any() else None
+
+
+def _yaw(R):
+    return np.arctan2(R[:, 1, 0], R[:, 0, 0])
+
+
+def estimate_metrics(log: Mapping, imu_at_base: bool = True) -> dict:
+    """The numbers of the module docstring; {} for a run without the estimator's fields.
+    ``imu_at_base``: the IMU sits at the base origin, base-aligned (the scene builder's
+    ``imu`` site), so the filter's rotation and velocity are the base's; else no NEES."""
+    if "base_vel_est" not in log or len(log["t"]) == 0:
+        return {}
+    masks = phase_masks(log)
+    e_v = np.asarray(log["base_vel_est"], float) - np.asarray(log["base_vel"], float)
+    e_c = np.asarray(log["com_vel_est"], float) - np.asarray(log["com_vel"], float)
+    q = np.asarray(log["q"], float)
+    R_true = quat_xyzw_to_matrices(q[:, 3:7])
+    R_est = quat_xyzw_to_matrices(np.asarray(log["base_quat_est"], float))
+    e_p = np.asarray(log["base_pos_est"], float) - q[:, 0:3]
+    zt, ze = R_true[:, :, 2], R_est[:, :, 2]
+    tilt = np.arccos(np.clip(np.sum(zt * ze, axis=1), -1.0, 1.0))
+    dyaw = _yaw(R_est) - _yaw(R_true)
+    dyaw = (dyaw - dyaw[0] + math.pi) % (2 * math.pi) - math.pi
+    out = {
+        "base_vel_err_rms": {k: _rms(e_v, m) for k, m in masks.items()},
+        "base_vel_err_max": float(np.max(np.linalg.norm(e_v, axis=1))),
+        "com_vel_err_rms_contact": _rms(e_c, masks["contact"]),
+        "height_drift_m": float(e_p[-1, 2] - e_p[0, 2]),
+        "height_err_rms_m": float(np.sqrt(np.mean((e_p[:, 2] - e_p[0, 2]) ** 2))),
+        "horizontal_drift_m": float(np.linalg.norm(e_p[-1, :2] - e_p[0, :2])),
+        "yaw_drift_rad": float(dyaw[-1]),
+        "tilt_err_rms_rad": float(np.sqrt(np.mean(tilt ** 2))),
+        "finite": bool(np.isfinite(e_v).all() and np.isfinite(e_p).all()),
+        "flags_seen": int(np.bitwise_or.reduce(np.asarray(log["est_flags"], np.int64))) if "est_flags" in log else 0,
+    }
+    if imu_at_base and "est_cov_rv" in log:
+        xi = invariant_errors(R_est, np.asarray(log["base_vel_est"], float), R_true, np.asarray(log["base_vel"], float))
+        P = np.asarray(log["est_cov_rv"], float)
+        ok = np.isfinite(P).all(axis=(1, 2))
+        nees = np.full(len(xi), np.nan)
+        nees[ok] = np.einsum("ni,ni->n", xi[ok], np.linalg.solve(P[ok], xi[ok][:, :, None])[:, :, 0])
+        lo, hi = CHI2_6_95
+        good = nees[ok]
+        out["nees_mean"] = float(np.mean(good)) if good.size else None
+        out["nees_inside_95"] = float(np.mean((good >= lo) & (good <= hi))) if good.size else None
+        out["nees_above_95"] = float(np.mean(good > hi)) if good.size else None
+    return out

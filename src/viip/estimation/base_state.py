@@ -1,0 +1,133 @@
+"""The controller's side of estimation: a measurement of the sensors in, the same
+measurement with the base state estimate out.
+
+``StateEstimator`` sits at the top of ``Controller.tick`` (``Controller(..., estimator=...)``):
+it reads the trunk IMU (``Measurement.imu_gyro``, ``imu_acc``), the encoders and the ankle
+force/torque, runs the base estimator (``viip.estimation.estimator``) and hands the
+controller a ``Measurement`` whose base fields are the estimate. The base fields of the
+measurement it is given are never read (a robot has none; the simulator's truth stays with
+the log).
+
+While the estimator calibrates at the start (``calibrating``), the robot must stand still:
+``Controller.tick`` then holds the posture it was reset in (docs/estimation.md).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..interface import Measurement
+from .estimator import BaseEstimator
+from .params import EstimatorParams
+
+
+class StateEstimator:
+    """Measurement (sensors) -> Measurement (sensors + base estimate).
+
+    Parameters
+    ----------
+    robot : Robot — its model, sole frames and IMU mount (``robot.imu_placement``)
+    params : EstimatorParams, optional — the filter's noise and logic parameters (default:
+        ``EstimatorParams.from_sensor_model`` of ``sensor_model`` when given, else the defaults)
+    sensor_model : viip.sim.sensors.SensorModel, optional — what the sensors are (their noise)
+    compiled : bool or None — the compiled estimator (True), the Python one (False), or the
+        compiled one when it is built (None)
+
+    Attributes
+    ----------
+    estimate : viip.estimation.Estimate — the last tick's estimate (rewritten every tick)
+    """
+
+    def __init__(self, robot, params: EstimatorParams | None = None, sensor_model=None, compiled: bool | None = None):
+        if params is None:
+            params = EstimatorParams.from_sensor_model(sensor_model) if sensor_model is not None else EstimatorParams()
+        self.robot = robot
+        self.params = params
+        self.filter = _make_filter(robot, params, compiled)
+        self.estimate = self.filter.est
+        n = robot.n_joints
+        # the measurement handed to the controller: sensor fields are the caller's arrays,
+        # base fields this object's (rewritten every tick)
+        self.out = Measurement(t=0.0, q_joints=np.zeros(n), v_joints=np.zeros(n), base_pos=np.zeros(3),
+                               base_quat=np.array([0.0, 0.0, 0.0, 1.0]), base_linvel=np.zeros(3),
+                               base_angvel=np.zeros(3), ankle_wrench=np.zeros((2, 6)))
+        self._fz = np.zeros(2)
+        self.started = False
+
+    @property
+    def calibrating(self) -> bool:
+        """True while the start-up calibration runs (the robot must stand still)."""
+        return bool(self.filter.calibrating)
+
+    def reset(self, m: Measurement) -> Measurement:
+        """Start: the robot stands still on both soles (the world's origin is below it:
+        x = y = 0 at the base, z = 0 at the soles, heading 0)."""
+        _require_imu(m)
+        self.filter.reset(m.q_joints, m.imu_acc, m.imu_gyro, m.t)
+        self.started = True
+        return self._fill(m)
+
+    def __call__(self, m: Measurement) -> Measurement:
+        """One tick: update the estimate with ``m``'s sensors."""
+        if not self.started:
+            raise ParameterError("StateEstimator: called before reset(measurement)")
+        if m.imu_gyro is None or m.imu_acc is None:
+            gyro = acc = None  # a dropped sample: the estimator holds the last good one
+        else:
+            gyro, acc = m.imu_gyro, m.imu_acc
+        w = m.ankle_wrench
+        self._fz[0] = w[0, 2]
+        self._fz[1] = w[1, 2]
+        self.filter.update(m.t, m.q_joints, m.v_joints, gyro, acc, (True, True), self._fz)
+        return self._fill(m)
+
+    def log(self, B: dict, i: int):
+        """Write the estimate into row ``i`` of a run log's buffers (``viip.log.ESTIMATE_FIELDS``
+        but the truth's ``base_vel``)."""
+        e = self.estimate
+        B["base_pos_est"][i] = e.base_pos
+        B["base_quat_est"][i] = e.base_quat
+        B["base_vel_est"][i] = e.base_linvel
+        B["com_vel_est"][i] = e.com_vel
+        B["est_cov"][i] = e.cov_diag
+        B["est_cov_rv"][i] = self.filter.covariance()[0:6, 0:6]
+        B["est_flags"][i] = e.flags
+
+    def _fill(self, m: Measurement) -> Measurement:
+        e, o = self.estimate, self.out
+        o.t = m.t
+        o.q_joints = m.q_joints
+        o.v_joints = m.v_joints
+        o.ankle_wrench = m.ankle_wrench
+        o.imu_gyro = m.imu_gyro
+        o.imu_acc = m.imu_acc
+        o.base_pos[:] = e.base_pos
+        o.base_quat[:] = e.base_quat
+        o.base_linvel[:] = e.base_linvel
+        o.base_angvel[:] = e.base_angvel
+        return o
+
+
+def _make_filter(robot, params, compiled):
+    try:
+        from . import compiled as comp
+    except ImportError:
+        comp = None
+    available = comp is not None and getattr(comp, "AVAILABLE", False)
+    if compiled and not available:
+        raise ParameterError("estimator: the compiled estimator was asked for and is not built "
+                             "(pip install -e . builds it; compiled=None falls back to Python)")
+    if available and compiled is not False:
+        return comp.CompiledEstimator(robot.model, robot.foot_frame_ids, robot.imu_placement, params)
+    return BaseEstimator(robot.model, robot.foot_frame_ids, robot.imu_placement, params)
+
+
+def _require_imu(m: Measurement):
+    for name in ("imu_gyro", "imu_acc"):
+        x = getattr(m, name)
+        if x is None or np.shape(x) != (3,) or not math.isfinite(float(np.sum(x))):
+            raise ParameterError(f"measurement {name}: got {x!r}; the estimator starts from a finite IMU sample "
+                                 "(3 values) of the robot standing still")
