@@ -91,6 +91,28 @@ class CaseSetup:
     phase: int | None = None
     source: str = ""
 
+    def __post_init__(self):
+        self.feed = _Stamped(self)
+
+
+class _Stamped:
+    """The case's measurements in turn as ``(m,)`` argument tuples, each taken one control
+    period after the last (the controller refuses time that does not advance): indexing
+    picks ``measurements[i % len]`` and stamps it; only the time changes."""
+
+    def __init__(self, case):
+        self.case, self.t = case, None
+
+    def __len__(self):
+        return len(self.case.measurements)
+
+    def __getitem__(self, i):
+        ctrl, ms = self.case.ctrl, self.case.measurements
+        self.t = (ctrl.state.t if self.t is None else self.t) + ctrl.dt
+        m = ms[i % len(ms)]
+        m.t = self.t
+        return (m,)
+
 
 def _closed_loop(ctrl, sim, n_ticks: int, keep=None) -> list:
     """Run the closed loop (as sim/runner.run does, without the log) for ``n_ticks``;
@@ -426,15 +448,14 @@ def time_calls(fn, args_list, warmup: int, n: int) -> np.ndarray:
 
 
 def bench_tick(case: CaseSetup, warmup: int, n: int) -> dict:
-    ms = [(m,) for m in case.measurements]
-    ns = time_calls(case.ctrl.tick, ms, warmup, n)
+    ns = time_calls(case.ctrl.tick, case.feed, warmup, n)
     _check_case(case)
     return stats_us(ns)
 
 
 def _check_case(case: CaseSetup):
     """After timing: the command is finite and the scheme is still in the timed phase."""
-    cmd = case.ctrl.tick(case.measurements[0])
+    cmd = case.ctrl.tick(*case.feed[0])
     if not (np.all(np.isfinite(cmd.theta_ref)) and np.all(np.isfinite(cmd.tau_ff))):
         _progress("WARNING: the timed controller produced a non-finite command")
     if case.phase is not None and getattr(case.ctrl.scheme, "phase", case.phase) != case.phase:
@@ -520,19 +541,20 @@ def bench_breakdown(case: CaseSetup, warmup: int, n: int) -> tuple[dict, float, 
     try:
         for obj, attr, key in targets:
             undo.append(_wrap(obj, attr, acc, key))
-        ms = case.measurements
+        ms = case.feed
         k = len(ms)
         perf = time.perf_counter_ns
         for i in range(warmup):
-            ctrl.tick(ms[i % k])
+            ctrl.tick(*ms[i % k])
         rec = {s: np.empty(n) for s in STAGES}
         tot = np.empty(n)
         with _NoGC():
             for i in range(n):
                 for s in acc:
                     acc[s] = 0
+                a = ms[i % k]
                 t0 = perf()
-                ctrl.tick(ms[i % k])
+                ctrl.tick(*a)
                 t = perf() - t0
                 tot[i] = t
                 for s in acc:
@@ -782,7 +804,7 @@ def run_bench(quick: bool = False) -> dict:
             _progress(f"{peer} on {robot}: setting up")
             steps[(peer, robot)] = cls(prob)
     # every row timed in the same interleaved rounds
-    items = {("viip", key): (c.ctrl.tick, [(m,) for m in c.measurements]) for key, c in cases.items()}
+    items = {("viip", key): (c.ctrl.tick, c.feed) for key, c in cases.items()}
     for (peer, robot), step in steps.items():
         qs = step.qs_mj if hasattr(step, "qs_mj") else problems[robot].qs
         items[(peer, robot)] = (step.step, [(q,) for q in qs])

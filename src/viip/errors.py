@@ -51,3 +51,16 @@ class RenderError(ViipError, RuntimeError):
 
 class BadInput(ViipError):
     """A user error on the command line: printed as one line, exit code 2."""
+
+
+class MeasurementError(ViipError, ValueError):
+    """A measurement the controller refuses (viip.guard): ``field`` names it (``q_joints``,
+    ``t``, ...). Not a FloatingPointError: a bad sensor is not a diverged controller."""
+
+    def __init__(self, message, field=None):
+        super().__init__(message)
+        self.field = field
+
+
+class CommandError(ViipError, FloatingPointError, ValueError):
+    """The controller computed a non-finite command from a good measurement (a diverged solve)."""

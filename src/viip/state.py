@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import core as _core
+from .errors import MeasurementError
 from .interface import Measurement
 from .model.robot import SIDES, Robot
 
@@ -62,8 +63,11 @@ class RobotState:
     attributes, not ``data``. :meth:`centroidal_map` gives the centroidal momentum matrix.
     """
 
-    def __init__(self, robot: Robot, contact_threshold: float | None = None, core: bool | None = None):
+    def __init__(self, robot: Robot, contact_threshold: float | None = None, core: bool | None = None,
+                 guard=None):
         self.robot = robot
+        #: the checks of ``update(m, checked=True)`` (a ``viip.guard.MeasurementGuard``), or None
+        self.guard = guard
         model = robot.model
         self.model, self.data = model, model.createData()  # its own scratch: never shared
         data = self.data
@@ -105,6 +109,8 @@ class RobotState:
                 "J_feet": self.J_feet, "foot_pos": self._foot_pos, "foot_rot": self._foot_rot,
                 "R_base": self.R_base, "wrench_world": self.wrench_world, "in_contact": self.in_contact,
                 "zmp": self.zmp, "gravity_torque": self.gravity_torque, "Ag": self.Ag})
+            if guard is not None:
+                self.core.bind_guard(guard.bounds())
         else:  # pinocchio's results as live views (pinocchio writes them in place every pass)
             self.com = data.com[0]
             self.Jcom = data.Jcom
@@ -121,11 +127,24 @@ class RobotState:
         self._v_lin, self._v_ang, self._v_joints = self.v[0:3], self.v[3:6], self.v[6:]
         self._RT = self.R_base.T
 
-    def update(self, m: Measurement) -> "RobotState":
-        self.t = m.t
+    def update(self, m: Measurement, checked: bool = False) -> "RobotState":
+        """Read ``m`` into the state. With ``checked`` (the controller's ticks), ``m`` must
+        keep the guard's rules first: a bad one raises MeasurementError naming the field and
+        leaves the state as it was (on the compiled path the core checks, the Python guard
+        words the refusal)."""
         if self.core is not None:
-            self.floor_z = self.core.update(m, self.floor_z)
+            try:
+                self.floor_z = self.core.update(m, self.floor_z, checked)
+            except (ValueError, TypeError, AttributeError) as exc:
+                if not checked:
+                    raise
+                self.guard.check(m, commit=False)  # names the field
+                raise MeasurementError(f"measurement: refused by the compiled core ({exc})") from None
+            self.t = m.t
             return self
+        if checked:
+            self.guard.check(m)
+        self.t = m.t
         model, data, q = self.model, self.data, self.q
         self.base_pos[:] = m.base_pos
         qx, qy, qz, qw = m.base_quat.tolist() if isinstance(m.base_quat, np.ndarray) else map(float, m.base_quat)

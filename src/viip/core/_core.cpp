@@ -5,7 +5,8 @@
 //   Core.centroidal_map  = pinocchio's computeCentroidalMap (A_g of the angular-momentum block)
 //   Core.write_blocks    = Block.write of each compiled block of an active set (viip.wbc.blocks)
 //   Core.horizontal      = viip.laws.zmp.HorizontalLaw.step, its common case
-//   Core.finish          = the end of Controller.tick (clip, integrate, feed-forward)
+//   Core.finish          = the end of Controller.tick (clip, feed-forward, integrate)
+//   Core.update(checked) = viip.guard.MeasurementGuard.check, its rules bound by bind_guard
 //   Solver.solve         = viip.wbc.solve.damped_solve of one active set (Eq. 22-23, damped)
 //
 // The Python side is the reference and defines every protocol; this file retypes none:
@@ -83,6 +84,14 @@ bool* bind_bool(py::handle obj, const char* name, py::ssize_t size, py::object& 
   return static_cast<bool*>(a.mutable_data());
 }
 
+// A measurement the controller refuses (Python: MeasurementFault, a ValueError); the
+// Python guard then names the field and the value (viip.guard).
+struct MeasurementFault : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+[[noreturn]] void fault(const char* name) { throw MeasurementFault(std::string("measurement ") + name); }
+
 // A measurement field as contiguous doubles (converted only if it is not already).
 Arr field(py::handle m, const char* name, py::ssize_t size) {
   Arr a = Arr::ensure(m.attr(name));
@@ -94,6 +103,19 @@ Arr field(py::handle m, const char* name, py::ssize_t size) {
     throw std::invalid_argument(std::string("measurement ") + name + ": got " + std::to_string(a.size()) +
                                 " values; must have " + std::to_string(size));
   return a;
+}
+
+// The shape check of a checked measurement: (rows,) or (rows, cols).
+void shaped(const Arr& a, const char* name, py::ssize_t rows, py::ssize_t cols = 0) {
+  if (cols == 0 ? (a.ndim() != 1 || a.shape(0) != rows) : (a.ndim() != 2 || a.shape(0) != rows || a.shape(1) != cols))
+    fault(name);
+}
+
+// Every |x_i| <= lim (false for NaN and inf).
+inline bool within(const double* x, py::ssize_t n, double lim) {
+  for (py::ssize_t i = 0; i < n; ++i)
+    if (!(std::abs(x[i]) <= lim)) return false;
+  return true;
 }
 
 inline Mat3 skew(const Vec3& a) {
@@ -262,6 +284,8 @@ class Core {
     plan_bound_ = true;
   }
 
+  // the command, its limits (position, velocity, effort) and the copy of the last good
+  // feed-forward torque that a hold keeps
   void bind_command(py::dict b) {
     theta_ref_ = bind(b["theta_ref"], "theta_ref", n_);
     theta_dot_ref_ = bind(b["theta_dot_ref"], "theta_dot_ref", n_);
@@ -269,7 +293,24 @@ class Core {
     lo_ = bind(b["lower"], "lower", n_);
     hi_ = bind(b["upper"], "upper", n_);
     vlim_ = bind(b["vlim"], "vlim", n_);
+    tlim_ = bind(b["tau_limit"], "tau_limit", n_);
+    tau_hold_ = bind(b["tau_hold"], "tau_hold", n_);
     command_bound_ = true;
+  }
+
+  // the measurement's rules (viip.guard.MeasurementGuard.bounds: its numbers, not retyped)
+  // and its clock [time of the last good sample (NaN: none), 1 if the next may repeat it]
+  void bind_guard(py::dict b) {
+    q_lo_ = bind(b["q_lo"], "q_lo", n_);
+    q_hi_ = bind(b["q_hi"], "q_hi", n_);
+    clock_ = bind(b["clock"], "clock", 2);
+    watchdog_ = b["watchdog"].cast<double>();
+    max_pos_ = b["max_base_distance"].cast<double>();
+    max_speed_ = b["max_speed"].cast<double>();
+    max_rate_ = b["max_rate"].cast<double>();
+    max_wrench_ = b["max_wrench"].cast<double>();
+    quat_tol_ = b["quat_tol"].cast<double>();
+    guard_bound_ = true;
   }
 
   // One block: the writer's name, its first row and row count in the stack, its buffers.
@@ -346,11 +387,22 @@ class Core {
 
   // -- the state (RobotState.update) -------------------------------------------------------
   // Returns the floor height: the mean height of the soles in contact, else floor_z.
-  double update(py::handle m, double floor_z) {
+  // `checked`: the measurement is refused (MeasurementFault, nothing written) unless it
+  // keeps every rule of bind_guard; a good one advances the clock.
+  double update(py::handle m, double floor_z, bool checked = false) {
     if (!state_bound_) throw std::runtime_error("Core.update: bind_state first");
+    if (checked && !guard_bound_) throw std::runtime_error("Core.update: bind_guard first");
+    const double t = checked ? time_of(m) : 0.0;
     Arr bp = field(m, "base_pos", 3), bq = field(m, "base_quat", 4), qj = field(m, "q_joints", n_);
     Arr vj = field(m, "v_joints", n_), bl = field(m, "base_linvel", 3), ba = field(m, "base_angvel", 3);
     Arr aw = field(m, "ankle_wrench", 12);
+    if (checked) {
+      shaped(bp, "base_pos", 3); shaped(bq, "base_quat", 4); shaped(qj, "q_joints", n_); shaped(vj, "v_joints", n_);
+      shaped(bl, "base_linvel", 3); shaped(ba, "base_angvel", 3); shaped(aw, "ankle_wrench", 2, 6);
+      check_values(bp.data(), bq.data(), qj.data(), vj.data(), bl.data(), ba.data(), aw.data());
+      clock_.p[1] = std::isnan(clock_.p[0]) ? 1.0 : 0.0;
+      clock_.p[0] = t;
+    }
     double* q = q_.p;
     const double* p = bp.data();
     q[0] = p[0]; q[1] = p[1]; q[2] = p[2];
@@ -440,18 +492,60 @@ class Core {
   }
 
   // -- the end of the tick (Controller.tick after the solve) --------------------------------
-  void finish(double dt) {
+  // Clip theta_dot_ref to the velocity limits, the feed-forward clipped to the effort
+  // limits; only if both are finite, integrate theta_ref (inside the position limits) and
+  // keep tau_ff as the last good one. Returns false, theta_ref untouched, if not.
+  bool finish(double dt) {
     if (!command_bound_ || !state_bound_ || !plan_bound_) throw std::runtime_error("Core.finish: bind_command first");
-    double *qd = theta_dot_ref_.p, *th = theta_ref_.p;
-    const double *lo = lo_.p, *hi = hi_.p, *vl = vlim_.p;
+    double *qd = theta_dot_ref_.p, *th = theta_ref_.p, *tau = tau_ff_.p;
+    const double *lo = lo_.p, *hi = hi_.p, *vl = vlim_.p, *tl = tlim_.p;
+    bool ok = true;
     for (int i = 0; i < n_; ++i) {
       qd[i] = std::min(std::max(qd[i], -vl[i]), vl[i]);
-      th[i] = std::min(std::max(th[i] + qd[i] * dt, lo[i]), hi[i]);
+      ok = ok && std::isfinite(qd[i]);
     }
     feedforward();
+    for (int i = 0; i < n_; ++i) {
+      tau[i] = std::min(std::max(tau[i], -tl[i]), tl[i]);
+      ok = ok && std::isfinite(tau[i]);
+    }
+    if (!ok) return false;
+    for (int i = 0; i < n_; ++i) th[i] = std::min(std::max(th[i] + qd[i] * dt, lo[i]), hi[i]);
+    std::copy(tau, tau + n_, tau_hold_.p);
+    return true;
   }
 
  private:
+  // the measurement's time, checked against the clock (finite, increasing, not stale)
+  double time_of(py::handle m) {
+    static PyObject* name = PyUnicode_InternFromString("t");
+    PyObject* obj = PyObject_GetAttr(m.ptr(), name);
+    if (obj == nullptr) throw py::error_already_set();
+    const bool text = PyUnicode_Check(obj) || PyBytes_Check(obj);
+    const double t = text ? std::nan("") : PyFloat_AsDouble(obj);
+    Py_DECREF(obj);
+    if (PyErr_Occurred()) PyErr_Clear();
+    if (!std::isfinite(t)) fault("t");
+    const double last = clock_.p[0];
+    if (!std::isnan(last) && (!(t > last || (clock_.p[1] != 0.0 && t == last)) || !(t - last <= watchdog_)))
+      fault("t");
+    return t;
+  }
+
+  // the rules of viip.guard, in its order (the Python guard names what is wrong)
+  void check_values(const double* bp, const double* bq, const double* qj, const double* vj, const double* bl,
+                    const double* ba, const double* aw) {
+    if (!within(bp, 3, max_pos_)) fault("base_pos");
+    const double n2 = bq[0] * bq[0] + bq[1] * bq[1] + bq[2] * bq[2] + bq[3] * bq[3];
+    if (!(std::abs(std::sqrt(n2) - 1.0) <= quat_tol_)) fault("base_quat");
+    for (int i = 0; i < n_; ++i)
+      if (!(qj[i] >= q_lo_.p[i] && qj[i] <= q_hi_.p[i])) fault("q_joints");
+    if (!within(vj, n_, max_rate_)) fault("v_joints");
+    if (!within(bl, 3, max_speed_)) fault("base_linvel");
+    if (!within(ba, 3, max_rate_)) fault("base_angvel");
+    if (!within(aw, 12, max_wrench_)) fault("ankle_wrench");
+  }
+
   void write(const BlockRec& r, int s) {
     MapRMatX M(M_.p, rows_M_, n_ + 1);
     MapRMatX Jf(J_feet_.p, 12, nv_);
@@ -611,7 +705,7 @@ class Core {
   double mass_ = 0, threshold_ = 0, g_ = 0, min_height_ = 0;
   Vec3 neg_m_g_;
   pin::Data::Matrix6x J6_;
-  bool state_bound_ = false, plan_bound_ = false, command_bound_ = false;
+  bool state_bound_ = false, plan_bound_ = false, command_bound_ = false, guard_bound_ = false;
   Buf q_, v_, com_, com_vel_, Jcom_, J_feet_, foot_pos_, foot_rot_, R_base_, wrench_, zmp_, grav_, Ag_;
   bool* contact_ = nullptr;
   py::object contact_ref_;
@@ -621,7 +715,9 @@ class Core {
   bool* ff_ = nullptr;
   py::object ff_ref_;
   Buf force_ref_, zmp_ref_;
-  Buf theta_ref_, theta_dot_ref_, tau_ff_, lo_, hi_, vlim_;
+  Buf theta_ref_, theta_dot_ref_, tau_ff_, lo_, hi_, vlim_, tlim_, tau_hold_;
+  Buf q_lo_, q_hi_, clock_;
+  double watchdog_ = 0, max_pos_ = 0, max_speed_ = 0, max_rate_ = 0, max_wrench_ = 0, quat_tol_ = 0;
   std::vector<BlockRec> blocks_;
   std::vector<std::vector<int>> sets_;
 };
@@ -741,6 +837,7 @@ PYBIND11_MODULE(_core, mod) {
   mod.doc() = "viip's compiled tick core (see src/viip/core/_core.cpp and docs/control.md)";
   mod.def("joint_types", []() { return kJointTypes; }, "pinocchio joint type names the core rebuilds");
   mod.def("writers", &writer_names, "names of the compiled block writers");
+  py::register_exception<MeasurementFault>(mod, "MeasurementFault", PyExc_ValueError);
   py::class_<Core>(mod, "Core")
       .def(py::init<py::list, Arr, py::list, double, double, py::dict>(), py::arg("joints"), py::arg("gravity"),
            py::arg("frames"), py::arg("mass"), py::arg("contact_threshold"), py::arg("constants"))
@@ -750,9 +847,10 @@ PYBIND11_MODULE(_core, mod) {
       .def("bind_stack", &Core::bind_stack)
       .def("bind_plan", &Core::bind_plan)
       .def("bind_command", &Core::bind_command)
+      .def("bind_guard", &Core::bind_guard)
       .def("bind_block", &Core::bind_block)
       .def("block_set", &Core::block_set)
-      .def("update", &Core::update)
+      .def("update", &Core::update, py::arg("m"), py::arg("floor_z"), py::arg("checked") = false)
       .def("centroidal_map", &Core::centroidal_map)
       .def("write_blocks", &Core::write_blocks)
       .def("horizontal", &Core::horizontal)

@@ -15,6 +15,11 @@ One tick, one direction:
 
 The controller's structure never changes with the phase; only the active set of blocks,
 the impedance and the gains do.
+
+Every measurement is checked at the interface (``viip.guard``) and every command leaves
+finite and within the joint limits; what a refused measurement does is the
+``fault_policy``: raise a MeasurementError, or hold the last good posture (latched until
+``reset``). docs/controller-interface.md.
 """
 
 from __future__ import annotations
@@ -23,7 +28,8 @@ import math
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import CommandError, MeasurementError, ParameterError
+from ..guard import RULES, MeasurementGuard, MeasurementRules
 from ..interface import Command, Measurement
 from ..model.robot import Robot
 from ..state import RobotState
@@ -35,6 +41,10 @@ from .stack import ConstraintStack
 
 _clip = np._core.umath.clip if hasattr(np, "_core") and hasattr(np._core.umath, "clip") else np.clip
 _add, _multiply, _subtract, _matmul = np.add, np.multiply, np.subtract, np.matmul
+_isfinite = math.isfinite
+
+#: what a refused measurement does: raise MeasurementError, or hold the last good posture
+FAULT_POLICIES = ("raise", "hold")
 
 
 class _SetWriters:
@@ -63,18 +73,39 @@ class Controller:
         The compiled core (True), the Python path (False), or the core if available.
     blocks : list of Block, optional
         The block table (default :func:`viip.wbc.blocks.default_blocks`).
+    fault_policy : "raise" or "hold"
+        A refused measurement (or a non-finite solve) raises (MeasurementError,
+        CommandError), or the controller holds the last good posture: theta_ref held,
+        theta_dot_ref = 0 (the servo's kd damps), the last good tau_ff, the gains as they
+        were; ``fault`` and ``Command.info["fault"]`` say why. Latched until ``reset``.
+    rules : MeasurementRules
+        The bounds a measurement must keep (default ``viip.guard.RULES``).
+    watchdog : float, optional
+        A sample more than this many seconds after the last good one is stale (default
+        ``rules.watchdog_periods`` control periods).
     """
 
     def __init__(self, robot: Robot, scheme, dt: float = 0.001, gains: Gains | None = None,
-                 core: bool | None = None, blocks=None):
+                 core: bool | None = None, blocks=None, fault_policy: str = "raise",
+                 rules: MeasurementRules = RULES, watchdog: float | None = None):
         if not (math.isfinite(dt) and dt > 0):
             raise ParameterError(f"control period dt: got {dt}; must be finite and > 0 s")
+        if fault_policy not in FAULT_POLICIES:
+            raise ParameterError(f"fault_policy: got {fault_policy!r}; must be one of {', '.join(FAULT_POLICIES)}")
+        if watchdog is not None and not (math.isfinite(watchdog) and watchdog > 0):
+            raise ParameterError(f"watchdog: got {watchdog} s; must be finite and > 0")
         self.robot = robot
         self.dt = float(dt)
         self.gains = gains or Gains()
         self.scheme = scheme
+        self.fault_policy = fault_policy
+        #: why the controller holds (fault_policy "hold"), None while it does not; ``fault_time``
+        #: is the time of the last good sample before it
+        self.fault = None
+        self.fault_time = math.nan
         n = self.n = robot.n_joints
-        self.state = RobotState(robot, core=core)
+        self.guard = MeasurementGuard(robot, self.dt, rules, watchdog)
+        self.state = RobotState(robot, core=core, guard=self.guard)
         #: the compiled core (viip.core) when it serves this robot, else None (Python path)
         self.core = self.state.core
         # the command (preallocated)
@@ -104,6 +135,10 @@ class Controller:
         self._hi = np.array(robot.upper, dtype=float)
         self._vlim = np.where(np.isfinite(robot.velocity_limit), robot.velocity_limit, 1e3).astype(float)
         self._neg_vlim = -self._vlim
+        lim = np.asarray(robot.torque_limit, dtype=float)
+        self._tlim = np.where(np.isfinite(lim) & (lim > 0), lim, np.inf)  # a limit <= 0 means none
+        self._neg_tlim = -self._tlim
+        self._tau_hold = np.zeros(n)  # the last good tau_ff, which a hold keeps
         self._gains_applied = None
         self._weights_applied = -1
         self._writers: dict[tuple, _SetWriters] = {}
@@ -120,7 +155,8 @@ class Controller:
         core.bind_plan({"support": plan.support, "ff_soles": plan.ff_soles, "force_ref": plan.force_ref,
                         "zmp_ref": plan.zmp_ref})
         core.bind_command({"theta_ref": self.theta_ref, "theta_dot_ref": self.theta_dot_ref, "tau_ff": self.tau_ff,
-                           "lower": self._lo, "upper": self._hi, "vlim": self._vlim})
+                           "lower": self._lo, "upper": self._hi, "vlim": self._vlim,
+                           "tau_limit": self._tlim, "tau_hold": self._tau_hold})
         for b in self.blocks:
             if b.twin is not None and b.twin in core_mod.WRITERS:
                 self._twin_ids[b.name] = core.bind_block(b.twin, S.first_row(b.name), b.rows,
@@ -128,10 +164,18 @@ class Controller:
 
     # -- set-up ----------------------------------------------------------------------------
     def reset(self, m: Measurement):
-        """Start from the measured state: theta_ref = measured joints; the scheme resets."""
-        st = self.state.update(m)
-        self.theta_ref[:] = m.q_joints
+        """Start from the measured state: theta_ref = measured joints (inside the limits);
+        the scheme resets; a held fault is cleared. A refused ``m`` raises MeasurementError
+        whatever the fault policy."""
+        self.guard.restart()
+        st = self.state.update(m, True)
+        _clip(np.asarray(m.q_joints, dtype=float), self._lo, self._hi, out=self.theta_ref)
         self.theta_dot_ref[:] = 0.0
+        self.tau_ff[:] = 0.0
+        self._tau_hold[:] = 0.0
+        self.fault = None
+        self.fault_time = math.nan
+        self.command.info.pop("fault", None)
         self.tick_count = 0
         self.plan.gains = self.gains
         self.scheme.reset(st, self.plan, self.dt)
@@ -162,31 +206,64 @@ class Controller:
     # -- the tick --------------------------------------------------------------------------
     def tick(self, m: Measurement) -> Command:
         """Measurement in, joint command out (docs/controller-interface.md)."""
-        st = self.state.update(m)
-        plan = self.scheme.step(st)
-        if plan.gains is not self._gains_applied or plan.weights_version != self._weights_applied:
-            self._apply_settings(plan)
-        active = plan.active
-        self.stack.set_active(active)
-        w = self._set_writers(active)
-        if w.native is not None:
-            self.core.write_blocks(w.native)
-        for block, J, v in w.python:
-            block.write(st, plan, J, v)
-        self.solution = damped_solve(self.stack, self.theta_dot_ref, damping_floor=self.damping_floor,
-                                     damping_gain=self.damping_gain, core=self.core is not None)
-        if self.core is not None:  # the same steps as below, compiled
-            self.core.finish(self.dt)
+        if self.fault is not None:  # latched: hold until reset
             self.tick_count += 1
             return self.command
-        qd = self.theta_dot_ref
-        _clip(qd, self._neg_vlim, self._vlim, out=qd)
-        theta = self.theta_ref
-        _add(theta, _multiply(qd, self.dt, out=self._dtheta), out=theta)
-        _clip(theta, self._lo, self._hi, out=theta)
-        self._feedforward(st, plan)
+        try:  # free unless it raises; one frame: the tick's cost is in its calls
+            st = self.state.update(m, True)
+            plan = self.scheme.step(st)
+            if plan.gains is not self._gains_applied or plan.weights_version != self._weights_applied:
+                self._apply_settings(plan)
+            active = plan.active
+            self.stack.set_active(active)
+            w = self._set_writers(active)
+            if w.native is not None:
+                self.core.write_blocks(w.native)
+            for block, J, v in w.python:
+                block.write(st, plan, J, v)
+            self.solution = damped_solve(self.stack, self.theta_dot_ref, damping_floor=self.damping_floor,
+                                         damping_gain=self.damping_gain, core=self.core is not None)
+            if self.core is not None:  # the same steps as below, compiled
+                if not self.core.finish(self.dt):
+                    raise CommandError(self._bad_command())
+                self.tick_count += 1
+                return self.command
+            qd, tau = self.theta_dot_ref, self.tau_ff
+            _clip(qd, self._neg_vlim, self._vlim, out=qd)
+            self._feedforward(st, plan)
+            _clip(tau, self._neg_tlim, self._tlim, out=tau)
+            if not (_isfinite(sum(qd.tolist())) and _isfinite(sum(tau.tolist()))):  # clipped: no overflow
+                raise CommandError(self._bad_command())
+            theta = self.theta_ref
+            _add(theta, _multiply(qd, self.dt, out=self._dtheta), out=theta)
+            _clip(theta, self._lo, self._hi, out=theta)
+            self._tau_hold[:] = tau
+            self.tick_count += 1
+            return self.command
+        except (MeasurementError, FloatingPointError) as exc:
+            if self.fault_policy == "raise":
+                raise
+            return self._hold(exc)
+
+    def _hold(self, exc) -> Command:
+        """The damped hold of the last good posture (theta_ref is the last good one: a
+        refused tick never moves it)."""
+        self.fault = " ".join(str(exc).split())
+        self.fault_time = self.state.t
+        self.theta_dot_ref.fill(0.0)
+        self.tau_ff[:] = self._tau_hold
+        self.command.info["fault"] = self.fault
         self.tick_count += 1
         return self.command
+
+    def _bad_command(self) -> str:
+        for name, a in (("theta_dot_ref", self.theta_dot_ref), ("tau_ff", self.tau_ff)):
+            bad = np.flatnonzero(~np.isfinite(a))
+            if bad.size:
+                k = int(bad[0])
+                return (f"command {name}[{k}] ({self.robot.joint_names[k]}): got {a[k]} at t = {self.state.t:.4f} s "
+                        "from a good measurement; the solve diverged")
+        return f"command: not finite at t = {self.state.t:.4f} s"
 
     @property
     def residual_array(self) -> np.ndarray:
