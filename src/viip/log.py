@@ -51,7 +51,9 @@ CONFIG_FILE = "config.json"
 METRICS_FILE = "metrics.json"
 
 #: allowed values of metrics.json "status"
-STATUSES = ("ok", "fell", "diverged", "interrupted")
+STATUSES = ("ok", "fell", "diverged", "interrupted", "faulted", "failed")
+#: where an interrupted run stopped (metrics.json "stage")
+STAGES = ("loop", "save", "plots")
 
 
 @dataclass(frozen=True)
@@ -100,6 +102,10 @@ SCHEMA: dict[str, FieldSpec] = {
     "fz_ref": _f((), "N", "vertical force reference; NaN in flight"),
     "ang_mom": _f((3,), "kg*m^2/s", "centroidal angular momentum (truth)", required=False),
     "residual": _f(("B",), "-", "per-constraint-block residual norms; NaN when the block is inactive", required=False),
+    "fault": FieldSpec((), "b", True, False, "-", "the controller held its last good posture (a refused measurement)"),
+    "leg_force": _f((2,), "N", "MVIIP leg forces [K, S] (step)", required=False),
+    "leg_length": _f((2,), "m", "MVIIP leg lengths [K, S] (step)", required=False),
+    "leg_ref_length": _f((2,), "m", "MVIIP leg reference lengths [K, S] (step)", required=False),
     # --- static -----------------------------------------------------------------
     "schema_version": FieldSpec((), "i", False, True, "-", "log format version"),
     "phase_names": FieldSpec(("P",), "U", False, True, "-", "phase names; index = phase id"),
@@ -484,11 +490,15 @@ def write_json(path: str | os.PathLike, obj: Any) -> Path:
 
 
 def write_metrics(run_dir: str | os.PathLike, metrics: Mapping[str, Any], status: str = "ok",
-                  reason: str = "") -> Path:
-    """Write ``run_dir/metrics.json``: the metrics plus ``status`` (one of STATUSES) and ``reason``."""
+                  reason: str = "", stage: str | None = None) -> Path:
+    """Write ``run_dir/metrics.json``: the metrics plus ``status`` (one of STATUSES),
+    ``reason`` and, for an interrupted run, the ``stage`` it stopped in (one of STAGES)."""
     if status not in STATUSES:
         raise ParameterError(f"status must be one of {STATUSES}, got {status!r}")
-    for k in ("status", "reason"):
+    if stage is not None and stage not in STAGES:
+        raise ParameterError(f"stage must be one of {STAGES}, got {stage!r}")
+    for k in ("status", "reason", "stage"):
         if k in metrics:
             raise ParameterError(f"metrics already contain key {k!r}; pass it as an argument")
-    return write_json(Path(run_dir) / METRICS_FILE, {**metrics, "status": status, "reason": str(reason)})
+    extra = {"stage": stage} if stage is not None else {}
+    return write_json(Path(run_dir) / METRICS_FILE, {**metrics, "status": status, "reason": str(reason), **extra})

@@ -2,10 +2,16 @@
 folder is written.
 
 ``run(...)`` drives a controller on the MuJoCo harness tick by tick, with fall,
-divergence and Ctrl-C handling; ``save_run(...)`` writes ``log.npz``, ``config.json`` and
-``metrics.json`` (and the pictures) into the output folder -- for every kind of run, the
-point-mass model's included -- also when the run ended early, and says why in
-``metrics.json`` (status, reason).
+divergence, fault and signal handling; ``save_run(...)`` writes ``log.npz``,
+``config.json`` and ``metrics.json`` (and the pictures) into the output folder -- for every
+kind of run, the point-mass model's included -- also when the run ended early, and says
+why in ``metrics.json`` (status, reason; for an interrupted run the stage: loop, save,
+plots).
+
+Ctrl-C, SIGTERM and SIGHUP (``viip.interrupts``) stop the loop or the pictures; while log,
+config and metrics are written they are held, so an interruption at any moment leaves a
+consistent folder. A file that cannot be written does not lose the others: metrics.json
+says which (status ``failed``).
 """
 
 from __future__ import annotations
@@ -18,8 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ParameterError
-from ..log import RunLog, schema_fields, write_json, write_metrics
+from .. import interrupts
+from ..errors import MeasurementError, ParameterError
+from ..log import CONFIG_FILE, LOG_FILE, RunLog, schema_fields, write_json, write_metrics
 from ..wbc.controller import Controller
 from .harness import MujocoSim
 from .sensing import NoisyTruth
@@ -57,12 +64,18 @@ class Push:
 
 @dataclass
 class RunResult:
+    """How a run ended: ``status`` (viip.log.STATUSES) and ``reason``; for an interrupted
+    run the signal and the stage it stopped in; ``files``: what the run folder holds."""
+
     status: str
     reason: str
     out_dir: Path
     metrics: dict = field(default_factory=dict)
     wall_time_s: float = 0.0
     sim_time_s: float = 0.0
+    signal: int | None = None
+    stage: str | None = None
+    files: list = field(default_factory=list)
 
 
 class Progress:
@@ -108,6 +121,7 @@ def _log_controller(B: dict, i: int, t: float, ctrl: Controller):
     B["com_ref"][i] = plan.com_ref
     B["fz_ref"][i] = plan.fz_ref
     B["residual"][i] = ctrl.residual_array
+    B["fault"][i] = ctrl.fault is not None
     for name, value in plan.log.items():
         B[name][i] = value
 
@@ -123,89 +137,157 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
     out_dir = Path(out_dir)
     robot = ctrl.robot
     dt = ctrl.dt
-    n_ticks = int(round(duration / dt))
     names = ctrl.stack.block_names
     fields = schema_fields(nq=robot.nq, nu=robot.n_joints, n_residual=len(names))
     fields.update({name: (tuple(shape), np.float64) for name, shape in ctrl.scheme.log_fields.items()})
-    log = RunLog(fields, capacity_hint=n_ticks + 2)
+    fields["fault"] = ((), np.bool_)
+    log = RunLog(fields, capacity_hint=int(round(duration / dt)) + 2)
+    with interrupts.catching(), interrupts.held():  # the folder is written whatever comes
+        interrupts.stage("loop")
+        t_wall0 = time.perf_counter()
+        status, reason = _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, config)
+        interrupts.stage("save")
+        wall = time.perf_counter() - t_wall0
+        if status == "ok" and ctrl.fault is not None:
+            status, reason = "faulted", (f"the controller held its last good posture from t = {ctrl.fault_time:.3f} s "
+                                         f"to the end: {ctrl.fault}")
+        extra = {
+            "phase_names": np.array(ctrl.scheme.phase_names),
+            "sole_half_extents": robot.sole_half_extents,
+            "tau_limit": sim.tau_limit,
+            "residual_names": np.array(names),
+            "mass": robot.mass,
+            "g": robot.gravity,
+        }
+        config = dict(config)
+        config.setdefault("sim_time_s", sim.time)
+        config.update(ctrl.scheme.results())
+        return save_run(out_dir, log, extra, config, status, reason, wall, dt, metrics_fn=metrics_fn,
+                        plots_fn=plots_fn)
+
+
+def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, config):
+    """The closed loop, stoppable by a signal; returns (status, reason)."""
+    dt = ctrl.dt
+    n_ticks = int(round(duration / dt))
     status, reason = "ok", f"completed {duration:g} s"
     prog = Progress(duration, config.get("motion", "run"), progress)
-    t_wall0 = time.perf_counter()
     est = sensing or NoisyTruth(dt)
     push_force = np.zeros(3)
     sim.push_force[:] = 0.0
     qpos, qvel = sim.data.qpos, sim.data.qvel
     try:
-        meas = est(sim.measure())
-        ctrl.reset(meas)
-        for k in range(n_ticks):
-            t = sim.time
-            if events is not None:
-                events(sim, ctrl, t)
+        with interrupts.raising():
             meas = est(sim.measure())
-            cmd = ctrl.tick(meas)
-            if not (_all_finite(cmd.theta_ref) and _all_finite(cmd.tau_ff)):
-                status, reason = "diverged", f"non-finite joint command at t = {t:.4f} s"
-                break
-            sim.apply(cmd)
-            if pushes:
-                push_force[:] = 0.0
-                for p in pushes:
-                    push_force += p.force(t)
-                sim.push_force[:] = push_force
-            i = log.next()
-            B = log.buf
-            _log_controller(B, i, t, ctrl)
-            bad = sim.truth(B, i)  # straight into the log row: no intermediate copy
-            if not (_all_finite(qpos) and _all_finite(qvel)):
-                status, reason = "diverged", f"non-finite simulator state at t = {t:.4f} s"
-                break
-            tilt = B["torso_tilt"][i]
-            if tilt > FALL_TILT:
-                status, reason = "fell", f"torso tilt {math.degrees(float(tilt)):.0f} deg > 45 deg at t = {t:.3f} s"
-                break
-            if bad >= 0:
-                status, reason = "fell", f"{sim.bad_contact_name(bad)} touched the floor at t = {t:.3f} s"
-                break
-            sim.step(dt)
-            if viewer is not None:
-                viewer.sync()
-            prog.update(t)
+            ctrl.reset(meas)
+            for k in range(n_ticks):
+                t = sim.time
+                if events is not None:
+                    events(sim, ctrl, t)
+                meas = est(sim.measure())
+                cmd = ctrl.tick(meas)
+                if not (_all_finite(cmd.theta_ref) and _all_finite(cmd.tau_ff)):
+                    status, reason = "diverged", f"non-finite joint command at t = {t:.4f} s"
+                    break
+                sim.apply(cmd)
+                if pushes:
+                    push_force[:] = 0.0
+                    for p in pushes:
+                        push_force += p.force(t)
+                    sim.push_force[:] = push_force
+                i = log.next()
+                B = log.buf
+                _log_controller(B, i, t, ctrl)
+                bad = sim.truth(B, i)  # straight into the log row: no intermediate copy
+                if not (_all_finite(qpos) and _all_finite(qvel)):
+                    status, reason = "diverged", f"non-finite simulator state at t = {t:.4f} s"
+                    break
+                tilt = B["torso_tilt"][i]
+                if tilt > FALL_TILT:
+                    status, reason = "fell", f"torso tilt {math.degrees(float(tilt)):.0f} deg > 45 deg at t = {t:.3f} s"
+                    break
+                if bad >= 0:
+                    status, reason = "fell", f"{sim.bad_contact_name(bad)} touched the floor at t = {t:.3f} s"
+                    break
+                sim.step(dt)
+                if viewer is not None:
+                    viewer.sync()
+                prog.update(t)
     except KeyboardInterrupt:
-        status, reason = "interrupted", f"interrupted by the user at t = {sim.time:.3f} s"
+        signum = (interrupts.received() or (None,))[0]
+        status, reason = "interrupted", f"{interrupts.signal_name(signum)} at t = {sim.time:.3f} s, in the loop"
+    except MeasurementError as exc:  # fault_policy "raise"
+        status, reason = "faulted", f"{exc} (at t = {sim.time:.3f} s)"
     except FloatingPointError as exc:
         status, reason = "diverged", f"{exc} at t = {sim.time:.3f} s"
     finally:
         prog.close()
-    wall = time.perf_counter() - t_wall0
-    extra = {
-        "phase_names": np.array(ctrl.scheme.phase_names),
-        "sole_half_extents": robot.sole_half_extents,
-        "tau_limit": sim.tau_limit,
-        "residual_names": np.array(names),
-        "mass": robot.mass,
-        "g": robot.gravity,
-    }
-    config = dict(config)
-    config.setdefault("sim_time_s", sim.time)
-    config.update(ctrl.scheme.results())
-    return save_run(out_dir, log, extra, config, status, reason, wall, dt, metrics_fn=metrics_fn, plots_fn=plots_fn)
+    return status, reason
 
 
 def save_run(out_dir, log: RunLog, extra: dict, config: dict, status: str, reason: str, wall: float, dt: float,
              *, metrics_fn=None, plots_fn=None) -> RunResult:
     """Write a run folder: ``log.npz`` (the recorder and its static fields ``extra``),
     ``config.json``, ``metrics.json`` (``metrics_fn(log, config)``, the wall time and the
-    realtime factor, status and reason) and, with ``plots_fn(log, out_dir)``, the pictures."""
+    realtime factor, status and reason) and, with ``plots_fn(log, out_dir)``, the pictures.
+
+    Signals are held until metrics.json is written, then stop the pictures (metrics.json
+    then says ``interrupted`` and the stage). A file that cannot be written is named in
+    metrics.json (status ``failed``); a picture that cannot be drawn in ``pictures_error``.
+    Only when metrics.json itself cannot be written does this raise (OSError)."""
     out_dir = Path(out_dir)
-    log.save(out_dir, extra=extra)
-    write_json(out_dir / "config.json", config)
-    metrics = {}
-    if len(log) > 0 and metrics_fn is not None:
-        metrics = metrics_fn(log.to_log(extra=extra, config=config), config)
-    metrics["wall_time_s"] = wall
-    metrics["realtime_factor"] = (len(log) * dt) / wall if wall > 0 else None
-    write_metrics(out_dir, metrics, status=status, reason=reason)
-    if plots_fn is not None and len(log) > 1:
-        plots_fn(log.to_log(extra=extra, config=config, metrics=metrics), out_dir)
-    return RunResult(status, reason, out_dir, metrics, wall, len(log) * dt)
+    with interrupts.catching(), interrupts.held():
+        interrupts.stage("save")
+        lost = []
+        for name, write in ((LOG_FILE, lambda: log.save(out_dir, extra=extra)),
+                            (CONFIG_FILE, lambda: write_json(out_dir / CONFIG_FILE, config))):
+            try:
+                write()
+            except OSError as exc:
+                lost.append(f"{name} ({exc.strerror or exc})")
+        metrics = {}
+        if len(log) > 0 and metrics_fn is not None:
+            try:
+                metrics = metrics_fn(log.to_log(extra=extra, config=config), config)
+            except Exception as exc:  # the log is saved: a metrics bug must not lose the run
+                metrics = {"metrics_error": f"{type(exc).__name__}: {exc}"}
+        metrics["wall_time_s"] = wall
+        metrics["realtime_factor"] = (len(log) * dt) / wall if wall > 0 else None
+        if lost:
+            status, reason = "failed", f"could not write {', '.join(lost)}; the run itself: {status} ({reason})"
+        stage = "loop" if status == "interrupted" else None
+        write_metrics(out_dir, metrics, status=status, reason=reason, stage=stage)
+        sig = interrupts.received()
+        if sig is not None and status != "interrupted":  # held while saving
+            status, reason, stage = _interrupted(sig, "save", status, reason)
+            write_metrics(out_dir, metrics, status=status, reason=reason, stage=stage)
+        if plots_fn is not None and len(log) > 1 and status != "interrupted":
+            status, reason, stage = _draw(plots_fn, log.to_log(extra=extra, config=config, metrics=metrics), out_dir,
+                                          metrics, status, reason)
+        sig = interrupts.received()  # read inside: the outermost catching() forgets it
+    files = sorted(p.name for p in out_dir.iterdir() if p.is_file() and not p.name.startswith("."))
+    return RunResult(status, reason, out_dir, metrics, wall, len(log) * dt, signal=sig[0] if sig else None,
+                     stage=stage, files=files)
+
+
+def _interrupted(sig, stage, status, reason):
+    signum, _ = sig
+    what = {"save": "while the run folder was written", "plots": "while the pictures were drawn"}[stage]
+    return "interrupted", f"{interrupts.signal_name(signum)} {what}; the run itself: {status} ({reason})", stage
+
+
+def _draw(plots_fn, log, out_dir, metrics, status, reason):
+    """The pictures, stoppable by a signal; metrics.json says what stopped them."""
+    interrupts.stage("plots")
+    try:
+        with interrupts.raising():
+            plots_fn(log, out_dir)
+    except KeyboardInterrupt:
+        status, reason, stage = _interrupted(interrupts.received() or (2, "plots"), "plots", status, reason)
+        write_metrics(out_dir, metrics, status=status, reason=reason, stage=stage)
+        return status, reason, stage
+    except Exception as exc:  # a picture that cannot be drawn (no OpenGL, ...) is not a lost run
+        metrics["pictures_error"] = " ".join(f"{type(exc).__name__}: {exc}".split())
+        print(f"warning: pictures: {metrics['pictures_error']}", file=sys.stderr)
+        write_metrics(out_dir, metrics, status=status, reason=reason)
+    return status, reason, None

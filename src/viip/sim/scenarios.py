@@ -22,7 +22,7 @@ from .sensing import NoisyTruth
 def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, physics_dt=None,
               push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0, delay=0.0, seed=0,
               tasks: TaskGains | None = None, gains: Gains | None = None, plots=True,
-              progress=None, viewer_factory=None, config_extra=None) -> RunResult:
+              progress=None, viewer_factory=None, config_extra=None, fault_policy="raise") -> RunResult:
     """Stand ``robot`` at ``height`` (m above the floor) for ``duration`` s, optionally pushed.
 
     Writes log.npz, config.json, metrics.json (and loci.png with ``plots``) into ``out_dir``.
@@ -31,11 +31,11 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
     sim = MujocoSim(robot, physics_dt=physics_dt)
     sim.set_state(q0)
     scheme = StandScheme(height=height, tasks=tasks)
-    ctrl = Controller(robot, scheme, dt=dt, gains=gains)
+    ctrl = Controller(robot, scheme, dt=dt, gains=gains, fault_policy=fault_policy)
     pushes = [Push(push, push_time, push_dir)] if push > 0 else []
     sensing = NoisyTruth(dt, base_vel_noise, 0.0, delay, seed)
     config = {
-        "motion": "stand", "robot": robot.name, "robot_source": robot.source, "height": height,
+        "motion": "stand", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source, "height": height,
         "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
         "push_time": push_time, "push_dir": push_dir, "push_duration": pushes[0].duration if pushes else None,
         "base_vel_noise": base_vel_noise, "delay": delay, "seed": seed,
@@ -85,7 +85,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
              physics_dt=None, push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0, delay=0.0, seed=0,
              tasks: TaskGains | None = None, gains: Gains | None = None, aerial_gains: Gains | None = None,
              scheme_kwargs=None, plots=True, snapshots=False, video=False, progress=None, viewer_factory=None,
-             config_extra=None) -> RunResult:
+             config_extra=None, fault_policy="raise") -> RunResult:
     """The paper's Section 4 jump: stand at rest at z_lo, stoop, lift off, fly, land, stand.
 
     Writes log.npz, config.json, metrics.json, with ``plots`` loci.png and grf.png, with
@@ -96,14 +96,14 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
     sim.set_state(q0)
     scheme = JumpScheme(liftoff_height, stoop_depth, jump_height, landing_depth, landing_height,
                         aerial_gains=aerial_gains, tasks=tasks, **(scheme_kwargs or {}))
-    ctrl = Controller(robot, scheme, dt=dt, gains=gains)
+    ctrl = Controller(robot, scheme, dt=dt, gains=gains, fault_policy=fault_policy)
     if duration is None:  # stoop + lift-off + flight + 1.5 s to settle
         duration = scheme.stoop_time + 0.6 + 2 * (2 * jump_height / robot.gravity) ** 0.5 + 1.5
     pushes = [Push(push, push_time, push_dir)] if push > 0 else []
     sensing = NoisyTruth(dt, base_vel_noise, 0.0, delay, seed)
     offset = GroundOffset(ground_offset)
     config = {
-        "motion": "jump", "robot": robot.name, "robot_source": robot.source,
+        "motion": "jump", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source,
         "liftoff_height": liftoff_height, "stoop_depth": stoop_depth, "jump_height": jump_height,
         "landing_depth": landing_depth, "landing_height": landing_height, "ground_offset": ground_offset,
         "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
@@ -139,7 +139,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
 def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stance=0.10, height=0.20,
              step_length=0.0, duration=2.0, dt=0.001, physics_dt=None, tasks: TaskGains | None = None,
              gains: Gains | None = None, design_kwargs=None, scheme_kwargs=None, plots=True, snapshots=False,
-             video=False, progress=None, viewer_factory=None, config_extra=None) -> RunResult:
+             video=False, progress=None, viewer_factory=None, config_extra=None, fault_policy="raise") -> RunResult:
     """The paper's Section 5 step on the whole robot: right leg S, left leg K (docs/step.md).
 
     Stands at rest with the COG ``height`` m above the floor, centred between the feet
@@ -168,9 +168,9 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
     scheme = StepScheme(design, support="right", step_length=step_length, tasks=tasks, **(scheme_kwargs or {}))
     if gains is None:  # joint damping 2 (not 1): docs/step.md, "hoap1" (swing-foot overshoot)
         gains = Gains(kp_leg=60.0, kd_leg=2.0)
-    ctrl = Controller(robot, scheme, dt=dt, gains=gains)
+    ctrl = Controller(robot, scheme, dt=dt, gains=gains, fault_policy=fault_policy)
     config = {
-        "motion": "step", "model": "hoap1", "robot": robot.name, "robot_source": robot.source,
+        "motion": "step", "model": "hoap1", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source,
         "support_side": scheme.support, "kick_side": scheme.kick,
         "increment": increment, "increment_leg": increment_leg, "stance": stance, "height": height,
         "step_length": step_length, "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep,

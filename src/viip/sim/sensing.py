@@ -6,6 +6,7 @@ This is not an estimator: it is a stand-in for one, for robustness tests of the 
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import replace
 
 import numpy as np
 
@@ -25,6 +26,7 @@ class NoisyTruth:
                 raise ParameterError(f"{name}: got {val}; must be finite and >= 0")
         self.base_vel_noise = float(base_vel_noise)
         self.joint_vel_noise = float(joint_vel_noise)
+        self.dt = float(dt)
         self.delay_ticks = int(round(delay / dt))
         self.rng = np.random.default_rng(seed)
         self._buf: deque = deque(maxlen=self.delay_ticks + 1)
@@ -36,5 +38,10 @@ class NoisyTruth:
             m.v_joints = m.v_joints + self.rng.normal(0.0, self.joint_vel_noise, m.v_joints.shape)
         if self.delay_ticks == 0:
             return m
-        self._buf.append(m)
-        return self._buf[0]
+        buf = self._buf
+        if not buf:  # before the start the robot was at rest where it starts, sampled every dt
+            buf.extend(replace(m, t=m.t - k * self.dt) for k in range(self.delay_ticks, 0, -1))
+        elif m.t == buf[-1].t:  # the same instant sampled again: the newest sample of it
+            buf.pop()
+        buf.append(m)
+        return buf[0]
