@@ -328,13 +328,13 @@ def test_interrupted_run_writes_its_log(capsys, tmp_path, monkeypatch):
     monkeypatch.setattr(mujoco_sim.MujocoSim, "step", step_then_interrupt)
     out = tmp_path / "r"
     rc, stdout, err = call(capsys, ["stand", "--duration", "0.5", "--quiet", "--out", str(out)])
-    assert rc == 1, (stdout, err)
+    assert rc == 130, (stdout, err)  # 128 + SIGINT
     assert "Traceback" not in stdout + err
     assert stdout.splitlines()[0].startswith("stand: interrupted (")
     for f in ("log.npz", "config.json", "metrics.json"):
         assert (out / f).is_file()
     m = json.loads((out / "metrics.json").read_text())
-    assert m["status"] == "interrupted"
+    assert m["status"] == "interrupted" and m["stage"] == "loop"
     from viip.log import load_log
     assert load_log(out).n_ticks == 101
 
@@ -347,7 +347,7 @@ def test_interrupt_before_the_run(capsys, tmp_path, monkeypatch):
     monkeypatch.setattr(viip.model.posture, "standing_posture", interrupt)
     out = tmp_path / "r"
     rc, stdout, err = call(capsys, ["stand", *FAST, "--out", str(out)])
-    assert rc == 130 and err.strip() == "viip stand: interrupted"
+    assert rc == 130 and err.strip() == "viip stand: interrupted (SIGINT)"
     assert not out.exists()
 
 

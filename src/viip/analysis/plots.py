@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 import matplotlib
 
-from ..files import ensure_dir
+from ..files import ensure_dir, save_figure_atomic
 from . import series as _m
 
 DPI = 120
@@ -66,7 +66,7 @@ def plot_series(ax, t, y, *args, **kw) -> None:
 def save_figure(fig: Figure, path) -> Path:
     path = Path(path)
     ensure_dir(path.parent, what="plot")
-    fig.savefig(path, dpi=DPI)
+    save_figure_atomic(fig, path, DPI)
     fig.clear()
     return path
 

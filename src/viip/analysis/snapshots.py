@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files import ensure_dir
+from ..files import atomic_path, ensure_dir, save_figure_atomic
 
 #: jump events shown on the sheet, most important first (kept when n is small)
 _EVENT_PRIORITY = ("aerial", "apex", "touchdown", "max_compression", "stoop_bottom", "settled", "stoop_start")
@@ -224,7 +224,7 @@ def render_snapshots(log: Mapping, path: str | os.PathLike, robot_name: str | No
         fig.suptitle(title)
     path = Path(path)
     ensure_dir(path.parent, what="snapshot sheet")
-    fig.savefig(path, dpi=dpi)
+    save_figure_atomic(fig, path, dpi)
     fig.clear()
     return path
 
@@ -273,31 +273,24 @@ def render_video(log: Mapping, path: str | os.PathLike, fps: int = 50, camera: s
     tty = sys.stderr.isatty()
     step = max(1, nf // 10)
     t0 = time.perf_counter()
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix or '.mp4'}")
     try:
-        writer = imageio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264",
-                                    pixelformat="yuv420p", macro_block_size=2, quality=7,
-                                    ffmpeg_log_level="error")
-        try:
-            for k, i in enumerate(ticks):
-                img = rep.frame(i)
-                if overlay:
-                    img = _overlay(img, f"t = {t[i]:.3f} s  {_phase_name(log, i)}")
-                writer.append_data(img)
-                if progress and (tty or k % step == 0 or k == nf - 1):
-                    el = time.perf_counter() - t0
-                    msg = f"render_video: frame {k + 1}/{nf} ({el:.1f} s)"
-                    sys.stderr.write(("\r" + msg) if tty else (msg + "\n"))
-                    sys.stderr.flush()
-        finally:
-            writer.close()
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+        with atomic_path(path) as tmp:  # a fresh file of ours: ffmpeg writes nothing through a symlink
+            writer = imageio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264",
+                                        pixelformat="yuv420p", macro_block_size=2, quality=7,
+                                        ffmpeg_log_level="error")
+            try:
+                for k, i in enumerate(ticks):
+                    img = rep.frame(i)
+                    if overlay:
+                        img = _overlay(img, f"t = {t[i]:.3f} s  {_phase_name(log, i)}")
+                    writer.append_data(img)
+                    if progress and (tty or k % step == 0 or k == nf - 1):
+                        el = time.perf_counter() - t0
+                        msg = f"render_video: frame {k + 1}/{nf} ({el:.1f} s)"
+                        sys.stderr.write(("\r" + msg) if tty else (msg + "\n"))
+                        sys.stderr.flush()
+            finally:
+                writer.close()
     finally:
         rep.close()
         if progress and tty:

@@ -4,7 +4,8 @@ a saved run; ``viip bench`` times the controller.
 
 Every bad input ends with one line on stderr naming the parameter, the value and what is
 allowed, and exit code 2 — never a traceback. A run that starts but does not end well
-(fell, diverged, interrupted) still writes its log and exits with 1.
+(fell, diverged, faulted) still writes its log and exits with 1; Ctrl-C, SIGTERM and SIGHUP
+stop it with a complete run folder and exit code 128 + the signal number (130, 143, 129).
 
 Order of work in a run (stand, jump, step): check the options, the display (``--viewer``,
 ``--video``) and that ``--out`` can be created, load the robot, set up the simulator (stand,
@@ -17,6 +18,7 @@ from __future__ import annotations
 import os
 import sys
 
+from .. import interrupts
 from ..errors import BadInput
 from .exits import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_RUN_NOT_OK, one_line
 from .parser import build_parser, join_push_dir
@@ -32,7 +34,8 @@ def main(argv=None) -> int:
     except SystemExit as exc:  # --help (0) or a usage error (2, one line already printed)
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_BAD_INPUT)
     try:
-        return int(args.func(args) or 0)
+        with interrupts.catching(), interrupts.raising():  # SIGTERM and SIGHUP as Ctrl-C
+            return int(args.func(args) or 0)
     except BadInput as exc:
         print(f"viip {args.command}: {one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -42,7 +45,8 @@ def main(argv=None) -> int:
         except OSError:
             pass
         return 0
-    except KeyboardInterrupt:  # outside a run (a run catches it itself and writes its log)
-        print(f"viip {args.command}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:  # outside a run (a run catches it itself and writes its log)
+        signum = getattr(exc, "signum", None)
+        print(f"viip {args.command}: interrupted ({interrupts.signal_name(signum)})", file=sys.stderr)
+        return interrupts.exit_code(signum)
 

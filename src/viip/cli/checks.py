@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from ..errors import BadInput
+from ..folders import FolderError, check_run_folder, claim, normalise
 from .exits import one_line
 
 
@@ -19,60 +20,34 @@ MAX_TICKS = 600_000
 
 
 def default_out(motion):
+    """runs/<motion>-<timestamp>; a taken name gets the next free suffix when it is claimed."""
     return Path("runs") / f"{motion}-{time.strftime('%Y%m%d-%H%M%S')}"
 
 
-def check_out(out: Path) -> None:
-    """Can ``out`` be created / written into? Checks only; creates nothing."""
+def check_out(out, overwrite: bool = False) -> Path:
+    """--out normalised (absolute, ``..`` and symlinks resolved) and checked: a new or empty
+    folder, or with ``overwrite`` an earlier viip run (viip.folders). Creates nothing."""
     if str(out) in ("", "."):
         raise BadInput(f"--out: got {str(out)!r}; must be a folder path")
     try:
-        _check_out_path(out)
+        p = normalise(out)
+        check_run_folder(p, overwrite)
+    except FolderError as exc:
+        raise BadInput(f"--out: {exc}") from None
     except OSError as exc:  # e.g. a parent that may not be searched
         raise BadInput(f"--out: cannot use '{out}' ({exc.strerror or exc}); give a writable folder") from None
+    return p
 
 
-def _check_out_path(out: Path) -> None:
-    if out.exists():
-        if not out.is_dir():
-            raise BadInput(f"--out: '{out}' exists and is not a folder; give a folder path")
-        if not os.access(out, os.W_OK | os.X_OK):
-            raise BadInput(f"--out: folder '{out}' is not writable; give a writable folder")
-        return
-    a = out.absolute()
-    while not a.exists() and a.parent != a:
-        a = a.parent
-    if not a.is_dir():
-        raise BadInput(f"--out: cannot create '{out}': '{a}' is a file, not a folder; give a writable folder")
-    if not os.access(a, os.W_OK | os.X_OK):
-        raise BadInput(f"--out: cannot create '{out}': folder '{a}' is not writable; give a writable folder")
-
-
-def make_out(out: Path) -> list[Path]:
-    """Create ``out`` (and missing parents) and probe a write; returns the folders created
-    (deepest first), for ``remove_if_empty``. Raises BadInput naming --out."""
-    created = []
-    p = out.absolute()
-    while not p.exists() and p.parent != p:
-        created.append(p)
-        p = p.parent
+def make_out(out: Path, overwrite: bool = False, unique: bool = False) -> tuple[Path, list[Path]]:
+    """Claim the run folder (create it, or empty an earlier run with ``overwrite``, and write
+    its marker); returns (folder, folders created) for ``abandon``. BadInput names --out."""
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
-        probe.write_text("")
-        probe.unlink()
+        return claim(out, overwrite=overwrite, unique=unique)
+    except FolderError as exc:
+        raise BadInput(f"--out: {exc}") from None
     except OSError as exc:
-        remove_if_empty(created)
         raise BadInput(f"--out: cannot write into '{out}' ({exc.strerror or exc}); give a writable folder") from None
-    return created
-
-
-def remove_if_empty(created):
-    for d in created:  # deepest first
-        try:
-            d.rmdir()
-        except OSError:
-            return
 
 
 def _has_display() -> bool:
@@ -311,8 +286,7 @@ def prepare(args, motion):
     Returns (out folder, robot)."""
     if args.viewer:
         check_viewer()
-    out = Path(args.out) if args.out is not None else default_out(motion)
-    check_out(out)
+    out = check_out(args.out if args.out is not None else default_out(motion), args.overwrite)
     check_times(args)
     from ..errors import SimError
     from ..sim.harness import MujocoSim

@@ -7,8 +7,9 @@ import time
 from pathlib import Path
 
 from ..errors import BadInput
-from .checks import (check_out, check_posture, check_video, check_viewer, default_out, make_out, open_viewer,
-                     prepare, remove_if_empty)
+from ..folders import abandon
+from ..interrupts import exit_code
+from .checks import check_out, check_posture, check_video, check_viewer, default_out, make_out, open_viewer, prepare
 from .exits import EXIT_RUN_NOT_OK, one_line
 
 
@@ -29,22 +30,26 @@ def _extra_config(robot, command):
             "feet": dict(robot.foot_frames), "sensors": dict(robot.sensor_frames)}
 
 
-def execute(out, label, keys, run_fn):
-    """Create the folder last, run, print the summary; exit code 0 ok / 1 not ok."""
-    created = make_out(out)
+def execute(args, out, label, keys, run_fn):
+    """Claim the folder last (every check passed), run ``run_fn(out)``, print the summary.
+    Exit code 0 ok, 1 not ok, 128 + N stopped by signal N; with --check-only, 0 here."""
+    if getattr(args, "check_only", False):
+        print(f"{label}: every check passed; --check-only: nothing simulated, nothing written ({out})")
+        return 0
+    out, created = make_out(out, overwrite=getattr(args, "overwrite", False), unique=args.out is None)
     try:
-        res = run_fn()
+        res = run_fn(out)
     except BaseException:
-        remove_if_empty(created)  # e.g. the viewer did not open: leave no empty folder behind
+        abandon(out, created)  # only if the run wrote nothing (e.g. the viewer did not open)
         raise
     m = res.metrics
     print(f"{label}: {res.status} ({res.reason})")
     for k in keys:
         if k in m:
             print(f"  {k} = {m[k]}")
-    files = ["log.npz", "config.json", "metrics.json"] + sorted(p.name for p in out.glob("*.png")) + \
-        sorted(p.name for p in out.glob("*.mp4"))
-    print(f"  wrote {out}/{', '.join(files)}")
+    print(f"  wrote {out}/{', '.join(res.files)}")
+    if res.status == "interrupted":
+        return exit_code(res.signal)
     return 0 if res.status == "ok" else EXIT_RUN_NOT_OK
 
 
@@ -59,10 +64,10 @@ def cmd_stand(args):
         raise BadInput(f"--robot: cannot control '{robot.name}' ({one_line(exc)})") from None
     from ..sim.scenarios import run_stand
     extra = _extra_config(robot, "viip stand")
-    return execute(out, "stand", ("com_height_error_final_m", "com_xy_error_final_m", "zmp_margin_min_m",
-                                   "max_com_horizontal_excursion_m", "recovered_time_after_push_s",
-                                   "realtime_factor"),
-                    lambda: run_stand(robot, out, height=args.height, duration=args.duration, dt=args.dt,
+    return execute(args, out, "stand", ("com_height_error_final_m", "com_xy_error_final_m", "zmp_margin_min_m",
+                                         "max_com_horizontal_excursion_m", "recovered_time_after_push_s",
+                                         "realtime_factor"),
+                    lambda out: run_stand(robot, out, height=args.height, fault_policy=args.fault_policy, duration=args.duration, dt=args.dt,
                                       physics_dt=args.physics_dt, push=args.push, push_time=args.push_time,
                                       push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
                                       delay=args.delay, seed=args.seed, progress=False if args.quiet else None,
@@ -93,8 +98,8 @@ def cmd_jump(args):
     extra = _extra_config(robot, "viip jump")
     extra["plan"] = plan
 
-    def go():
-        res = run_jump(robot, out, liftoff_height=args.liftoff_height, stoop_depth=args.stoop_depth,
+    def go(out):
+        res = run_jump(robot, out, fault_policy=args.fault_policy, liftoff_height=args.liftoff_height, stoop_depth=args.stoop_depth,
                        jump_height=args.jump_height, landing_depth=landing_depth,
                        landing_height=args.landing_height, ground_offset=args.ground_offset,
                        duration=args.duration, dt=args.dt, physics_dt=args.physics_dt, push=args.push,
@@ -104,7 +109,7 @@ def cmd_jump(args):
                        snapshots=True, video=args.video)
         return res
 
-    return execute(out, "jump", ("apex_error_m", "liftoff_velocity_mps", "landing_depth_error_m", "reflight",
+    return execute(args, out, "jump", ("apex_error_m", "liftoff_velocity_mps", "landing_depth_error_m", "reflight",
                                   "foot_lift_after_touchdown", "settle_time_s", "peak_grf_filtered_bw",
                                   "model_peak_grf_bw", "zmp_margin_min_m", "com_horizontal_drift_m",
                                   "realtime_factor"), go)
@@ -128,21 +133,20 @@ def cmd_step(args):
     out = _step_out(args, increment)
     from ..sim.pointmass import run_pointmass_step
 
-    def go():
+    def go(out):
         try:
             return run_pointmass_step(out, increment=increment, increment_leg=args.increment_leg,
                                       stance=args.stance, height=args.height, duration=args.duration)
         except ValueError as exc:
             raise BadInput(one_line(exc)) from None
 
-    return execute(out, "step (point mass)", STEP_SUMMARY, go)
+    return execute(args, out, "step (point mass)", STEP_SUMMARY, go)
 
 
 def _step_out(args, increment):
     """The step's output folder, checked, after the MVIIP design is validated (both
     before any folder exists)."""
-    out = Path(args.out) if args.out is not None else default_out("step")
-    check_out(out)
+    out = check_out(args.out if args.out is not None else default_out("step"), args.overwrite)
     from ..laws.mviip.step_design import StepDesign
     try:
         StepDesign(increment=increment, increment_leg=args.increment_leg)
@@ -176,8 +180,9 @@ def _cmd_step_hoap1(args, increment):
                        f"{args.stance} m apart ({one_line(exc)}); try --height 0.20 --stance 0.10") from None
     from ..sim.scenarios import run_step
     extra = _extra_config(robot, "viip step --model hoap1")
-    return execute(out, "step (hoap1)", STEP_SUMMARY + ("zmp_margin_min_m", "com_final_offset_m", "realtime_factor"),
-                    lambda: run_step(robot, out, increment=increment, increment_leg=args.increment_leg,
+    return execute(args, out, "step (hoap1)",
+                   STEP_SUMMARY + ("zmp_margin_min_m", "com_final_offset_m", "realtime_factor"),
+                   lambda out: run_step(robot, out, fault_policy=args.fault_policy, increment=increment, increment_leg=args.increment_leg,
                                      stance=args.stance, height=args.height, step_length=args.step_length,
                                      duration=args.duration, snapshots=True, video=args.video,
                                      viewer_factory=open_viewer if args.viewer else None, config_extra=extra))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 EXIT_BAD_INPUT = 2
 EXIT_RUN_NOT_OK = 1
-EXIT_INTERRUPTED = 130
+EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM 143, SIGHUP 129 (viip.interrupts.exit_code)
 
 
 def one_line(msg) -> str:

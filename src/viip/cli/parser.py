@@ -17,8 +17,7 @@ def _add_common(p):
                    help="frames of the ankle force/torque sensors [default: the bundled robot's, hoap1: "
                         "l_ankle_ft,r_ankle_ft; for a path, the sites of the MJCF's l_/r_ankle_force sensors, "
                         "else the --feet frames]")
-    p.add_argument("--out", default=None, metavar="DIR",
-                   help="output folder, created if missing [default: runs/<motion>-<timestamp>/]")
+    _add_out(p, "runs/<motion>-<timestamp>[-N]/")
     p.add_argument("--dt", type=finite("s", 0, True, 0.01), default=0.001, metavar="S",
                    help="control period, s, a whole multiple of the physics timestep, <= 0.01 [default: 0.001]")
     p.add_argument("--physics-dt", type=finite("s", 0, True, 0.001), default=None, metavar="S",
@@ -38,6 +37,30 @@ def _add_common(p):
     p.add_argument("--viewer", action="store_true",
                    help="open MuJoCo's passive viewer during the run (needs a display) [default: off]")
     p.add_argument("--quiet", action="store_true", help="no progress line on stderr [default: off]")
+    _add_run_options(p)
+
+
+def _add_out(p, default):
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder: new or empty, created if missing; a folder that holds anything is refused "
+                        f"unless --overwrite [default: {default}, a free name]")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an earlier viip run in --out (only a folder viip wrote, holding only its files) "
+                        "[default: off]")
+
+
+def _add_run_options(p):
+    p.add_argument("--fault-policy", choices=["raise", "hold"], default="raise",
+                   help="a measurement the controller refuses (NaN, out of range, stale): raise ends the run "
+                        "(status faulted), hold keeps the last good posture to the end [default: raise]")
+    p.add_argument("--check-only", action="store_true",
+                   help="check every option (robot, posture, feasibility, output folder) and exit: nothing is "
+                        "simulated or written [default: off]")
+
+
+#: the exit codes, as every run command's help states them
+EXITS = ("Exit code 0: ok, 1: the run fell, diverged, faulted or a file could not be written, 2: bad input, "
+         "128+N: stopped by signal N (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP; the run folder is still complete).")
 
 
 def build_parser():
@@ -45,8 +68,7 @@ def build_parser():
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser, metavar="COMMAND")
     s = sub.add_parser("stand", help="stand at a COG height with the standing impedance; optional push",
                        description="Stand at a COG height with the standing impedance, optionally pushed. "
-                                   "Writes log.npz, config.json, metrics.json and loci.png into --out. "
-                                   "Exit code 0: ok, 1: the run fell, diverged or was interrupted, 2: bad input.")
+                                   "Writes log.npz, config.json, metrics.json and loci.png into --out. " + EXITS)
     _add_common(s)
     s.add_argument("--height", type=finite("m", 0, True), default=0.22, metavar="M",
                    help="COG height above the floor, m; an unreachable one is refused with the reachable "
@@ -59,8 +81,7 @@ def build_parser():
                                    "lift-off height, stoop, lift off (Eq. 10-11), fly, land (Eq. 12), stand (III). "
                                    "All heights are of the COG above the floor. Writes log.npz, config.json, "
                                    "metrics.json, loci.png, grf.png, snapshots.png (and jump.mp4 with --video) "
-                                   "into --out. Exit code 0: ok, 1: the run fell, diverged or was interrupted, "
-                                   "2: bad input or a jump the robot's limits do not allow.")
+                                   "into --out. A jump the robot's limits do not allow is bad input. " + EXITS)
     _add_common(j)
     j.add_argument("--liftoff-height", type=finite("m", 0, True), default=0.22, metavar="M",
                    help="z_lo: detachment height, the robot starts at rest there, m [default: 0.22]")
@@ -85,7 +106,7 @@ def build_parser():
                                     "foot lifts off; the foot is carried to its landing point and lands "
                                     "(Eq. 32), then stands (Eq. 33). Writes log.npz, config.json, metrics.json, "
                                     "legs.png, loci.png, snapshots.png (and step.mp4 with --video, hoap1) into "
-                                    "--out. Exit code 0: ok, 1: the run fell or diverged, 2: bad input.")
+                                    "--out. " + EXITS)
     st.add_argument("--model", choices=["pointmass", "hoap1"], default="hoap1",
                     help="pointmass: the paper's concentrated mass on two weightless telescopic legs; hoap1: the "
                          "whole robot in MuJoCo [default: hoap1]")
@@ -103,8 +124,8 @@ def build_parser():
                     help="move the landing point forward by M, m (hoap1 only) [default: 0]")
     st.add_argument("--duration", type=finite("s", 0, True), default=2.0, metavar="S",
                     help="simulated time, s [default: 2]")
-    st.add_argument("--out", default=None, metavar="DIR",
-                    help="output folder, created if missing [default: runs/step-<timestamp>/]")
+    _add_out(st, "runs/step-<timestamp>[-N]/")
+    _add_run_options(st)
     st.add_argument("--video", action="store_true", help="write step.mp4 (hoap1 only) [default: off]")
     st.add_argument("--viewer", action="store_true", help="MuJoCo's passive viewer (hoap1 only) [default: off]")
     st.set_defaults(func=cmd_step)

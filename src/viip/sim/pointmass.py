@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -60,7 +60,7 @@ STEP_FIELDS = {name: (tuple(shape), np.float64) for name, shape in StepScheme.lo
 class PointMassResult:
     """Outcome of a point-mass step run."""
 
-    status: str  # "ok", "fell", "diverged"
+    status: str  # "ok", "fell", "diverged"; of the saved run also "interrupted", "failed"
     reason: str
     metrics: dict[str, Any]
     config: dict[str, Any]
@@ -68,6 +68,8 @@ class PointMassResult:
     events: dict[str, float | None]
     design_values: dict[str, float | None]
     run_dir: Path | None = None
+    files: list = field(default_factory=list)  # what the run folder holds
+    signal: int | None = None  # the signal that interrupted the saving, if one did
 
 
 @dataclass
@@ -347,8 +349,8 @@ def run_pointmass_step(
 
     run = save_run(out_dir, sim.runlog, sim.extra, config, status, reason, wall, dt, metrics_fn=step_metrics,
                    plots_fn=plots_fn if plots else None)
-    return PointMassResult(status, reason, run.metrics, config, log_c, dict(st.events), dict(st.design_values),
-                           run_dir=Path(out_dir))
+    return PointMassResult(run.status, run.reason, run.metrics, config, log_c, dict(st.events),
+                           dict(st.design_values), run_dir=Path(out_dir), files=run.files, signal=run.signal)
 
 
 def _leg_name(leg: str) -> str:

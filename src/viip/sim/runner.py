@@ -26,6 +26,8 @@ import numpy as np
 
 from .. import interrupts
 from ..errors import MeasurementError, ParameterError
+from ..files import ensure_dir
+from ..folders import mark
 from ..log import CONFIG_FILE, LOG_FILE, RunLog, schema_fields, write_json, write_metrics
 from ..wbc.controller import Controller
 from .harness import MujocoSim
@@ -238,6 +240,11 @@ def save_run(out_dir, log: RunLog, extra: dict, config: dict, status: str, reaso
     out_dir = Path(out_dir)
     with interrupts.catching(), interrupts.held():
         interrupts.stage("save")
+        try:
+            ensure_dir(out_dir, what="run")
+            mark(out_dir)  # the folder is a viip run (--overwrite may replace it)
+        except OSError:
+            pass  # every file below then names the failure
         lost = []
         for name, write in ((LOG_FILE, lambda: log.save(out_dir, extra=extra)),
                             (CONFIG_FILE, lambda: write_json(out_dir / CONFIG_FILE, config))):
