@@ -35,6 +35,7 @@ import math
 import os
 import platform
 import re
+import stat
 import sys
 import tempfile
 import time
@@ -732,17 +733,19 @@ def format_report(res: dict, sizes: tuple[int, int]) -> str:
 
 
 def _check_json_path(path: str) -> Path:
+    """--json: a regular file or a new one (never a folder, a FIFO, a device), which can be
+    written atomically (checked by creating and removing its temp file)."""
+    from .files import probe_atomic
+    if not path:
+        raise _bad_input("--json: got ''; give a file path to write the numbers to")
     p = Path(path)
-    if p.is_dir():
-        raise _bad_input(f"--json: '{p}' is a folder; give a file path to write the numbers to")
-    existed = p.exists()
     try:
-        with open(p, "a"):
-            pass
+        st = p.stat() if p.exists() else None
+        if st is not None and not stat.S_ISREG(st.st_mode):
+            raise _bad_input(f"--json: '{p}' is not a regular file (a folder, a FIFO, a device); give a file path")
+        probe_atomic(p)
     except OSError as exc:
         raise _bad_input(f"--json: cannot write '{p}' ({exc.strerror or exc}); give a writable file path") from None
-    if not existed:
-        p.unlink()
     return p
 
 
@@ -864,14 +867,13 @@ def main(args) -> int:
     """``viip bench [--quick] [--json FILE]`` (args: an argparse Namespace)."""
     quick = bool(getattr(args, "quick", False))
     json_path = getattr(args, "json", None)
-    jp = _check_json_path(json_path) if json_path else None
+    jp = _check_json_path(json_path) if json_path is not None else None
     res = run_bench(quick)
     print(res.pop("report"))
     if jp is not None:
+        from .files import atomic_write
         try:
-            with open(jp, "w") as fh:
-                json.dump(res, fh, indent=2, sort_keys=True)
-                fh.write("\n")
+            atomic_write(jp, lambda fh: fh.write(json.dumps(res, indent=2, sort_keys=True) + "\n"), binary=False)
         except OSError as exc:
             raise _bad_input(f"--json: cannot write '{jp}' ({exc.strerror or exc}); give a writable file path") from None
         _progress(f"wrote {jp}")

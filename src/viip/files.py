@@ -22,17 +22,23 @@ def ensure_dir(d: Path, what: str) -> None:
         raise PermissionError(13, f"the folder for the {what} is not writable", str(d))
 
 
+def _temp_next_to(path: Path) -> str:
+    """A new empty file next to ``path``, created exclusively: .NAME.<random>.tmp.SUFFIX
+    (hidden, unique, and of the same format by its suffix)."""
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}", dir=path.parent)
+    except OSError as e:
+        raise type(e)(e.errno, f"cannot write into the folder ({e.strerror})", str(path.parent)) from e
+    os.close(fd)
+    return tmp
+
+
 @contextmanager
 def atomic_path(path: Path):
     """A new temporary file next to ``path`` (created exclusively, empty) for a writer that
     needs a file name; renamed over ``path`` when the block ends, removed if it raises."""
     path = Path(path)
-    try:
-        # .NAME.<random>.tmp.SUFFIX: hidden, unique, and of the same format by its suffix
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}", dir=path.parent)
-    except OSError as e:
-        raise type(e)(e.errno, f"cannot write into the folder ({e.strerror})", str(path.parent)) from e
-    os.close(fd)
+    tmp = _temp_next_to(path)
     try:
         yield Path(tmp)
         os.chmod(tmp, 0o644)  # mkstemp makes 0600
@@ -43,6 +49,12 @@ def atomic_path(path: Path):
         except OSError:
             pass
         raise
+
+
+def probe_atomic(path: Path) -> None:
+    """Raise the OSError that writing ``path`` atomically would meet (a name too long, a
+    folder that is missing or not writable): its temp file is created and removed."""
+    os.unlink(_temp_next_to(Path(path)))
 
 
 def atomic_write(path: Path, write, binary: bool) -> None:

@@ -172,7 +172,7 @@ def check_sim(sim, robot, args):
                            "(omit --sensors to use them)")
     ts = float(m.opt.timestep)
     ratio = args.dt / ts
-    if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+    if not _whole(ratio):
         src = "--physics-dt" if args.physics_dt is not None else "the model's timestep"
         raise BadInput(f"--dt: got {args.dt:g} s; must be a whole multiple of the physics timestep "
                        f"{ts:g} s ({src})")
@@ -182,13 +182,13 @@ def check_times(args):
     """Options that depend on each other (not on the robot)."""
     if args.physics_dt is not None:
         ratio = args.dt / args.physics_dt
-        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+        if not _whole(ratio):
             raise BadInput(f"--dt: got {args.dt:g} s; must be a whole multiple of --physics-dt {args.physics_dt:g} s")
-    n_ticks = 1 if args.duration is None else round(args.duration / args.dt)
-    if n_ticks < 1:
+    ticks = 1.0 if args.duration is None else args.duration / args.dt  # float: 1e308 / 1e-3 is inf
+    if not ticks >= 0.5:
         raise BadInput(f"--duration: got {args.duration:g} s; must be at least one control period (--dt {args.dt:g} s)")
-    if n_ticks > MAX_TICKS:
-        raise BadInput(f"--duration: got {args.duration:g} s; at --dt {args.dt:g} s that is {n_ticks} control ticks, "
+    if not ticks <= MAX_TICKS + 0.5:
+        raise BadInput(f"--duration: got {args.duration:g} s; at --dt {args.dt:g} s that is {ticks:.3g} control ticks, "
                        f"at most {MAX_TICKS} are allowed (the log is held in memory)")
     k = args.delay / args.dt
     if abs(k - round(k)) > 1e-6:
@@ -199,6 +199,11 @@ def check_times(args):
         if args.push_time + pd > args.duration + 1e-12:
             raise BadInput(f"--push-time: got {args.push_time:g} s; the {pd * 1e3:g} ms push must end within "
                            f"--duration {args.duration:g} s, so --push-time must be <= {args.duration - pd:g} s")
+
+
+def _whole(ratio: float) -> bool:
+    """A ratio of periods that is a whole number >= 1 (False for inf: a timestep of 1e-320 s)."""
+    return math.isfinite(ratio) and ratio >= 1 - 1e-9 and abs(ratio - round(ratio)) <= 1e-6
 
 
 def _height_error(robot, height, exc) -> BadInput:

@@ -83,6 +83,10 @@ def cmd_jump(args):
     except ValueError as exc:
         raise BadInput(f"--stoop-depth: got {args.stoop_depth} m; {one_line(exc)}") from None
     landing_depth = args.stoop_depth if args.landing_depth is None else args.landing_depth
+    if not landing_depth < args.liftoff_height:  # Eq. (12)'s spring must bottom out above the floor
+        raise BadInput(f"--landing-depth: got {landing_depth:g} m; the COG would end the landing spring "
+                       f"{landing_depth:g} m below the touchdown height {args.liftoff_height:g} m (--liftoff-height), "
+                       "under the floor: must be < --liftoff-height")
     if args.video:
         check_video()
     out, robot = prepare(args, "jump")
@@ -94,6 +98,8 @@ def cmd_jump(args):
                           args.landing_height, args.ground_offset)
     except InfeasibleMotion as exc:
         raise BadInput(f"{exc.param or '--jump-height'}: {one_line(exc)}") from None
+    except ValueError as exc:  # a design's own domain (a ParameterError naming the parameter)
+        raise BadInput(f"jump: {one_line(exc)}") from None
     from ..sim.scenarios import run_jump
     extra = _extra_config(robot, "viip jump")
     extra["plan"] = plan

@@ -20,8 +20,8 @@ def _add_common(p):
     _add_out(p, "runs/<motion>-<timestamp>[-N]/")
     p.add_argument("--dt", type=finite("s", 0, True, 0.01), default=0.001, metavar="S",
                    help="control period, s, a whole multiple of the physics timestep, <= 0.01 [default: 0.001]")
-    p.add_argument("--physics-dt", type=finite("s", 0, True, 0.001), default=None, metavar="S",
-                   help="MuJoCo timestep, s, <= 0.001 [default: the model's, 0.0005 for hoap1]")
+    p.add_argument("--physics-dt", type=finite("s", 1e-6, False, 0.001), default=None, metavar="S",
+                   help="MuJoCo timestep, s, 1e-06 ... 0.001 [default: the model's, 0.0005 for hoap1]")
     p.add_argument("--push", type=finite("N s", 0), default=0.0, metavar="NS",
                    help="impulse at the torso, N s; 0 = no push [default: 0]")
     p.add_argument("--push-time", type=finite("s", 0), default=1.0, metavar="S",

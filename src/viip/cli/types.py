@@ -12,6 +12,13 @@ import re
 from .exits import EXIT_BAD_INPUT, one_line
 
 
+#: a number as the options take it: ASCII digits, an optional sign, point and exponent
+#: (float() also takes "٣", "１", "1_0" and surrounding blanks, which are refused), or the
+#: words inf / nan, which the types then refuse with their range
+NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(inf|infinity|nan)", re.ASCII | re.IGNORECASE)
+INTEGER = re.compile(r"[+-]?\d+", re.ASCII)
+
+
 class Parser(argparse.ArgumentParser):
     def __init__(self, *a, **k):
         super().__init__(*a, **k)
@@ -37,10 +44,9 @@ def finite(unit, lo=None, lo_open=False, hi=None):
         return "a finite number" + (" " + " and ".join(parts) if parts else "")
 
     def parse(text):
-        try:
-            x = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"got {text!r}; must be {allowed()}") from None
+        if not NUMBER.fullmatch(text):
+            raise argparse.ArgumentTypeError(f"got {text!r}; must be {allowed()}, written in ASCII digits")
+        x = float(text)
         if (not math.isfinite(x) or (lo is not None and (x <= lo if lo_open else x < lo))
                 or (hi is not None and x > hi)):
             raise argparse.ArgumentTypeError(f"got {text}; must be {allowed()}")
@@ -50,10 +56,9 @@ def finite(unit, lo=None, lo_open=False, hi=None):
 
 
 def nonneg_int(text):
-    try:
-        x = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"got {text!r}; must be an integer >= 0") from None
+    if not INTEGER.fullmatch(text) or len(text) > 20:
+        raise argparse.ArgumentTypeError(f"got {text!r}; must be an integer >= 0, written in ASCII digits")
+    x = int(text)
     if x < 0:
         raise argparse.ArgumentTypeError(f"got {text}; must be an integer >= 0")
     return x
