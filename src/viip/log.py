@@ -43,6 +43,7 @@ import numpy as np
 
 from .errors import LogFormatError, ParameterError
 from .files import atomic_write, ensure_dir
+from .readers import NUMBER, NUMBER_OR_NULL, OBJECT, STRING, check_types, npz_headers, read_json, read_npz_members
 
 SCHEMA_VERSION = 1
 
@@ -54,6 +55,9 @@ METRICS_FILE = "metrics.json"
 STATUSES = ("ok", "fell", "diverged", "interrupted", "faulted", "failed")
 #: where an interrupted run stopped (metrics.json "stage")
 STAGES = ("loop", "save", "plots")
+#: the metrics.json keys viip's readers use, by type
+METRICS_TYPES = {"status": STATUSES, "reason": STRING, "stage": STAGES, "wall_time_s": NUMBER,
+                 "realtime_factor": NUMBER_OR_NULL}
 
 
 @dataclass(frozen=True)
@@ -117,6 +121,21 @@ SCHEMA: dict[str, FieldSpec] = {
 }
 
 _KIND_DTYPE = {"f": np.float64, "i": np.int64, "b": np.bool_}
+
+#: what load_log reads at most: N ticks (33 min at 1 kHz; a `viip` run has at most 600 000),
+#: the named sizes, the characters of a name; every member's size follows from N and these
+MAX_TICKS = 2_000_000
+MAX_SIZES = {"nq": 512, "nu": 512, "B": 64, "P": 64}
+MAX_NAME = 64
+
+#: the config.json keys viip's readers use, by type (viip.readers.check_types)
+CONFIG_TYPES = {
+    "motion": STRING, "robot": STRING, "model": STRING, "support_side": ("left", "right"),
+    "kick_side": ("left", "right"), "push_dir": STRING, "events": OBJECT, "design_values": OBJECT,
+    **{k: NUMBER for k in ("height", "push", "push_time", "liftoff_height", "stoop_depth", "jump_height",
+                           "landing_depth", "landing_height", "ground_offset", "increment_time", "dt", "duration",
+                           "stance", "increment", "step_length", "mass", "g")},
+}
 
 
 def schema_fields(nq: int | None = None, nu: int | None = None, n_residual: int | None = None,
@@ -415,10 +434,16 @@ class Log(Mapping):
 def load_log(run_dir: str | os.PathLike, strict: bool = True) -> Log:
     """Load a run folder (or its ``log.npz``) into a read-only ``Log``.
 
-    Raises FileNotFoundError if the folder or its log.npz is missing, ValueError if the
-    file is not a readable viip log, has an unknown schema_version, breaks the schema
-    (see ``validate_arrays``; ``strict=False`` tolerates missing required fields), or
-    config.json / metrics.json is not valid JSON.
+    Only the schema's members are read (others are ignored, not read), each after its
+    header has shown it the size the schema gives for the log's tick count (at most
+    ``MAX_TICKS``, sizes at most ``MAX_SIZES``); ``t`` must be finite and increasing;
+    config.json and metrics.json are bounded (viip.readers) and the keys viip reads are
+    checked by type (``CONFIG_TYPES``, ``METRICS_TYPES``).
+
+    Raises FileNotFoundError if the folder or its log.npz is missing, LogFormatError (a
+    ValueError) for anything else: not a readable viip log, an unknown schema_version, a
+    broken schema (see ``validate_arrays``; ``strict=False`` tolerates missing required
+    fields), a member too large, bad JSON or a value of the wrong type.
     """
     p = Path(run_dir)
     if p.is_file() and p.suffix == ".npz":
@@ -432,28 +457,43 @@ def load_log(run_dir: str | os.PathLike, strict: bool = True) -> Log:
         raise FileNotFoundError(f"{p} is not a run folder (not a directory)")
     if not npz.is_file():
         raise FileNotFoundError(f"{p} is not a run folder: {npz.name} is missing")
-    try:
-        with np.load(npz, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except Exception as e:  # zipfile.BadZipFile, pickle refusal, truncated file, ...
-        raise LogFormatError(f"{npz}: not a readable run log ({type(e).__name__}: {e})") from e
-    validate_arrays(arrays, where=str(npz), strict=strict)
-    config = _read_json(p / CONFIG_FILE)
-    metrics = _read_json(p / METRICS_FILE)
+    headers = {k: h for k, h in npz_headers(npz).items() if k in SCHEMA}
+    _bound(headers, str(npz))
+    version = {k: headers[k] for k in ("schema_version",) if k in headers}
+    try:  # zero-stride views of the declared shapes: no memory
+        stand_ins = {k: np.broadcast_to(np.zeros((), dtype), shape) for k, (shape, dtype) in headers.items()}
+    except ValueError as e:  # a shape too big to address
+        raise LogFormatError(f"{npz}: invalid run log ({e})") from None
+    stand_ins.update(read_npz_members(npz, version))
+    validate_arrays(stand_ins, where=str(npz), strict=strict)  # shapes and kinds, before any data is read
+    arrays = read_npz_members(npz, headers)
+    t = arrays["t"]
+    if t.size and not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0)):
+        raise LogFormatError(f"{npz}: invalid run log: 't' must be finite and increasing")
+    config = read_json(p / CONFIG_FILE)
+    check_types(config, CONFIG_TYPES, str(p / CONFIG_FILE))
+    metrics = read_json(p / METRICS_FILE)
+    check_types(metrics, METRICS_TYPES, str(p / METRICS_FILE))
     return Log(arrays, config=config, metrics=metrics, run_dir=p)
 
 
-def _read_json(path: Path) -> dict:
-    if not path.is_file():
-        return {}
-    try:
-        with open(path, encoding="utf-8") as f:
-            obj = json.load(f)
-    except json.JSONDecodeError as e:
-        raise LogFormatError(f"{path}: invalid JSON ({e})") from e
-    if not isinstance(obj, dict):
-        raise LogFormatError(f"{path}: expected a JSON object, got {type(obj).__name__}")
-    return obj
+def _bound(headers: dict, where: str) -> None:
+    """Every member no larger than the schema allows for the log's tick count."""
+    t = headers.get("t")
+    n = t[0][0] if t is not None and len(t[0]) == 1 else 0
+    if n > MAX_TICKS:
+        raise LogFormatError(f"{where}: {n} ticks; viip reads logs of at most {MAX_TICKS}")
+    for name, (shape, dtype) in headers.items():
+        spec = SCHEMA[name]
+        if dtype.kind not in "fiubUS" or dtype.itemsize > (4 * MAX_NAME if dtype.kind in "US" else 8):
+            raise LogFormatError(f"{where}: '{name}' has dtype {dtype}; not a run log field")
+        lead = (n,) if spec.per_tick else ()
+        if len(shape) != len(lead) + len(spec.shape) or (spec.per_tick and shape[0] != n):
+            continue  # validate_arrays names it
+        for d, got in zip(spec.shape, shape[len(lead):]):
+            if got > (MAX_SIZES[d] if isinstance(d, str) else d):
+                raise LogFormatError(f"{where}: '{name}' has shape {shape}; size {d} is at most "
+                                     f"{MAX_SIZES[d] if isinstance(d, str) else d}")
 
 
 # ---------------------------------------------------------------------------------------

@@ -205,7 +205,7 @@ def _load_run(d):
     try:
         return load_log(d)
     except (FileNotFoundError, ValueError, OSError) as exc:
-        raise BadInput(f"run_dir: '{d}': {one_line(exc)}") from None
+        raise BadInput(f"run_dir: '{d}': {one_line(exc)[:400]}") from None
 
 
 def cmd_plot(args):
@@ -221,10 +221,11 @@ def cmd_plot(args):
     for name, job in jobs:
         try:
             job(d / name)
-        except (ValueError, KeyError) as exc:
-            raise BadInput(f"run_dir: '{args.run_dir}': cannot draw {name} from this log ({one_line(exc)})") from None
         except OSError as exc:
             raise BadInput(f"run_dir: cannot write {name} into '{args.run_dir}' ({exc.strerror or exc})") from None
+        except Exception as exc:  # the log passed load_log's checks: what else it breaks, said in one line
+            raise BadInput(f"run_dir: '{args.run_dir}': cannot draw {name} from this log "
+                           f"({type(exc).__name__}: {one_line(exc)[:300]})") from None
         print(f"wrote {d / name}")
     return 0
 
@@ -237,8 +238,9 @@ def cmd_metrics(args):
     log = _load_run(args.run_dir)
     try:
         m = compute_metrics(log, log.config)
-    except (ValueError, KeyError) as exc:
-        raise BadInput(f"run_dir: '{args.run_dir}': cannot compute metrics of this log ({one_line(exc)})") from None
+    except Exception as exc:  # the log passed load_log's checks: what else it breaks, said in one line
+        raise BadInput(f"run_dir: '{args.run_dir}': cannot compute metrics of this log "
+                       f"({type(exc).__name__}: {one_line(exc)[:300]})") from None
     status = log.metrics.get("status", "ok")
     reason = log.metrics.get("reason", "")
     for k in ("wall_time_s", "realtime_factor"):
