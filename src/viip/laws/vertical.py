@@ -144,7 +144,11 @@ def liftoff_impedance(z_lo: float, z_d: float, z_H: float, g: float = G) -> Vert
         )
     # Eq. (10): K_Dz = 0 (all spring energy goes into the lift-off speed)
     # Eq. (11): 1/2 m K_Pz z_d^2 = m g z_H  <=>  K_Pz = 2 g z_H / z_d^2
-    return VerticalImpedance(K_Pz=2.0 * g * z_H / (z_d * z_d), K_Dz=0.0, z_ref=z_lo)
+    K_Pz = 2.0 * g * z_H / (z_d * z_d) if z_d * z_d > 0.0 else math.inf
+    if not math.isfinite(K_Pz):
+        raise ParameterError(f"stoop depth z_d: got {z_d!r} m; too small: the lift-off stiffness "
+                             f"K_Pz = 2 g z_H / z_d^2 of Eq. (11) overflows")
+    return VerticalImpedance(K_Pz=K_Pz, K_Dz=0.0, z_ref=z_lo)
 
 
 def liftoff_gain_online(
@@ -240,6 +244,9 @@ def touchdown_impedance(z_td: float, zd_minus: float, z_d: float) -> VerticalImp
     z_d = positive("stoop depth z_d", z_d, "m")
     r = zd_minus / z_d
     # Eq. (12): K_Dz = 0, K_Pz = (zd_G- / z_d)^2
+    if not math.isfinite(r * r):
+        raise ParameterError(f"stoop depth z_d: got {z_d!r} m; too small: the touchdown stiffness "
+                             f"K_Pz = (zd_- / z_d)^2 of Eq. (12) overflows")
     return VerticalImpedance(K_Pz=r * r, K_Dz=0.0, z_ref=z_td)
 
 
