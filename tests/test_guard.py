@@ -217,3 +217,51 @@ def test_a_non_finite_solve_is_held_not_commanded(robot, recorded, core, monkeyp
     cmd = ctrl.tick(recorded[11])
     _assert_command_ok(robot, cmd)
     assert "theta_dot_ref[3]" in ctrl.fault and np.array_equal(cmd.theta_ref, theta)
+
+
+# -- closed loops ---------------------------------------------------------------------------------
+
+
+def _nan_wrench_after(monkeypatch, when):
+    """From ``when()`` on, the simulator's ankle sensors read f_z = NaN."""
+    def measure(self, _real=MujocoSim.measure):
+        m = _real(self)
+        if when(self):
+            m.ankle_wrench[:, 2] = math.nan
+        return m
+    monkeypatch.setattr(MujocoSim, "measure", measure)
+
+
+@pytest.mark.closed_loop
+def test_a_nan_wrench_from_lift_off_on_ends_the_jump_naming_the_sensor(robot, tmp_path, monkeypatch):
+    """It was taken as "no contact": the jump never saw touchdown and ended crouched, no error."""
+    from viip.schemes import jump as jump_scheme
+    from viip.sim.scenarios import run_jump
+    lifted = []
+    enter = jump_scheme.JumpScheme._enter
+
+    def spy(self, st, phase):
+        if phase == jump_scheme.LIFTOFF:
+            lifted.append(st.t)
+        return enter(self, st, phase)
+    monkeypatch.setattr(jump_scheme.JumpScheme, "_enter", spy)
+    _nan_wrench_after(monkeypatch, lambda sim: bool(lifted))
+    res = run_jump(robot, tmp_path / "j", plots=False, progress=False)
+    assert res.status == "faulted" and "ankle_wrench[0, 2] (left f_z): got nan N" in res.reason, res.reason
+    from viip.log import load_log
+    log = load_log(tmp_path / "j")
+    assert log.t[-1] <= lifted[0] + 0.002 and not log.fault.any()
+
+
+@pytest.mark.closed_loop
+def test_hold_keeps_a_standing_robot_up_and_logs_the_fault(robot, tmp_path, monkeypatch):
+    from viip.log import load_log
+    from viip.sim.scenarios import run_stand
+    _nan_wrench_after(monkeypatch, lambda sim: sim.time >= 0.1)
+    res = run_stand(robot, tmp_path / "s", duration=0.5, plots=False, progress=False, fault_policy="hold")
+    assert res.status == "faulted" and "held its last good posture from t = 0.099 s" in res.reason, res.reason
+    log = load_log(tmp_path / "s")
+    first = int(np.argmax(log.fault))
+    assert log.fault[first:].all() and not log.fault[:first].any() and abs(log.t[first] - 0.1) < 1.5e-3
+    assert np.all(np.isfinite(log.q)) and log.torso_tilt.max() < 0.05
+    assert abs((log.com[-1, 2] - log.floor_z[-1]) - 0.22) < 0.02  # still standing, near its height

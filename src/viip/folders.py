@@ -91,13 +91,22 @@ def check_run_folder(out: Path, overwrite: bool) -> None:
                           f"({', '.join(foreign[:4])}); move them away or give another folder")
 
 
+def free_name(out: Path) -> Path:
+    """``out``, or the first of ``out-2``, ``out-3``, ... that does not exist yet."""
+    k, p = 1, out
+    while p.exists() or p.is_symlink():
+        k += 1
+        p = out.with_name(f"{out.name}-{k}")
+    return p
+
+
 def claim(out: Path, overwrite: bool = False, unique: bool = False) -> tuple[Path, list[Path]]:
     """Create (or, with ``overwrite``, empty) the run folder and write its marker, exclusively.
 
     With ``unique`` a taken folder name gets the next free suffix ``-2``, ``-3``, ...
     Returns (the folder, the folders created, deepest first, for :func:`abandon`)."""
     base = out
-    for k in range(1, 1000):
+    for k in range(1, 1000):  # with unique, the suffixes after free_name's (another run took it meanwhile)
         created = _missing(out)
         try:
             out.mkdir(parents=True, exist_ok=not unique)

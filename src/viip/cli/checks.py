@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 from ..errors import BadInput
-from ..folders import FolderError, check_run_folder, claim, normalise
+from ..folders import FolderError, check_run_folder, claim, free_name, normalise
 from .exits import one_line
 
 
@@ -24,13 +24,14 @@ def default_out(motion):
     return Path("runs") / f"{motion}-{time.strftime('%Y%m%d-%H%M%S')}"
 
 
-def check_out(out, overwrite: bool = False) -> Path:
+def check_out(out, overwrite: bool = False, default: bool = False) -> Path:
     """--out normalised (absolute, ``..`` and symlinks resolved) and checked: a new or empty
-    folder, or with ``overwrite`` an earlier viip run (viip.folders). Creates nothing."""
+    folder, or with ``overwrite`` an earlier viip run (viip.folders); a ``default`` name
+    takes the next free suffix. Creates nothing."""
     if str(out) in ("", "."):
         raise BadInput(f"--out: got {str(out)!r}; must be a folder path")
     try:
-        p = normalise(out)
+        p = free_name(normalise(out)) if default else normalise(out)
         check_run_folder(p, overwrite)
     except FolderError as exc:
         raise BadInput(f"--out: {exc}") from None
@@ -291,7 +292,7 @@ def prepare(args, motion):
     Returns (out folder, robot)."""
     if args.viewer:
         check_viewer()
-    out = check_out(args.out if args.out is not None else default_out(motion), args.overwrite)
+    out = check_out(args.out if args.out is not None else default_out(motion), args.overwrite, args.out is None)
     check_times(args)
     from ..errors import SimError
     from ..sim.harness import MujocoSim

@@ -152,7 +152,7 @@ def cmd_step(args):
 def _step_out(args, increment):
     """The step's output folder, checked, after the MVIIP design is validated (both
     before any folder exists)."""
-    out = check_out(args.out if args.out is not None else default_out("step"), args.overwrite)
+    out = check_out(args.out if args.out is not None else default_out("step"), args.overwrite, args.out is None)
     from ..laws.mviip.step_design import StepDesign
     try:
         StepDesign(increment=increment, increment_leg=args.increment_leg)

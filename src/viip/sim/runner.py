@@ -150,9 +150,9 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
         status, reason = _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, config)
         interrupts.stage("save")
         wall = time.perf_counter() - t_wall0
-        if status == "ok" and ctrl.fault is not None:
-            status, reason = "faulted", (f"the controller held its last good posture from t = {ctrl.fault_time:.3f} s "
-                                         f"to the end: {ctrl.fault}")
+        if ctrl.fault is not None:  # fault_policy "hold"
+            held = f"the controller held its last good posture from t = {ctrl.fault_time:.3f} s: {ctrl.fault}"
+            status, reason = ("faulted", held) if status == "ok" else (status, f"{reason}; {held}")
         extra = {
             "phase_names": np.array(ctrl.scheme.phase_names),
             "sole_half_extents": robot.sole_half_extents,

@@ -1,0 +1,133 @@
+"""Ctrl-C, SIGTERM and SIGHUP at each stage of a run, in a real process (os.kill): exit code
+128 + the signal, a complete folder (log, config, metrics with status interrupted and the
+stage), no temp file, the folder never deleted."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from viip.log import load_log
+
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+
+#: patches run in the child before main(): each sends a real signal to the process at a stage
+AT_TICK_100 = """
+from viip.sim import harness
+step, n = harness.MujocoSim.step, [0]
+def at_tick(self, d):
+    n[0] += 1
+    if n[0] == 100:
+        os.kill(os.getpid(), SIG)
+    return step(self, d)
+harness.MujocoSim.step = at_tick
+"""
+WHILE_SAVING_TWICE = """
+from viip.log import RunLog
+save = RunLog.save
+def twice(self, *a, **k):  # a second Ctrl-C 0.05 s after the first, both while the log is written
+    os.kill(os.getpid(), SIG)
+    time.sleep(0.05)
+    os.kill(os.getpid(), SIG)
+    time.sleep(0.05)
+    return save(self, *a, **k)
+RunLog.save = twice
+"""
+INSIDE_A_PICTURE = """
+from matplotlib.figure import Figure
+savefig = Figure.savefig
+def half(self, f, *a, **k):  # half a PNG in the temp file, then the signal
+    f.write(b"\\x89PNG half")
+    os.kill(os.getpid(), SIG)
+    time.sleep(0.05)
+    return savefig(self, f, *a, **k)
+Figure.savefig = half
+"""
+
+
+def _child(patch: str, sig: int, argv: list) -> subprocess.CompletedProcess:
+    code = f"import os, signal, sys, time\nSIG = {int(sig)}\n{textwrap.dedent(patch)}\n" \
+           f"from viip.cli import main\nsys.exit(main({argv!r}))\n"
+    env = {**os.environ, "PYTHONPATH": SRC}
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
+
+
+def _assert_complete(out: Path, stage: str):
+    names = sorted(p.name for p in out.iterdir())
+    assert not [n for n in names if ".tmp" in n], names
+    for f in ("log.npz", "config.json", "metrics.json"):
+        assert f in names, names
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["status"] == "interrupted" and m["stage"] == stage, m
+    return load_log(out), m
+
+
+@pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130), (signal.SIGHUP, 129)])
+def test_a_signal_in_the_loop(tmp_path, sig, code):
+    out = tmp_path / "r"
+    r = _child(AT_TICK_100, sig, ["stand", "--duration", "2", "--quiet", "--out", str(out)])
+    assert r.returncode == code and "Traceback" not in r.stderr, r.stderr
+    log, m = _assert_complete(out, "loop")
+    assert 95 <= log.n_ticks <= 101 and signal.Signals(sig).name in m["reason"]
+    assert "loci.png" not in os.listdir(out)
+
+
+def test_two_ctrl_c_while_saving_keep_the_folder(tmp_path):
+    out = tmp_path / "r"
+    r = _child(WHILE_SAVING_TWICE, signal.SIGINT, ["stand", "--duration", "0.2", "--quiet", "--out", str(out)])
+    assert r.returncode == 130 and "Traceback" not in r.stderr, r.stderr
+    log, m = _assert_complete(out, "save")
+    assert log.n_ticks == 200 and "the run itself: ok" in m["reason"]
+
+
+def test_a_signal_inside_a_picture_leaves_no_temp_file(tmp_path):
+    out = tmp_path / "r"
+    r = _child(INSIDE_A_PICTURE, signal.SIGHUP, ["stand", "--duration", "0.2", "--quiet", "--out", str(out)])
+    assert r.returncode == 129 and "Traceback" not in r.stderr, r.stderr
+    log, m = _assert_complete(out, "plots")
+    assert "loci.png" not in os.listdir(out) and log.n_ticks == 200
+
+
+def test_sigterm_from_outside(tmp_path):
+    """`viip stand --duration 20 --out X & sleep 3; kill $!` left an empty X."""
+    out = tmp_path / "r"
+    env = {**os.environ, "PYTHONPATH": SRC}
+    p = subprocess.Popen([sys.executable, "-m", "viip.cli", "stand", "--duration", "60", "--quiet", "--out", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    t0 = time.monotonic()
+    while not (out / ".viip-run").exists() and time.monotonic() - t0 < 60:
+        time.sleep(0.05)
+    time.sleep(1.5)  # the set-up after claiming the folder takes ~0.1 s: now it simulates
+    p.send_signal(signal.SIGTERM)
+    stdout, stderr = p.communicate(timeout=60)
+    assert p.returncode == 143 and "Traceback" not in stderr, stderr
+    log, m = _assert_complete(out, "loop")
+    assert log.n_ticks > 100
+
+
+def test_a_signal_before_the_run_leaves_no_folder(tmp_path):
+    """Before the loop starts nothing is lost: the claimed, empty folder goes."""
+    patch = """
+import viip.model.posture
+real = viip.model.posture.standing_posture
+calls = [0]
+def posture(*a, **k):
+    calls[0] += 1
+    if calls[0] == 2:  # the run's own solve, after every check and after the folder is claimed
+        os.kill(os.getpid(), SIG)
+        time.sleep(0.05)
+    return real(*a, **k)
+viip.model.posture.standing_posture = posture
+import viip.sim.scenarios
+viip.sim.scenarios.standing_posture = posture
+"""
+    out = tmp_path / "r"
+    r = _child(patch, signal.SIGTERM, ["stand", "--duration", "0.2", "--quiet", "--out", str(out)])
+    assert r.returncode == 143 and "Traceback" not in r.stderr, r.stderr
+    assert "interrupted (SIGTERM)" in r.stderr and not out.exists()
