@@ -246,13 +246,15 @@ def cmd_metrics(args):
     for k in ("wall_time_s", "realtime_factor"):
         if k in log.metrics:
             m[k] = log.metrics[k]
+    stage = log.metrics.get("stage") if status == "interrupted" else None
     try:
-        write_metrics(args.run_dir, m, status=status, reason=reason)
+        write_metrics(args.run_dir, m, status=status, reason=reason, stage=stage)
     except ValueError as exc:  # e.g. an unknown status in the old metrics.json
         raise BadInput(f"run_dir: '{args.run_dir}': {one_line(exc)}") from None
     except OSError as exc:
         raise BadInput(f"run_dir: cannot write metrics.json into '{args.run_dir}' ({exc.strerror or exc})") from None
-    print(json.dumps(to_jsonable({**m, "status": status, "reason": reason}), indent=2, sort_keys=True))
+    extra = {"stage": stage} if stage else {}
+    print(json.dumps(to_jsonable({**m, "status": status, "reason": reason, **extra}), indent=2, sort_keys=True))
     return 0
 
 
