@@ -54,7 +54,8 @@ def test_overwrite_replaces_an_earlier_viip_run_whole(capsys, tmp_path):
         (old / name).write_text("the jump")
     rc, out, err = _run(capsys, ["stand", *FAST, "--out", str(old), "--overwrite"])
     assert rc == 0, err
-    assert sorted(p.name for p in old.iterdir()) == sorted([MARKER, "config.json", "loci.png", "log.npz", "metrics.json"])
+    names = sorted(p.name for p in old.iterdir())
+    assert names == sorted([MARKER, "config.json", "loci.png", "log.npz", "metrics.json"])
     wrote = out.splitlines()[-1]
     assert "grf.png" not in wrote and "snapshots.png" not in wrote and "loci.png" in wrote
 

@@ -67,11 +67,12 @@ def cmd_stand(args):
     return execute(args, out, "stand", ("com_height_error_final_m", "com_xy_error_final_m", "zmp_margin_min_m",
                                          "max_com_horizontal_excursion_m", "recovered_time_after_push_s",
                                          "realtime_factor"),
-                    lambda out: run_stand(robot, out, height=args.height, fault_policy=args.fault_policy, duration=args.duration, dt=args.dt,
-                                      physics_dt=args.physics_dt, push=args.push, push_time=args.push_time,
-                                      push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
-                                      delay=args.delay, seed=args.seed, progress=False if args.quiet else None,
-                                      viewer_factory=open_viewer if args.viewer else None, config_extra=extra))
+                   lambda out: run_stand(robot, out, height=args.height, duration=args.duration, dt=args.dt,
+                                         physics_dt=args.physics_dt, push=args.push, push_time=args.push_time,
+                                         push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
+                                         delay=args.delay, seed=args.seed, progress=False if args.quiet else None,
+                                         viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
+                                         fault_policy=args.fault_policy))
 
 
 def cmd_jump(args):
@@ -105,20 +106,20 @@ def cmd_jump(args):
     extra["plan"] = plan
 
     def go(out):
-        res = run_jump(robot, out, fault_policy=args.fault_policy, liftoff_height=args.liftoff_height, stoop_depth=args.stoop_depth,
+        res = run_jump(robot, out, liftoff_height=args.liftoff_height, stoop_depth=args.stoop_depth,
                        jump_height=args.jump_height, landing_depth=landing_depth,
                        landing_height=args.landing_height, ground_offset=args.ground_offset,
                        duration=args.duration, dt=args.dt, physics_dt=args.physics_dt, push=args.push,
                        push_time=args.push_time, push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
                        delay=args.delay, seed=args.seed, progress=False if args.quiet else None,
                        viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
-                       snapshots=True, video=args.video)
+                       snapshots=True, video=args.video, fault_policy=args.fault_policy)
         return res
 
     return execute(args, out, "jump", ("apex_error_m", "liftoff_velocity_mps", "landing_depth_error_m", "reflight",
-                                  "foot_lift_after_touchdown", "settle_time_s", "peak_grf_filtered_bw",
-                                  "model_peak_grf_bw", "zmp_margin_min_m", "com_horizontal_drift_m",
-                                  "realtime_factor"), go)
+                                        "foot_lift_after_touchdown", "settle_time_s", "peak_grf_filtered_bw",
+                                        "model_peak_grf_bw", "zmp_margin_min_m", "com_horizontal_drift_m",
+                                        "realtime_factor"), go)
 
 
 #: default --increment per --model (m): the paper's 0.02 on the point mass; 0.012 on hoap1,
@@ -136,6 +137,9 @@ def cmd_step(args):
     if args.video or args.viewer:
         raise BadInput(f"--{'video' if args.video else 'viewer'}: the point-mass model is drawn in "
                        "snapshots.png, not rendered; these options are for --model hoap1")
+    if args.fault_policy != "raise":
+        raise BadInput(f"--fault-policy: got {args.fault_policy}; the point-mass model has no measurements to "
+                       "refuse; the option is for --model hoap1")
     out = _step_out(args, increment)
     from ..sim.pointmass import run_pointmass_step
 
@@ -188,10 +192,11 @@ def _cmd_step_hoap1(args, increment):
     extra = _extra_config(robot, "viip step --model hoap1")
     return execute(args, out, "step (hoap1)",
                    STEP_SUMMARY + ("zmp_margin_min_m", "com_final_offset_m", "realtime_factor"),
-                   lambda out: run_step(robot, out, fault_policy=args.fault_policy, increment=increment, increment_leg=args.increment_leg,
-                                     stance=args.stance, height=args.height, step_length=args.step_length,
-                                     duration=args.duration, snapshots=True, video=args.video,
-                                     viewer_factory=open_viewer if args.viewer else None, config_extra=extra))
+                   lambda out: run_step(robot, out, increment=increment, increment_leg=args.increment_leg,
+                                        stance=args.stance, height=args.height, step_length=args.step_length,
+                                        duration=args.duration, snapshots=True, video=args.video,
+                                        viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
+                                        fault_policy=args.fault_policy))
 
 
 def _load_run(d):

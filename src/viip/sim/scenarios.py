@@ -35,7 +35,8 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
     pushes = [Push(push, push_time, push_dir)] if push > 0 else []
     sensing = NoisyTruth(dt, base_vel_noise, 0.0, delay, seed)
     config = {
-        "motion": "stand", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source, "height": height,
+        "motion": "stand", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source,
+        "height": height,
         "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
         "push_time": push_time, "push_dir": push_dir, "push_duration": pushes[0].duration if pushes else None,
         "base_vel_noise": base_vel_noise, "delay": delay, "seed": seed,
@@ -170,7 +171,8 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
         gains = Gains(kp_leg=60.0, kd_leg=2.0)
     ctrl = Controller(robot, scheme, dt=dt, gains=gains, fault_policy=fault_policy)
     config = {
-        "motion": "step", "model": "hoap1", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source,
+        "motion": "step", "model": "hoap1", "fault_policy": fault_policy, "robot": robot.name,
+        "robot_source": robot.source,
         "support_side": scheme.support, "kick_side": scheme.kick,
         "increment": increment, "increment_leg": increment_leg, "stance": stance, "height": height,
         "step_length": step_length, "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep,
