@@ -39,6 +39,14 @@ def twice(self, *a, **k):  # a second Ctrl-C 0.05 s after the first, both while 
     return save(self, *a, **k)
 RunLog.save = twice
 """
+SLOW_SAVE = """
+from viip.log import RunLog
+save = RunLog.save
+def slow(self, *a, **k):  # the save outlasts the second signal
+    time.sleep(0.4)
+    return save(self, *a, **k)
+RunLog.save = slow
+"""
 INSIDE_A_PICTURE = """
 from matplotlib.figure import Figure
 savefig = Figure.savefig
@@ -86,12 +94,27 @@ def test_two_ctrl_c_while_saving_keep_the_folder(tmp_path):
     assert log.n_ticks == 200 and "the run itself: ok" in m["reason"]
 
 
-def test_a_signal_inside_a_picture_leaves_no_temp_file(tmp_path):
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGHUP, 129)])
+def test_a_signal_inside_a_picture_leaves_no_temp_file(tmp_path, sig, code):
+    """Ctrl-C while plotting exited 130 with metrics.json saying ok and a picture missing."""
     out = tmp_path / "r"
-    r = _child(INSIDE_A_PICTURE, signal.SIGHUP, ["stand", "--duration", "0.2", "--quiet", "--out", str(out)])
-    assert r.returncode == 129 and "Traceback" not in r.stderr, r.stderr
+    r = _child(INSIDE_A_PICTURE, sig, ["stand", "--duration", "0.2", "--quiet", "--out", str(out)])
+    assert r.returncode == code and "Traceback" not in r.stderr, r.stderr
     log, m = _assert_complete(out, "plots")
     assert "loci.png" not in os.listdir(out) and log.n_ticks == 200
+
+
+def test_a_second_ctrl_c_later_changes_nothing(tmp_path):
+    """The second Ctrl-C 0.2 s after the first (in the loop) came while the folder was being
+    finished and left no metrics.json."""
+    patch = AT_TICK_100.replace("        os.kill(os.getpid(), SIG)",
+                                "        os.kill(os.getpid(), SIG)\n"
+                                "        import threading; threading.Timer(0.2, os.kill, (os.getpid(), SIG)).start()")
+    out = tmp_path / "r"
+    r = _child(patch + SLOW_SAVE, signal.SIGINT,
+               ["stand", "--duration", "2", "--quiet", "--out", str(out)])
+    assert r.returncode == 130 and "Traceback" not in r.stderr, r.stderr
+    _assert_complete(out, "loop")
 
 
 def test_sigterm_from_outside(tmp_path):
