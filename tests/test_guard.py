@@ -265,3 +265,14 @@ def test_hold_keeps_a_standing_robot_up_and_logs_the_fault(robot, tmp_path, monk
     assert log.fault[first:].all() and not log.fault[:first].any() and abs(log.t[first] - 0.1) < 1.5e-3
     assert np.all(np.isfinite(log.q)) and log.torso_tilt.max() < 0.05
     assert abs((log.com[-1, 2] - log.floor_z[-1]) - 0.22) < 0.02  # still standing, near its height
+
+
+@pytest.mark.parametrize("core", PATHS)
+def test_gains_that_are_not_finite_never_reach_the_command(robot, recorded, core):
+    from viip.wbc.gains import Gains
+    ctrl = _started(robot, recorded, core, "hold")
+    bad = Gains()
+    bad.kd_leg = -1.0  # past Gains' own check
+    ctrl.plan.gains = bad
+    with pytest.raises(ParameterError, match="gains"):
+        ctrl.tick(recorded[11])

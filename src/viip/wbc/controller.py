@@ -185,6 +185,8 @@ class Controller:
         """Gains and weights, when the plan changed them."""
         if plan.gains is not self._gains_applied:
             plan.gains.fill(self.robot, self.kp, self.kd)
+            if not (np.all(self.kp >= 0) and np.all(self.kd >= 0) and np.all(np.isfinite(self.kp + self.kd))):
+                raise ParameterError(f"gains: {plan.gains.as_dict()}; every gain must be finite and >= 0")
             self._gains_applied = plan.gains
         if plan.weights_version != self._weights_applied:
             for name, w in plan.weights.items():
