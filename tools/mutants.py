@@ -57,7 +57,7 @@ MUTANTS = (
     Mutant("eq34-gravity", "laws/mviip/law.py", "    out[n - 1] -= g\n", "    out[n - 1] += g\n",
            ("test_mviip.py",), "Eq. (34): gravity with the wrong sign"),
     # --- VIIP vertical law, Eq. (8)-(15)
-    Mutant("eq11-factor", "laws/vertical.py", "K_Pz=2.0 * g * z_H / (z_d * z_d)", "K_Pz=g * z_H / (z_d * z_d)",
+    Mutant("eq11-factor", "laws/vertical.py", "K_Pz = 2.0 * g * z_H / (z_d * z_d)", "K_Pz = g * z_H / (z_d * z_d)",
            ("test_pendulum.py", "test_jump.py"), "Eq. (11): K_Pz with the factor 2 lost"),
     Mutant("touchdown-spring-half", "laws/vertical.py", "return VerticalImpedance(K_Pz=r * r, K_Dz=0.0, z_ref=z_td)",
            "return VerticalImpedance(K_Pz=0.5 * r * r, K_Dz=0.0, z_ref=z_td)", ("test_jump.py",),
