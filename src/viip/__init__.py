@@ -18,11 +18,11 @@ if "MUJOCO_GL" not in _os.environ:
 
 __version__ = "0.1.0"
 
-from .errors import RobotModelError, ViipError  # noqa: E402
+from .errors import MeasurementError, RobotModelError, ViipError  # noqa: E402
 from .interface import Command, Measurement  # noqa: E402
 from .log import load_log  # noqa: E402
 from .model.robot import Robot, load_robot  # noqa: E402
 from .wbc.controller import Controller  # noqa: E402
 
-__all__ = ["Robot", "RobotModelError", "ViipError", "load_robot", "Controller", "Measurement", "Command",
-           "load_log", "__version__"]
+__all__ = ["Robot", "RobotModelError", "ViipError", "MeasurementError", "load_robot", "Controller", "Measurement",
+           "Command", "load_log", "__version__"]
