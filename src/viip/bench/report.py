@@ -107,17 +107,20 @@ def format_report(res: dict, sizes: tuple[int, int]) -> str:
 
 
 def check_json_path(path: str) -> Path:
-    """``--json FILE``: a writable file path (a file that did not exist is not left behind),
-    or BadInput naming --json."""
+    """``--json FILE``: a regular file or a new one (never a folder, a FIFO, a device), which
+    can be written atomically (checked by creating and removing its temp file), or BadInput
+    naming --json."""
+    import stat
+
+    from ..files import probe_atomic
+    if not path:
+        raise BadInput("--json: got ''; give a file path to write the numbers to")
     p = Path(path)
-    if p.is_dir():
-        raise BadInput(f"--json: '{p}' is a folder; give a file path to write the numbers to")
-    existed = p.exists()
     try:
-        with open(p, "a"):
-            pass
+        st = p.stat() if p.exists() else None
+        if st is not None and not stat.S_ISREG(st.st_mode):
+            raise BadInput(f"--json: '{p}' is not a regular file (a folder, a FIFO, a device); give a file path")
+        probe_atomic(p)
     except OSError as exc:
         raise BadInput(f"--json: cannot write '{p}' ({exc.strerror or exc}); give a writable file path") from None
-    if not existed:
-        p.unlink()
     return p

@@ -52,7 +52,7 @@ def run_bench(quick: bool = False) -> dict:
             progress(f"{peer} on {robot}: setting up")
             steps[(peer, robot)] = cls(prob)
     # every row timed in the same interleaved rounds
-    items = {("viip", key): (c.ctrl.tick, [(m,) for m in c.measurements]) for key, c in cases.items()}
+    items = {("viip", key): (c.ctrl.tick, c.feed) for key, c in cases.items()}
     for (peer, robot), step in steps.items():
         qs = step.qs_mj if hasattr(step, "qs_mj") else problems[robot].qs
         items[(peer, robot)] = (step.step, [(q,) for q in qs])
@@ -112,14 +112,13 @@ def main(args) -> int:
     """``viip bench [--quick] [--json FILE]`` (args: an argparse Namespace)."""
     quick = bool(getattr(args, "quick", False))
     json_path = getattr(args, "json", None)
-    jp = check_json_path(json_path) if json_path else None
+    jp = check_json_path(json_path) if json_path is not None else None
     res = run_bench(quick)
     print(res.pop("report"))
     if jp is not None:
+        from ..files import atomic_write
         try:
-            with open(jp, "w") as fh:
-                json.dump(res, fh, indent=2, sort_keys=True)
-                fh.write("\n")
+            atomic_write(jp, lambda fh: fh.write(json.dumps(res, indent=2, sort_keys=True) + "\n"), binary=False)
         except OSError as exc:
             raise BadInput(f"--json: cannot write '{jp}' ({exc.strerror or exc}); give a writable file path") from None
         progress(f"wrote {jp}")

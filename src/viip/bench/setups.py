@@ -62,6 +62,28 @@ class CaseSetup:
     phase: int | None = None
     source: str = ""
 
+    def __post_init__(self):
+        self.feed = _Stamped(self)
+
+
+class _Stamped:
+    """The case's measurements in turn as ``(m,)`` argument tuples, each taken one control
+    period after the last (the controller refuses time that does not advance): indexing
+    picks ``measurements[i % len]`` and stamps it; only the time changes."""
+
+    def __init__(self, case):
+        self.case, self.t = case, None
+
+    def __len__(self):
+        return len(self.case.measurements)
+
+    def __getitem__(self, i):
+        ctrl, ms = self.case.ctrl, self.case.measurements
+        self.t = (ctrl.state.t if self.t is None else self.t) + ctrl.dt
+        m = ms[i % len(ms)]
+        m.t = self.t
+        return (m,)
+
 
 def _closed_loop(ctrl, sim, n_ticks: int, keep=None) -> list:
     """Run the closed loop (as sim/runner.run does, without the log) for ``n_ticks``;

@@ -72,15 +72,14 @@ def time_interleaved(items: dict, warmup: int, n: int, rounds: int) -> dict:
 
 
 def bench_tick(case: CaseSetup, warmup: int, n: int) -> dict:
-    ms = [(m,) for m in case.measurements]
-    ns = time_calls(case.ctrl.tick, ms, warmup, n)
+    ns = time_calls(case.ctrl.tick, case.feed, warmup, n)
     check_case(case)
     return stats_us(ns)
 
 
 def check_case(case: CaseSetup):
     """After timing: the command is finite and the scheme is still in the timed phase."""
-    cmd = case.ctrl.tick(case.measurements[0])
+    cmd = case.ctrl.tick(*case.feed[0])
     if not (np.all(np.isfinite(cmd.theta_ref)) and np.all(np.isfinite(cmd.tau_ff))):
         progress("WARNING: the timed controller produced a non-finite command")
     if case.phase is not None and getattr(case.ctrl.scheme, "phase", case.phase) != case.phase:
@@ -166,19 +165,20 @@ def bench_breakdown(case: CaseSetup, warmup: int, n: int) -> tuple[dict, float, 
     try:
         for obj, attr, key in targets:
             undo.append(_wrap(obj, attr, acc, key))
-        ms = case.measurements
+        ms = case.feed
         k = len(ms)
         perf = time.perf_counter_ns
         for i in range(warmup):
-            ctrl.tick(ms[i % k])
+            ctrl.tick(*ms[i % k])
         rec = {s: np.empty(n) for s in STAGES}
         tot = np.empty(n)
         with _NoGC():
             for i in range(n):
                 for s in acc:
                     acc[s] = 0
+                a = ms[i % k]
                 t0 = perf()
-                ctrl.tick(ms[i % k])
+                ctrl.tick(*a)
                 t = perf() - t0
                 tot[i] = t
                 for s in acc:

@@ -7,8 +7,9 @@ import time
 from pathlib import Path
 
 from ..errors import BadInput
-from .checks import (check_out, check_posture, check_video, check_viewer, default_out, make_out, open_viewer,
-                     prepare, remove_if_empty)
+from ..folders import abandon
+from ..interrupts import exit_code
+from .checks import check_out, check_posture, check_video, check_viewer, default_out, make_out, open_viewer, prepare
 from .exits import EXIT_RUN_NOT_OK, one_line
 
 
@@ -49,13 +50,17 @@ def sensing_options(args) -> dict:
     return {"estimator": "ekf", "sensor_model": model, "seed": args.seed}
 
 
-def execute(out, label, keys, run_fn):
-    """Create the folder last, run, print the summary; exit code 0 ok / 1 not ok."""
-    created = make_out(out)
+def execute(args, out, label, keys, run_fn):
+    """Claim the folder last (every check passed), run ``run_fn(out)``, print the summary.
+    Exit code 0 ok, 1 not ok, 128 + N stopped by signal N; with --check-only, 0 here."""
+    if getattr(args, "check_only", False):
+        print(f"{label}: every check passed; --check-only: nothing simulated, nothing written ({out})")
+        return 0
+    out, created = make_out(out, overwrite=getattr(args, "overwrite", False), unique=args.out is None)
     try:
-        res = run_fn()
+        res = run_fn(out)
     except BaseException:
-        remove_if_empty(created)  # e.g. the viewer did not open: leave no empty folder behind
+        abandon(out, created)  # only if the run wrote nothing (e.g. the viewer did not open)
         raise
     m = res.metrics
     print(f"{label}: {res.status} ({res.reason}); verdict {m.get('verdict', 'fail')}")
@@ -71,9 +76,9 @@ def execute(out, label, keys, run_fn):
               if not row["ok"]]
     if failed:
         print(f"  missed: {'; '.join(failed)}")
-    files = ["log.npz", "config.json", "metrics.json"] + sorted(p.name for p in out.glob("*.png")) + \
-        sorted(p.name for p in out.glob("*.mp4"))
-    print(f"  wrote {out}/{', '.join(files)}")
+    print(f"  wrote {out}/{', '.join(res.files)}")
+    if res.status == "interrupted":
+        return exit_code(res.signal)
     return 0 if m.get("verdict") == "pass" else EXIT_RUN_NOT_OK
 
 
@@ -91,15 +96,16 @@ def cmd_stand(args):
         raise BadInput(f"--robot: cannot control '{robot.name}' ({one_line(exc)})") from None
     from ..sim.scenarios import run_stand
     extra = _extra_config(robot, "viip stand")
-    return execute(out, "stand", ("com_height_error_final_m", "com_xy_error_final_m", "zmp_margin_min_m",
-                                   "max_com_horizontal_excursion_m", "recovered_time_after_push_s",
-                                   "realtime_factor"),
-                    lambda: run_stand(robot, out, height=height, duration=args.duration, dt=args.dt,
-                                      physics_dt=args.physics_dt, push=args.push, push_time=args.push_time,
-                                      push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
-                                      delay=args.delay, gains=prof.joint_gains("contact"), **sensing,
-                                      progress=False if args.quiet else None,
-                                      viewer_factory=open_viewer if args.viewer else None, config_extra=extra))
+    return execute(args, out, "stand", ("com_height_error_final_m", "com_xy_error_final_m", "zmp_margin_min_m",
+                                         "max_com_horizontal_excursion_m", "recovered_time_after_push_s",
+                                         "realtime_factor"),
+                   lambda out: run_stand(robot, out, height=height, duration=args.duration, dt=args.dt,
+                                         physics_dt=args.physics_dt, push=args.push, push_time=args.push_time,
+                                         push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
+                                         delay=args.delay, gains=prof.joint_gains("contact"), **sensing,
+                                         progress=False if args.quiet else None,
+                                         viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
+                                         fault_policy=args.fault_policy))
 
 
 def _jump_design(args, robot):
@@ -115,6 +121,10 @@ def _jump_design(args, robot):
     except ValueError as exc:
         raise BadInput(f"--stoop-depth: got {z_d} m; {one_line(exc)}") from None
     landing_d = z_d if args.landing_depth is None else args.landing_depth
+    if not landing_d < z_lo:  # Eq. (12)'s spring must bottom out above the floor
+        raise BadInput(f"--landing-depth: got {landing_d:g} m; the COG would end the landing spring "
+                       f"{landing_d:g} m below the touchdown height {z_lo:g} m (--liftoff-height), "
+                       "under the floor: must be < --liftoff-height")
     z_H, note = args.jump_height, None
     check_posture(robot, z_lo, "--liftoff-height")
     if z_H is None:
@@ -141,6 +151,8 @@ def cmd_jump(args):
         plan = check_jump(robot, z_lo, z_d, z_H, landing_depth, landing_height, args.ground_offset)
     except InfeasibleMotion as exc:
         raise BadInput(f"{exc.param or '--jump-height'}: {one_line(exc)}") from None
+    except ValueError as exc:  # a design's own domain (a ParameterError naming the parameter)
+        raise BadInput(f"jump: {one_line(exc)}") from None
     if note:
         print(note)
     from ..sim.scenarios import run_jump
@@ -149,7 +161,7 @@ def cmd_jump(args):
     prof = robot.profile
     timing = {k: prof.jump[k] for k in ("stoop_time", "stand_omega", "landing_omega")}
 
-    def go():
+    def go(out):
         res = run_jump(robot, out, liftoff_height=z_lo, stoop_depth=z_d, jump_height=z_H, landing_depth=landing_depth,
                        landing_height=landing_height, ground_offset=args.ground_offset,
                        duration=args.duration, dt=args.dt, physics_dt=args.physics_dt, push=args.push,
@@ -158,13 +170,13 @@ def cmd_jump(args):
                        aerial_gains=prof.joint_gains("aerial"), scheme_kwargs=timing,
                        progress=False if args.quiet else None,
                        viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
-                       snapshots=True, video=args.video)
+                       snapshots=True, video=args.video, fault_policy=args.fault_policy)
         return res
 
-    return execute(out, "jump", ("apex_error_m", "liftoff_velocity_mps", "landing_depth_error_m", "reflight",
-                                  "foot_lift_after_touchdown", "settle_time_s", "peak_grf_filtered_bw",
-                                  "model_peak_grf_bw", "zmp_margin_min_m", "com_horizontal_drift_m",
-                                  "realtime_factor"), go)
+    return execute(args, out, "jump", ("apex_error_m", "liftoff_velocity_mps", "landing_depth_error_m", "reflight",
+                                        "foot_lift_after_touchdown", "settle_time_s", "peak_grf_filtered_bw",
+                                        "model_peak_grf_bw", "zmp_margin_min_m", "com_horizontal_drift_m",
+                                        "realtime_factor"), go)
 
 
 #: default --increment per --model (m): the paper's 0.02 on the point mass; 0.012 on hoap1,
@@ -189,24 +201,26 @@ def cmd_step(args):
     if args.estimator != "ideal" or args.sensor_model is not None:
         raise BadInput(f"--estimator: got {args.estimator!r}; the point-mass model has no sensors to estimate "
                        "from (--model robot)")
+    if args.fault_policy != "raise":
+        raise BadInput(f"--fault-policy: got {args.fault_policy}; the point-mass model has no measurements to "
+                       "refuse; the option is for --model robot")
     out = _step_out(args, increment)
     from ..sim.pointmass import run_pointmass_step
 
-    def go():
+    def go(out):
         try:
             return run_pointmass_step(out, increment=increment, increment_leg=args.increment_leg,
                                       stance=args.stance, height=args.height, duration=args.duration)
         except ValueError as exc:
             raise BadInput(one_line(exc)) from None
 
-    return execute(out, "step (point mass)", STEP_SUMMARY, go)
+    return execute(args, out, "step (point mass)", STEP_SUMMARY, go)
 
 
 def _step_out(args, increment):
     """The step's output folder, checked, after the MVIIP design is validated (both
     before any folder exists)."""
-    out = Path(args.out) if args.out is not None else default_out("step")
-    check_out(out)
+    out = check_out(args.out if args.out is not None else default_out("step"), args.overwrite, args.out is None)
     from ..laws.mviip.step_design import StepDesign
     try:
         StepDesign(increment=increment, increment_leg=args.increment_leg)
@@ -248,15 +262,15 @@ def _cmd_step_robot(args):
                        f"{stance:g} m apart ({one_line(exc)})") from None
     from ..sim.scenarios import run_step
     extra = _extra_config(robot, "viip step")
-    return execute(out, f"step ({robot.name})",
+    return execute(args, out, f"step ({robot.name})",
                    STEP_SUMMARY + ("zmp_margin_min_m", "com_final_offset_m", "realtime_factor"),
-                   lambda: run_step(robot, out, increment=increment, increment_leg=args.increment_leg,
-                                    stance=stance, height=height, step_length=args.step_length,
-                                    duration=args.duration, dt=args.dt, physics_dt=args.physics_dt,
-                                    gains=robot.profile.joint_gains("step"), snapshots=True, video=args.video,
-                                    **sensing,
-                                    progress=False if args.quiet else None,
-                                    viewer_factory=open_viewer if args.viewer else None, config_extra=extra))
+                   lambda out: run_step(robot, out, increment=increment, increment_leg=args.increment_leg,
+                                        stance=stance, height=height, step_length=args.step_length,
+                                        duration=args.duration, dt=args.dt, physics_dt=args.physics_dt,
+                                        gains=robot.profile.joint_gains("step"), snapshots=True, video=args.video,
+                                        **sensing, progress=False if args.quiet else None,
+                                        viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
+                                        fault_policy=args.fault_policy))
 
 
 def _load_run(d):
@@ -270,7 +284,7 @@ def _load_run(d):
     try:
         return load_log(d)
     except (FileNotFoundError, ValueError, OSError) as exc:
-        raise BadInput(f"run_dir: '{d}': {one_line(exc)}") from None
+        raise BadInput(f"run_dir: '{d}': {one_line(exc)[:400]}") from None
 
 
 def cmd_plot(args):
@@ -286,10 +300,11 @@ def cmd_plot(args):
     for name, job in jobs:
         try:
             job(d / name)
-        except (ValueError, KeyError) as exc:
-            raise BadInput(f"run_dir: '{args.run_dir}': cannot draw {name} from this log ({one_line(exc)})") from None
         except OSError as exc:
             raise BadInput(f"run_dir: cannot write {name} into '{args.run_dir}' ({exc.strerror or exc})") from None
+        except Exception as exc:  # the log passed load_log's checks: what else it breaks, said in one line
+            raise BadInput(f"run_dir: '{args.run_dir}': cannot draw {name} from this log "
+                           f"({type(exc).__name__}: {one_line(exc)[:300]})") from None
         print(f"wrote {d / name}")
     return 0
 
@@ -302,23 +317,26 @@ def cmd_metrics(args):
     log = _load_run(args.run_dir)
     try:
         m = compute_metrics(log, log.config)
-    except (ValueError, KeyError) as exc:
-        raise BadInput(f"run_dir: '{args.run_dir}': cannot compute metrics of this log ({one_line(exc)})") from None
+    except Exception as exc:  # the log passed load_log's checks: what else it breaks, said in one line
+        raise BadInput(f"run_dir: '{args.run_dir}': cannot compute metrics of this log "
+                       f"({type(exc).__name__}: {one_line(exc)[:300]})") from None
     status = log.metrics.get("status", "ok")
     reason = log.metrics.get("reason", "")
     for k in ("wall_time_s", "realtime_factor"):
         if k in log.metrics:
             m[k] = log.metrics[k]
     from ..analysis.verdict import verdict
-    if status in ("ok", "fell", "diverged", "interrupted"):
+    if status in ("ok", "fell", "diverged", "interrupted", "faulted", "failed"):
         m.update(verdict(log.config.get("motion"), m, log.config, status))
+    stage = log.metrics.get("stage") if status == "interrupted" else None
     try:
-        write_metrics(args.run_dir, m, status=status, reason=reason)
+        write_metrics(args.run_dir, m, status=status, reason=reason, stage=stage)
     except ValueError as exc:  # e.g. an unknown status in the old metrics.json
         raise BadInput(f"run_dir: '{args.run_dir}': {one_line(exc)}") from None
     except OSError as exc:
         raise BadInput(f"run_dir: cannot write metrics.json into '{args.run_dir}' ({exc.strerror or exc})") from None
-    print(json.dumps(to_jsonable({**m, "status": status, "reason": reason}), indent=2, sort_keys=True))
+    extra = {"stage": stage} if stage else {}
+    print(json.dumps(to_jsonable({**m, "status": status, "reason": reason, **extra}), indent=2, sort_keys=True))
     return 0
 
 

@@ -38,12 +38,11 @@ def _add_sensing(p):
 def _add_common(p):
     _add_robot(p)
     _add_sensing(p)
-    p.add_argument("--out", default=None, metavar="DIR",
-                   help="output folder, created if missing [default: runs/<motion>-<timestamp>/]")
+    _add_out(p, "runs/<motion>-<timestamp>[-N]/")
     p.add_argument("--dt", type=finite("s", 0, True, 0.01), default=0.001, metavar="S",
                    help="control period, s, a whole multiple of the physics timestep, <= 0.01 [default: 0.001]")
-    p.add_argument("--physics-dt", type=finite("s", 0, True, 0.001), default=None, metavar="S",
-                   help="MuJoCo timestep, s, <= 0.001 [default: the model's, 0.0005 for hoap1]")
+    p.add_argument("--physics-dt", type=finite("s", 1e-6, False, 0.001), default=None, metavar="S",
+                   help="MuJoCo timestep, s, 1e-06 ... 0.001 [default: the model's, 0.0005 for hoap1]")
     p.add_argument("--push", type=finite("N s", 0), default=0.0, metavar="NS",
                    help="impulse at the torso, N s; 0 = no push [default: 0]")
     p.add_argument("--push-time", type=finite("s", 0), default=1.0, metavar="S",
@@ -59,6 +58,30 @@ def _add_common(p):
     p.add_argument("--viewer", action="store_true",
                    help="open MuJoCo's passive viewer during the run (needs a display) [default: off]")
     p.add_argument("--quiet", action="store_true", help="no progress line on stderr [default: off]")
+    _add_run_options(p)
+
+
+def _add_out(p, default):
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder: new or empty, created if missing; a folder that holds anything is refused "
+                        f"unless --overwrite [default: {default}, a free name]")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an earlier viip run in --out (only a folder viip wrote, holding only its files) "
+                        "[default: off]")
+
+
+def _add_run_options(p):
+    p.add_argument("--fault-policy", choices=["raise", "hold"], default="raise",
+                   help="a measurement the controller refuses (NaN, out of range, stale): raise ends the run "
+                        "(status faulted), hold keeps the last good posture to the end [default: raise]")
+    p.add_argument("--check-only", action="store_true",
+                   help="check every option (robot, posture, feasibility, output folder) and exit: nothing is "
+                        "simulated or written [default: off]")
+
+
+#: the exit codes, as every run command's help states them
+EXITS = ("Exit code 0: ok, 1: the run fell, diverged, faulted or a file could not be written, 2: bad input, "
+         "128+N: stopped by signal N (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP; the run folder is still complete).")
 
 
 def build_parser():
@@ -66,8 +89,7 @@ def build_parser():
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser, metavar="COMMAND")
     s = sub.add_parser("stand", help="stand at a COG height with the standing impedance; optional push",
                        description="Stand at a COG height with the standing impedance, optionally pushed. "
-                                   "Writes log.npz, config.json, metrics.json and loci.png into --out. "
-                                   "Exit code 0: ok, 1: the run fell, diverged or was interrupted, 2: bad input.")
+                                   "Writes log.npz, config.json, metrics.json and loci.png into --out. " + EXITS)
     _add_common(s)
     s.add_argument("--height", type=finite("m", 0, True), default=None, metavar="M",
                    help="COG height above the floor, m; an unreachable one is refused with the reachable "
@@ -80,8 +102,7 @@ def build_parser():
                                    "lift-off height, stoop, lift off (Eq. 10-11), fly, land (Eq. 12), stand (III). "
                                    "All heights are of the COG above the floor. Writes log.npz, config.json, "
                                    "metrics.json, loci.png, grf.png, snapshots.png (and jump.mp4 with --video) "
-                                   "into --out. Exit code 0: ok, 1: the run fell, diverged or was interrupted, "
-                                   "2: bad input or a jump the robot's limits do not allow.")
+                                   "into --out. A jump the robot's limits do not allow is bad input. " + EXITS)
     _add_common(j)
     j.add_argument("--liftoff-height", type=finite("m", 0, True), default=None, metavar="M",
                    help="z_lo: detachment height, the robot starts at rest there, m [default: the paper's 0.22 "
@@ -108,15 +129,15 @@ def build_parser():
                                     "foot lifts off; the foot is carried to its landing point and lands "
                                     "(Eq. 32), then stands (Eq. 33). Writes log.npz, config.json, metrics.json, "
                                     "legs.png, loci.png, snapshots.png (and step.mp4 with --video) into "
-                                    "--out. Exit code 0: ok, 1: the run fell or diverged, 2: bad input.")
+                                    "--out. " + EXITS)
     _add_robot(st)
     st.add_argument("--model", choices=["robot", "pointmass"], default="robot",
                     help="robot: the whole robot of --robot in MuJoCo; pointmass: the paper's concentrated mass "
                          "on two weightless telescopic legs [default: robot]")
     st.add_argument("--dt", type=finite("s", 0, True, 0.01), default=0.001, metavar="S",
                     help="control period, s, a whole multiple of the physics timestep, <= 0.01 [default: 0.001]")
-    st.add_argument("--physics-dt", type=finite("s", 0, True, 0.001), default=None, metavar="S",
-                    help="MuJoCo timestep, s, <= 0.001 [default: 0.0005]")
+    st.add_argument("--physics-dt", type=finite("s", 1e-6, False, 0.001), default=None, metavar="S",
+                    help="MuJoCo timestep, s, 1e-06 ... 0.001 [default: the model's, 0.0005 for hoap1]")
     st.add_argument("--quiet", action="store_true", help="no progress line on stderr [default: off]")
     _add_sensing(st)
     st.add_argument("--seed", type=nonneg_int, default=0, metavar="N",
@@ -136,8 +157,8 @@ def build_parser():
                     help="move the landing point forward by M, m (--model robot only) [default: 0]")
     st.add_argument("--duration", type=finite("s", 0, True), default=2.0, metavar="S",
                     help="simulated time, s [default: 2]")
-    st.add_argument("--out", default=None, metavar="DIR",
-                    help="output folder, created if missing [default: runs/step-<timestamp>/]")
+    _add_out(st, "runs/step-<timestamp>[-N]/")
+    _add_run_options(st)
     st.add_argument("--video", action="store_true", help="write step.mp4 (--model robot only) [default: off]")
     st.add_argument("--viewer", action="store_true",
                     help="MuJoCo's passive viewer (--model robot only) [default: off]")

@@ -2,10 +2,16 @@
 folder is written.
 
 ``run(...)`` drives a controller on the MuJoCo harness tick by tick, with fall,
-divergence and Ctrl-C handling; ``save_run(...)`` writes ``log.npz``, ``config.json`` and
-``metrics.json`` (and the pictures) into the output folder -- for every kind of run, the
-point-mass model's included -- also when the run ended early, and says why in
-``metrics.json`` (status, reason).
+divergence, fault and signal handling; ``save_run(...)`` writes ``log.npz``,
+``config.json`` and ``metrics.json`` (and the pictures) into the output folder -- for every
+kind of run, the point-mass model's included -- also when the run ended early, and says
+why in ``metrics.json`` (status, reason; for an interrupted run the stage: loop, save,
+plots).
+
+Ctrl-C, SIGTERM and SIGHUP (``viip.interrupts``) stop the loop or the pictures; while log,
+config and metrics are written they are held, so an interruption at any moment leaves a
+consistent folder. A file that cannot be written does not lose the others: metrics.json
+says which (status ``failed``).
 """
 
 from __future__ import annotations
@@ -18,10 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import interrupts
 from ..analysis.verdict import verdict
-from ..errors import ParameterError, SimError
-from ..files import atomic_write
-from ..log import RunLog, schema_fields, write_json, write_metrics
+from ..errors import MeasurementError, ParameterError, SimError
+from ..files import atomic_write, ensure_dir
+from ..folders import mark
+from ..log import CONFIG_FILE, LOG_FILE, RunLog, schema_fields, write_json, write_metrics
 from ..wbc.controller import Controller
 from .harness import MujocoSim
 from .sensing import NoisyTruth
@@ -59,12 +67,18 @@ class Push:
 
 @dataclass
 class RunResult:
+    """How a run ended: ``status`` (viip.log.STATUSES) and ``reason``; for an interrupted
+    run the signal and the stage it stopped in; ``files``: what the run folder holds."""
+
     status: str
     reason: str
     out_dir: Path
     metrics: dict = field(default_factory=dict)
     wall_time_s: float = 0.0
     sim_time_s: float = 0.0
+    signal: int | None = None
+    stage: str | None = None
+    files: list = field(default_factory=list)
 
 
 class Progress:
@@ -110,6 +124,7 @@ def _log_controller(B: dict, i: int, t: float, ctrl: Controller):
     B["com_ref"][i] = plan.com_ref
     B["fz_ref"][i] = plan.fz_ref
     B["residual"][i] = ctrl.residual_array
+    B["fault"][i] = ctrl.fault is not None
     for name, value in plan.log.items():
         B[name][i] = value
     if ctrl.estimator is not None:
@@ -143,90 +158,47 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
     out_dir = Path(out_dir)
     robot = ctrl.robot
     dt = ctrl.dt
-    n_ticks = int(round(duration / dt))
     names = ctrl.stack.block_names
     fields = schema_fields(nq=robot.nq, nu=robot.n_joints, n_residual=len(names), estimate=ctrl.estimator is not None)
     fields.update({name: (tuple(shape), np.float64) for name, shape in ctrl.scheme.log_fields.items()})
-    log = RunLog(fields, capacity_hint=n_ticks + 2)
-    status, reason = "ok", f"completed {duration:g} s"
-    prog = Progress(duration, config.get("motion", "run"), progress)
-    t_wall0 = time.perf_counter()
-    est = sensing or NoisyTruth(dt)
-    push_force = np.zeros(3)
-    sim.push_force[:] = 0.0
-    qpos, qvel = sim.data.qpos, sim.data.qvel
-    t_cal = 0.0
-    try:
-        meas = est(sim.measure())
-        ctrl.reset(meas)
-        t_cal = _calibrate(ctrl, sim, est, dt)
-        for k in range(n_ticks):
-            t = sim.time - t_cal  # the run's clock: 0 where the scheme starts
-            if events is not None:
-                events(sim, ctrl, t)
-            meas = est(sim.measure())
-            cmd = ctrl.tick(meas)
-            if not (_all_finite(cmd.theta_ref) and _all_finite(cmd.tau_ff)):
-                status, reason = "diverged", f"non-finite joint command at t = {t:.4f} s"
-                break
-            sim.apply(cmd)
-            if pushes:
-                push_force[:] = 0.0
-                for p in pushes:
-                    push_force += p.force(t)
-                sim.push_force[:] = push_force
-            i = log.next()
-            B = log.buf
-            _log_controller(B, i, t, ctrl)
-            bad = sim.truth(B, i)  # straight into the log row: no intermediate copy
-            if not (_all_finite(qpos) and _all_finite(qvel)):
-                status, reason = "diverged", f"non-finite simulator state at t = {t:.4f} s"
-                break
-            tilt = B["torso_tilt"][i]
-            if tilt > FALL_TILT:
-                status, reason = "fell", f"torso tilt {math.degrees(float(tilt)):.0f} deg > 45 deg at t = {t:.3f} s"
-                break
-            if bad >= 0:
-                status, reason = "fell", f"{sim.bad_contact_name(bad)} touched the floor at t = {t:.3f} s"
-                break
-            sim.step(dt)
-            if viewer is not None:
-                viewer.sync()
-            prog.update(t)
-    except KeyboardInterrupt:
-        status, reason = "interrupted", f"interrupted by the user at t = {sim.time - t_cal:.3f} s"
-    except FloatingPointError as exc:
-        status, reason = "diverged", f"{exc} at t = {sim.time - t_cal:.3f} s"
-    finally:
-        prog.close()
-    wall = time.perf_counter() - t_wall0
-    extra = {
-        "phase_names": np.array(ctrl.scheme.phase_names),
-        "sole_half_extents": robot.sole_half_extents,
-        "tau_limit": sim.tau_limit,
-        "residual_names": np.array(names),
-        "mass": robot.mass,
-        "g": robot.gravity,
-    }
-    config = dict(config)
-    config.setdefault("sim_time_s", sim.time)
-    if ctrl.estimator is not None:
-        config["calibration_s"] = t_cal  # held still before t = 0 while the estimator calibrated
-    config.update(ctrl.scheme.results())
-    files = {}
-    if robot.scene is not None:  # the scene simulated, and the profile the run used
-        files["scene.xml"] = robot.scene.to_xml()
-    if robot.profile is not None:
-        from ..model.profile import to_toml
-        files["profile.toml"] = to_toml(robot.profile)
-        config.setdefault("profile", robot.profile.as_dict())
-    if ctrl.estimator is not None:  # the estimate scored against the truth, and its picture
-        metrics_fn, plots_fn = _with_estimate(metrics_fn, plots_fn)
-    return save_run(out_dir, log, extra, config, status, reason, wall, dt, metrics_fn=metrics_fn, plots_fn=plots_fn,
-                    files=files)
+    fields["fault"] = ((), np.bool_)
+    log = RunLog(fields, capacity_hint=int(round(duration / dt)) + 2)
+    with interrupts.catching(), interrupts.held():  # the folder is written whatever comes
+        interrupts.stage("loop")
+        t_wall0 = time.perf_counter()
+        status, reason, t_cal = _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, config)
+        interrupts.stage("save")
+        wall = time.perf_counter() - t_wall0
+        if ctrl.fault is not None:  # fault_policy "hold"
+            held = f"the controller held its last good posture from t = {ctrl.fault_time:.3f} s: {ctrl.fault}"
+            status, reason = ("faulted", held) if status == "ok" else (status, f"{reason}; {held}")
+        extra = {
+            "phase_names": np.array(ctrl.scheme.phase_names),
+            "sole_half_extents": robot.sole_half_extents,
+            "tau_limit": sim.tau_limit,
+            "residual_names": np.array(names),
+            "mass": robot.mass,
+            "g": robot.gravity,
+        }
+        config = dict(config)
+        config.setdefault("sim_time_s", sim.time)
+        if ctrl.estimator is not None:
+            config["calibration_s"] = t_cal  # held still before t = 0 while the estimator calibrated
+            metrics_fn, plots_fn = _with_estimate(metrics_fn, plots_fn)
+        config.update(ctrl.scheme.results())
+        files = {}
+        if robot.scene is not None:  # the scene simulated, and the profile the run used
+            files["scene.xml"] = robot.scene.to_xml()
+        if robot.profile is not None:
+            from ..model.profile import to_toml
+            files["profile.toml"] = to_toml(robot.profile)
+            config.setdefault("profile", robot.profile.as_dict())
+        return save_run(out_dir, log, extra, config, status, reason, wall, dt, metrics_fn=metrics_fn,
+                        plots_fn=plots_fn, files=files)
 
 
 def _with_estimate(metrics_fn, plots_fn):
+    """The motion's metrics and pictures, and the estimate's against the truth."""
     from ..analysis.estimate import estimate_metrics
 
     def metrics(log, config):
@@ -243,24 +215,142 @@ def _with_estimate(metrics_fn, plots_fn):
     return metrics, plots
 
 
+def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, config):
+    """The closed loop, stoppable by a signal; returns (status, reason, the calibration's
+    duration). The run's clock t is 0 where the scheme starts (after the calibration)."""
+    dt = ctrl.dt
+    n_ticks = int(round(duration / dt))
+    status, reason = "ok", f"completed {duration:g} s"
+    prog = Progress(duration, config.get("motion", "run"), progress)
+    est = sensing or NoisyTruth(dt)
+    push_force = np.zeros(3)
+    sim.push_force[:] = 0.0
+    qpos, qvel = sim.data.qpos, sim.data.qvel
+    t_cal = 0.0
+    try:
+        with interrupts.raising():
+            meas = est(sim.measure())
+            ctrl.reset(meas)
+            t_cal = _calibrate(ctrl, sim, est, dt)
+            for k in range(n_ticks):
+                t = sim.time - t_cal
+                if events is not None:
+                    events(sim, ctrl, t)
+                meas = est(sim.measure())
+                cmd = ctrl.tick(meas)
+                if not (_all_finite(cmd.theta_ref) and _all_finite(cmd.tau_ff)):
+                    status, reason = "diverged", f"non-finite joint command at t = {t:.4f} s"
+                    break
+                sim.apply(cmd)
+                if pushes:
+                    push_force[:] = 0.0
+                    for p in pushes:
+                        push_force += p.force(t)
+                    sim.push_force[:] = push_force
+                i = log.next()
+                B = log.buf
+                _log_controller(B, i, t, ctrl)
+                bad = sim.truth(B, i)  # straight into the log row: no intermediate copy
+                if not (_all_finite(qpos) and _all_finite(qvel)):
+                    status, reason = "diverged", f"non-finite simulator state at t = {t:.4f} s"
+                    break
+                tilt = B["torso_tilt"][i]
+                if tilt > FALL_TILT:
+                    status, reason = "fell", f"torso tilt {math.degrees(float(tilt)):.0f} deg > 45 deg at t = {t:.3f} s"
+                    break
+                if bad >= 0:
+                    status, reason = "fell", f"{sim.bad_contact_name(bad)} touched the floor at t = {t:.3f} s"
+                    break
+                sim.step(dt)
+                if viewer is not None:
+                    viewer.sync()
+                prog.update(t)
+    except KeyboardInterrupt:
+        signum = (interrupts.received() or (None,))[0]
+        status, reason = "interrupted", f"{interrupts.signal_name(signum)} at t = {sim.time - t_cal:.3f} s, in the loop"
+    except MeasurementError as exc:  # fault_policy "raise"
+        status, reason = "faulted", f"{exc} (at t = {sim.time - t_cal:.3f} s)"
+    except FloatingPointError as exc:
+        status, reason = "diverged", f"{exc} at t = {sim.time - t_cal:.3f} s"
+    finally:
+        prog.close()
+    return status, reason, t_cal
+
+
 def save_run(out_dir, log: RunLog, extra: dict, config: dict, status: str, reason: str, wall: float, dt: float,
              *, metrics_fn=None, plots_fn=None, files=None) -> RunResult:
     """Write a run folder: ``log.npz`` (the recorder and its static fields ``extra``),
     ``config.json``, ``metrics.json`` (``metrics_fn(log, config)``, the wall time and the
-    realtime factor, status and reason), the text ``files`` {name: text} (the scene, the
-    profile) and, with ``plots_fn(log, out_dir)``, the pictures."""
+    realtime factor, the verdict, status and reason), the text ``files`` {name: text} (the
+    scene, the profile) and, with ``plots_fn(log, out_dir)``, the pictures.
+
+    Signals are held until metrics.json is written, then stop the pictures (metrics.json
+    then says ``interrupted`` and the stage). A file that cannot be written is named in
+    metrics.json (status ``failed``); a picture that cannot be drawn in ``pictures_error``.
+    Only when metrics.json itself cannot be written does this raise (OSError)."""
     out_dir = Path(out_dir)
-    log.save(out_dir, extra=extra)
-    for name, text in (files or {}).items():
-        atomic_write(out_dir / name, lambda f, text=text: f.write(text), binary=False)
-    write_json(out_dir / "config.json", config)
-    metrics = {}
-    if len(log) > 0 and metrics_fn is not None:
-        metrics = metrics_fn(log.to_log(extra=extra, config=config), config)
-    metrics["wall_time_s"] = wall
-    metrics["realtime_factor"] = (len(log) * dt) / wall if wall > 0 else None
-    metrics.update(verdict(config.get("motion"), metrics, config, status))
-    write_metrics(out_dir, metrics, status=status, reason=reason)
-    if plots_fn is not None and len(log) > 1:
-        plots_fn(log.to_log(extra=extra, config=config, metrics=metrics), out_dir)
-    return RunResult(status, reason, out_dir, metrics, wall, len(log) * dt)
+    with interrupts.catching(), interrupts.held():
+        interrupts.stage("save")
+        try:
+            ensure_dir(out_dir, what="run")
+            mark(out_dir)  # the folder is a viip run (--overwrite may replace it)
+        except OSError:
+            pass  # every file below then names the failure
+        lost = []
+        writers = [(LOG_FILE, lambda: log.save(out_dir, extra=extra)),
+                   (CONFIG_FILE, lambda: write_json(out_dir / CONFIG_FILE, config))]
+        writers += [(name, lambda name=name, text=text: atomic_write(out_dir / name, lambda f: f.write(text),
+                                                                     binary=False))
+                    for name, text in (files or {}).items()]
+        for name, write in writers:
+            try:
+                write()
+            except OSError as exc:
+                lost.append(f"{name} ({exc.strerror or exc})")
+        metrics = {}
+        if len(log) > 0 and metrics_fn is not None:
+            try:
+                metrics = metrics_fn(log.to_log(extra=extra, config=config), config)
+            except Exception as exc:  # the log is saved: a metrics bug must not lose the run
+                metrics = {"metrics_error": f"{type(exc).__name__}: {exc}"}
+        metrics["wall_time_s"] = wall
+        metrics["realtime_factor"] = (len(log) * dt) / wall if wall > 0 else None
+        if lost:
+            status, reason = "failed", f"could not write {', '.join(lost)}; the run itself: {status} ({reason})"
+        metrics.update(verdict(config.get("motion"), metrics, config, status))
+        stage = "loop" if status == "interrupted" else None
+        write_metrics(out_dir, metrics, status=status, reason=reason, stage=stage)
+        sig = interrupts.received()
+        if sig is not None and status != "interrupted":  # held while saving
+            status, reason, stage = _interrupted(sig, "save", status, reason)
+            write_metrics(out_dir, metrics, status=status, reason=reason, stage=stage)
+        if plots_fn is not None and len(log) > 1 and status != "interrupted":
+            status, reason, stage = _draw(plots_fn, log.to_log(extra=extra, config=config, metrics=metrics), out_dir,
+                                          metrics, status, reason)
+        sig = interrupts.received()  # read inside: the outermost catching() forgets it
+    files = sorted(p.name for p in out_dir.iterdir() if p.is_file() and not p.name.startswith("."))
+    return RunResult(status, reason, out_dir, metrics, wall, len(log) * dt, signal=sig[0] if sig else None,
+                     stage=stage, files=files)
+
+
+def _interrupted(sig, stage, status, reason):
+    signum, _ = sig
+    what = {"save": "while the run folder was written", "plots": "while the pictures were drawn"}[stage]
+    return "interrupted", f"{interrupts.signal_name(signum)} {what}; the run itself: {status} ({reason})", stage
+
+
+def _draw(plots_fn, log, out_dir, metrics, status, reason):
+    """The pictures, stoppable by a signal; metrics.json says what stopped them."""
+    interrupts.stage("plots")
+    try:
+        with interrupts.raising():
+            plots_fn(log, out_dir)
+    except KeyboardInterrupt:
+        status, reason, stage = _interrupted(interrupts.received() or (2, "plots"), "plots", status, reason)
+        write_metrics(out_dir, metrics, status=status, reason=reason, stage=stage)
+        return status, reason, stage
+    except Exception as exc:  # a picture that cannot be drawn (no OpenGL, ...) is not a lost run
+        metrics["pictures_error"] = " ".join(f"{type(exc).__name__}: {exc}".split())
+        print(f"warning: pictures: {metrics['pictures_error']}", file=sys.stderr)
+        write_metrics(out_dir, metrics, status=status, reason=reason)
+    return status, reason, None
