@@ -120,9 +120,9 @@ def num(x) -> float | None:
 # ---------------------------------------------------------------------------------------
 
 
-def _soles_at(log: Mapping, i: int) -> list[tuple[np.ndarray, float]]:
+def _soles_at(log: Mapping, i: int, contact=None) -> list[tuple[np.ndarray, float]]:
     sole_pos = np.asarray(log["sole_pos"])
-    contact = np.asarray(log["contact"])
+    contact = np.asarray(log["contact"]) if contact is None else contact
     yaw = np.asarray(log["sole_yaw"]) if "sole_yaw" in log else None
     soles = []
     for k in range(sole_pos.shape[1]):
@@ -135,14 +135,14 @@ def _soles_at(log: Mapping, i: int) -> list[tuple[np.ndarray, float]]:
     return soles
 
 
-def support_polygon_at(log: Mapping, i: int) -> np.ndarray:
+def support_polygon_at(log: Mapping, i: int, contact=None) -> np.ndarray:
     """Support polygon (m, 2) (CCW, world xy) of the soles in contact at tick ``i``.
 
     Built by ``viip.laws.support.support_polygon`` from sole_pos, sole_yaw (0 if absent),
-    contact and sole_half_extents; (0, 2) when no sole is in contact (soles with a
-    non-finite position or yaw count as not in contact).
+    contact (or the (N, 2) ``contact`` given) and sole_half_extents; (0, 2) when no sole
+    is in contact (soles with a non-finite position or yaw count as not in contact).
     """
-    soles = _soles_at(log, i)
+    soles = _soles_at(log, i, contact)
     if not soles:
         return np.zeros((0, 2))
     return np.asarray(support_polygon(soles, np.asarray(log["sole_half_extents"], dtype=float)), dtype=float)
@@ -199,6 +199,18 @@ def zmp_series(log: Mapping, source: str = "true") -> np.ndarray:
     return out
 
 
+def window_contact(log: Mapping) -> np.ndarray:
+    """(N, 2) bool: the sole is in contact at some tick of the ``ZMP_WINDOW_S`` window the
+    averaged true ZMP of that tick uses (``zmp_series``, the same centred window)."""
+    contact = np.asarray(log["contact"], dtype=bool)
+    t = np.asarray(log["t"], dtype=float)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1e-3
+    k = max(1, int(round(ZMP_WINDOW_S / dt)))
+    kern = np.ones(k)
+    return np.stack([np.convolve(contact[:, j].astype(float), kern, mode="same") > 0.5
+                     for j in range(contact.shape[1])], axis=1)
+
+
 def zmp_margins(log: Mapping, mask=None, source: str = "true") -> np.ndarray:
     """Signed margin (m, positive inside) of the ZMP (``zmp_series(log, source)``) in the
     support polygon of the soles in contact, per tick.
@@ -211,9 +223,13 @@ def zmp_margins(log: Mapping, mask=None, source: str = "true") -> np.ndarray:
     contact = np.asarray(log["contact"], dtype=bool)
     m = contact.any(axis=1) if mask is None else (np.asarray(mask, dtype=bool) & contact.any(axis=1))
     m &= np.isfinite(zmp).all(axis=1)
+    # the averaged ZMP mixes the forces of every tick of its window: it lies in the hull of
+    # the soles in contact at some tick of that window (a sole that chatters off the floor
+    # for one tick as it unloads still carried the window's force on the other ticks)
+    polygon_contact = window_contact(log) if (source == "true" and "zmp_true" in log) else contact
     out = np.full(n, np.nan)
     for i in np.flatnonzero(m):
-        poly = support_polygon_at(log, int(i))
+        poly = support_polygon_at(log, int(i), polygon_contact)
         if poly.shape[0]:
             out[i] = float(signed_margin(zmp[i], poly))
     return out
