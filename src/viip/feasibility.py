@@ -86,69 +86,113 @@ def liftoff_joint_speeds(robot: Robot, q: np.ndarray, vz: float) -> np.ndarray:
     return damped_solve(S, core=False).theta_dot.copy()
 
 
-def _check_torques(robot, tau, what, param):
-    lim = robot.torque_limit * TORQUE_MARGIN
-    ratio = np.abs(tau) / np.where(lim > 0, lim, np.inf)
+def _use(robot, demand, limit, kind):
+    """(ratio, joint, demand, limit) of the joint that uses the most of its ``limit``
+    (ratio = |demand| / limit; joints without a finite positive limit skipped)."""
+    lim = np.asarray(limit, dtype=float)
+    ok = np.isfinite(lim) & (lim > 0)
+    ratio = np.where(ok, np.abs(demand) / np.where(ok, lim, 1.0), 0.0)
     k = int(np.argmax(ratio))
-    if ratio[k] > 1.0:
-        raise InfeasibleMotion(
-            f"{what} needs {abs(tau[k]):.1f} N m at {robot.joint_names[k]}; the limit is "
-            f"{robot.torque_limit[k]:g} N m (plans may use {TORQUE_MARGIN:.0%} of it)", param)
+    return {"kind": kind, "ratio": float(ratio[k]), "joint": robot.joint_names[k], "demand": float(abs(demand[k])),
+            "limit": float(lim[k])}
 
 
-def _check_speeds(robot, qd, what, param):
-    lim = robot.velocity_limit * SPEED_MARGIN
-    ratio = np.abs(qd) / lim
-    k = int(np.argmax(ratio))
-    if ratio[k] > 1.0:
-        raise InfeasibleMotion(
-            f"{what} needs {abs(qd[k]):.1f} rad/s at {robot.joint_names[k]} at lift-off; the limit is "
-            f"{robot.velocity_limit[k]:g} rad/s (plans may use {SPEED_MARGIN:.0%} of it)", param)
+def jump_demands(robot: Robot, liftoff_height, stoop_depth, jump_height, landing_depth, ground_offset=0.0, g=None,
+                 postures=None):
+    """What a jump asks of the joints, against their limits (no margin applied): a dict of
+    ``{"liftoff_torque", "liftoff_speed", "landing_torque"}``, each ``{kind, ratio, joint,
+    demand, limit}`` for the joint nearest its limit, and the planned peaks
+    ``liftoff_peak_force_bw``, ``liftoff_velocity_mps``, ``touchdown_velocity_mps``,
+    ``landing_peak_force_bw``. ``postures``: (q_lo, q_bottom, q_td), else searched (raises
+    ``InfeasibleMotion`` when one is out of reach)."""
+    g = robot.gravity if g is None else g
+    z_lo, z_d, z_H = liftoff_height, stoop_depth, jump_height
+    if postures is None:
+        q_lo = _posture(robot, z_lo, f"lift-off height {z_lo} m", "--liftoff-height")
+        q_bottom = _posture(robot, z_lo - z_d, f"stoop depth {z_d} m from the lift-off height {z_lo} m",
+                            "--stoop-depth")
+        q_td = _posture(robot, z_lo - landing_depth,
+                        f"landing depth {landing_depth} m below the touchdown height {z_lo} m", "--landing-depth")
+    else:
+        q_lo, q_bottom, q_td = postures
+    # Eq. (11): the spring's force at the stoop bottom is m g (1 + 2 z_H / z_d)
+    f_lo = 1.0 + 2.0 * z_H / z_d
+    v0 = math.sqrt(2.0 * g * z_H)
+    # landing: falling from the apex z_lo + z_H onto a floor offset by ground_offset (lower if < 0)
+    v_td = math.sqrt(2.0 * g * max(z_H - ground_offset, 0.0))
+    f_td = 1.0 + v_td * v_td / (g * landing_depth)   # Eq. (12) spring peak
+    return {"liftoff_torque": _use(robot, f_lo * support_torques(robot, q_bottom, 1.0), robot.torque_limit, "N m"),
+            "liftoff_speed": _use(robot, liftoff_joint_speeds(robot, q_lo, v0), robot.velocity_limit, "rad/s"),
+            "landing_torque": _use(robot, f_td * support_torques(robot, q_td, 1.0), robot.torque_limit, "N m"),
+            "liftoff_peak_force_bw": f_lo, "liftoff_velocity_mps": v0, "touchdown_velocity_mps": v_td,
+            "landing_peak_force_bw": f_td}
+
+
+#: the checks of ``check_jump``: demand key, the margin it may use, and its parameter
+JUMP_CHECKS = (("liftoff_torque", TORQUE_MARGIN, "--jump-height"), ("liftoff_speed", SPEED_MARGIN, "--jump-height"),
+               ("landing_torque", TORQUE_MARGIN, "--landing-depth"))
+
+
+def describe_use(d: dict) -> str:
+    """One demand as text: 'leg_left_4_joint 6.2 rad/s of 7 (0.88)'."""
+    return f"{d['joint']} {d['demand']:.1f} {d['kind']} of {d['limit']:g} ({d['ratio']:.2f})"
 
 
 def check_jump(robot: Robot, liftoff_height, stoop_depth, jump_height, landing_depth, landing_height,
                ground_offset=0.0, g=None):
     """Refuse a jump the robot's limits do not allow (before the run). Returns a dict of the
-    planned peak numbers for config.json."""
+    planned peak numbers and every limit's use (``jump_demands``) for config.json."""
     g = robot.gravity if g is None else g
     z_lo, z_d, z_H = liftoff_height, stoop_depth, jump_height
-    bottom = z_lo - z_d
     liftoff_impedance(z_lo, z_d, z_H, g)  # the design's own domain: z_d < z_lo (ParameterError)
     q_lo = _posture(robot, z_lo, f"lift-off height {z_lo} m", "--liftoff-height")
-    q_bottom = _posture(robot, bottom, f"stoop depth {z_d} m from the lift-off height {z_lo} m", "--stoop-depth")
+    q_bottom = _posture(robot, z_lo - z_d, f"stoop depth {z_d} m from the lift-off height {z_lo} m", "--stoop-depth")
     _posture(robot, landing_height, f"landing height {landing_height} m", "--landing-height")
-    # Eq. (11): the spring's force at the stoop bottom is m g (1 + 2 z_H / z_d)
-    f_lo = 1.0 + 2.0 * z_H / z_d
-    _check_torques(robot, f_lo * support_torques(robot, q_bottom, 1.0),
-                   f"jump height {z_H} m from a {z_d} m stoop ({f_lo:.2f} body weights at the bottom)",
-                   "--jump-height")
-    v0 = math.sqrt(2.0 * g * z_H)
-    _check_speeds(robot, liftoff_joint_speeds(robot, q_lo, v0), f"jump height {z_H} m ({v0:.2f} m/s)",
-                  "--jump-height")
-    # landing: falling from the apex z_lo + z_H onto a floor offset by ground_offset (lower if < 0)
-    fall = z_H - ground_offset
-    v_td = math.sqrt(2.0 * g * max(fall, 0.0))
-    td_bottom = z_lo - landing_depth
-    q_td = _posture(robot, td_bottom, f"landing depth {landing_depth} m below the touchdown height {z_lo} m",
+    q_td = _posture(robot, z_lo - landing_depth, f"landing depth {landing_depth} m below the touchdown height {z_lo} m",
                     "--landing-depth")
-    f_td = 1.0 + v_td * v_td / (g * landing_depth)   # Eq. (12) spring peak
-    _check_torques(robot, f_td * support_torques(robot, q_td, 1.0),
-                   f"landing at {v_td:.2f} m/s with depth {landing_depth} m ({f_td:.2f} body weights)",
-                   "--landing-depth")
-    return {"liftoff_peak_force_bw": f_lo, "liftoff_velocity_mps": v0, "touchdown_velocity_mps": v_td,
-            "landing_peak_force_bw": f_td}
+    d = jump_demands(robot, z_lo, z_d, z_H, landing_depth, ground_offset, g, postures=(q_lo, q_bottom, q_td))
+    what = {"liftoff_torque": f"jump height {z_H} m from a {z_d} m stoop ({d['liftoff_peak_force_bw']:.2f} body "
+                              f"weights at the bottom)",
+            "liftoff_speed": f"jump height {z_H} m ({d['liftoff_velocity_mps']:.2f} m/s)",
+            "landing_torque": f"landing at {d['touchdown_velocity_mps']:.2f} m/s with depth {landing_depth} m "
+                              f"({d['landing_peak_force_bw']:.2f} body weights)"}
+    for key, margin, param in JUMP_CHECKS:
+        u = d[key]
+        if u["ratio"] > margin:
+            at = " at lift-off" if key == "liftoff_speed" else ""
+            raise InfeasibleMotion(
+                f"{what[key]} needs {u['demand']:.1f} {u['kind']} at {u['joint']}{at}; the limit is "
+                f"{u['limit']:g} {u['kind']} (plans may use {margin:.0%} of it)", param)
+    return d
+
+
+def landing_depth_for(stoop_depth: float, jump_height: float, design_height: float) -> float:
+    """The touchdown spring's depth (m) for a jump of ``jump_height`` when the robot's
+    design jump is ``design_height`` from a ``stoop_depth`` stoop: ``z_d sqrt(min(z_H / z_H,design, 1))``.
+
+    Eq. (12) gives the spring's frequency ``sqrt(K_Pz) = |zdot_G-| / depth``, with
+    ``|zdot_G-| = sqrt(2 g z_H)``; this depth keeps it at the design's (the paper's case
+    scaled: landing depth = stoop depth), so the landing stops at the bottom with the force
+    ``m g (1 + 2 sqrt(z_H z_H,design) / z_d)`` from which the standing impedance (III,
+    the profile's landing frequency) rises without a jump in force. At the design height
+    it is the stoop depth, and never deeper (the stoop's bottom is the posture the plan
+    checks)."""
+    if not (jump_height > 0 and design_height > 0):
+        return float(stoop_depth)
+    return float(stoop_depth * math.sqrt(min(jump_height / design_height, 1.0)))
 
 
 def largest_jump_height(robot: Robot, liftoff_height, stoop_depth, upper, landing_depth=None, landing_height=None,
                         ground_offset=0.0, tol=1e-3):
     """The largest jump height in [0, upper] that ``check_jump`` allows (bisection to
-    ``tol`` m), and the refusal of ``upper`` (None when upper itself is allowed)."""
-    landing_depth = stoop_depth if landing_depth is None else landing_depth
+    ``tol`` m), and the refusal of ``upper`` (None when upper itself is allowed).
+    ``landing_depth`` None: ``landing_depth_for(stoop_depth, z_H, upper)`` at each height."""
     landing_height = liftoff_height if landing_height is None else landing_height
 
     def refusal(z_H):
+        depth = landing_depth_for(stoop_depth, z_H, upper) if landing_depth is None else landing_depth
         try:
-            check_jump(robot, liftoff_height, stoop_depth, z_H, landing_depth, landing_height, ground_offset)
+            check_jump(robot, liftoff_height, stoop_depth, z_H, depth, landing_height, ground_offset)
             return None
         except InfeasibleMotion as exc:
             return exc

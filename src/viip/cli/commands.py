@@ -88,16 +88,27 @@ def _jump_design(args, robot):
         liftoff_impedance(z_lo, z_d, 0.0 if args.jump_height is None else args.jump_height)
     except ValueError as exc:
         raise BadInput(f"--stoop-depth: got {z_d} m; {one_line(exc)}") from None
-    landing_d = z_d if args.landing_depth is None else args.landing_depth
     z_H, note = args.jump_height, None
     check_posture(robot, z_lo, "--liftoff-height")
+    from ..feasibility import describe_use, jump_demands, landing_depth_for, largest_jump_height
     if z_H is None:
-        from ..feasibility import largest_jump_height
-        z_H, refused = largest_jump_height(robot, z_lo, z_d, J["jump_height"], landing_d, landing_h,
+        z_H, refused = largest_jump_height(robot, z_lo, z_d, J["jump_height"], args.landing_depth, landing_h,
                                            args.ground_offset)
         if refused is not None:
             note = (f"jump height: the scaled {J['jump_height']:.3f} m is refused ({one_line(refused)}); "
                     f"using {z_H:.3f} m, the largest the limits allow")
+    # Eq. (12) at the design's landing frequency (the stoop depth at the design height)
+    landing_d = landing_depth_for(z_d, z_H, J["jump_height"]) if args.landing_depth is None else args.landing_depth
+    if note is not None:
+        try:
+            d = jump_demands(robot, z_lo, z_d, z_H, landing_d, args.ground_offset)
+            uses = sorted((d[k] for k in ("liftoff_torque", "liftoff_speed", "landing_torque")),
+                          key=lambda u: -u["ratio"])
+            note += "; there it uses " + ", ".join(f"{k}: {describe_use(d[k])}" for k in
+                                                   ("liftoff_speed", "liftoff_torque", "landing_torque"))
+            note += f" (binding: {uses[0]['joint']} {'speed' if uses[0]['kind'] == 'rad/s' else 'torque'})"
+        except ValueError:
+            pass
     return z_lo, z_d, z_H, landing_d, landing_h, note
 
 
