@@ -72,7 +72,7 @@ def cmd_stand(args):
                                       physics_dt=args.physics_dt, push=args.push, push_time=args.push_time,
                                       push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
                                       delay=args.delay, seed=args.seed, gains=prof.joint_gains("contact"),
-                                      progress=False if args.quiet else None,
+                                      tasks=prof.task_gains(), progress=False if args.quiet else None,
                                       viewer_factory=open_viewer if args.viewer else None, config_extra=extra))
 
 
@@ -139,7 +139,7 @@ def cmd_jump(args):
                        duration=args.duration, dt=args.dt, physics_dt=args.physics_dt, push=args.push,
                        push_time=args.push_time, push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
                        delay=args.delay, seed=args.seed, gains=prof.joint_gains("contact"),
-                       aerial_gains=prof.joint_gains("aerial"), scheme_kwargs=timing,
+                       aerial_gains=prof.joint_gains("aerial"), tasks=prof.task_gains(), scheme_kwargs=timing,
                        progress=False if args.quiet else None,
                        viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
                        snapshots=True, video=args.video)
@@ -233,7 +233,8 @@ def _cmd_step_robot(args):
                    lambda: run_step(robot, out, increment=increment, increment_leg=args.increment_leg,
                                     stance=stance, height=height, step_length=args.step_length,
                                     duration=args.duration, dt=args.dt, physics_dt=args.physics_dt,
-                                    gains=robot.profile.joint_gains("step"), snapshots=True, video=args.video,
+                                    gains=robot.profile.joint_gains("step"), tasks=robot.profile.task_gains(),
+                                    design_kwargs=robot.profile.step_design, snapshots=True, video=args.video,
                                     progress=False if args.quiet else None,
                                     viewer_factory=open_viewer if args.viewer else None, config_extra=extra))
 
