@@ -151,18 +151,21 @@ def check_jump(robot: Robot, liftoff_height, stoop_depth, jump_height, landing_d
     q_td = _posture(robot, z_lo - landing_depth, f"landing depth {landing_depth} m below the touchdown height {z_lo} m",
                     "--landing-depth")
     d = jump_demands(robot, z_lo, z_d, z_H, landing_depth, ground_offset, g, postures=(q_lo, q_bottom, q_td))
-    what = {"liftoff_torque": f"jump height {z_H} m from a {z_d} m stoop ({d['liftoff_peak_force_bw']:.2f} body "
-                              f"weights at the bottom)",
-            "liftoff_speed": f"jump height {z_H} m ({d['liftoff_velocity_mps']:.2f} m/s)",
-            "landing_torque": f"landing at {d['touchdown_velocity_mps']:.2f} m/s with depth {landing_depth} m "
+    what = {"liftoff_torque": f"jump height {z_H:.4g} m from a {z_d:.4g} m stoop ({d['liftoff_peak_force_bw']:.2f} "
+                              "body weights at the bottom)",
+            "liftoff_speed": f"jump height {z_H:.4g} m ({d['liftoff_velocity_mps']:.2f} m/s)",
+            "landing_torque": f"landing at {d['touchdown_velocity_mps']:.2f} m/s with depth {landing_depth:.4g} m "
                               f"({d['landing_peak_force_bw']:.2f} body weights)"}
-    for key, margin, param in JUMP_CHECKS:
-        u = d[key]
-        if u["ratio"] > margin:
+    over = sorted(((-round(d[key]["ratio"] / margin, 9), i, key, margin, param) for i, (key, margin, param)
+                   in enumerate(JUMP_CHECKS) if d[key]["ratio"] > margin))
+    if over:  # every limit exceeded, the most exceeded first (it names the parameter; ties in check order)
+        parts = []
+        for _, _, key, margin, _ in over:
+            u = d[key]
             at = " at lift-off" if key == "liftoff_speed" else ""
-            raise InfeasibleMotion(
-                f"{what[key]} needs {u['demand']:.1f} {u['kind']} at {u['joint']}{at}; the limit is "
-                f"{u['limit']:g} {u['kind']} (plans may use {margin:.0%} of it)", param)
+            parts.append(f"{what[key]} needs {u['demand']:.1f} {u['kind']} at {u['joint']}{at}; the limit is "
+                         f"{u['limit']:g} {u['kind']} (plans may use {margin:.0%} of it)")
+        raise InfeasibleMotion("; and ".join(parts), over[0][4])
     return d
 
 

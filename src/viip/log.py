@@ -106,6 +106,8 @@ SCHEMA: dict[str, FieldSpec] = {
     "phase_names": FieldSpec(("P",), "U", False, True, "-", "phase names; index = phase id"),
     "sole_half_extents": FieldSpec((2,), "f", False, True, "m", "sole half length, half width"),
     "tau_limit": FieldSpec(("nu",), "f", False, False, "N*m", "joint torque limits"),
+    "velocity_limit": FieldSpec(("nu",), "f", False, False, "rad/s", "joint speed limits (inf: none)"),
+    "joint_names": FieldSpec(("nu",), "U", False, False, "-", "joint names, in the order of tau and q[7:]"),
     "residual_names": FieldSpec(("B",), "U", False, False, "-", "names of the residual blocks"),
     "mass": FieldSpec((), "f", False, True, "kg", "total mass"),
     "g": FieldSpec((), "f", False, True, "m/s^2", "gravity magnitude (positive)"),

@@ -49,7 +49,8 @@ JUMP_KEYS = (
     "liftoff_peak_grf_filtered_bw", "model_liftoff_grf_bw",
     "reflight", "foot_lift_after_touchdown", "settle_time_s",
     "zmp_margin_min_m", "zmp_margin_min_raw_m", "zmp_margin_min_measured_m", "com_horizontal_drift_m",
-    "peak_torque_ratio", "tau_clip_ticks",
+    "peak_torque_ratio", "peak_torque_joint", "peak_speed_ratio", "peak_speed_joint",
+    "limits_used", "tau_clip_ticks",
     "final_com_height_m", "ground_offset_m",
 )
 
@@ -304,6 +305,17 @@ def jump_metrics(log: Mapping, config: Mapping | None = None) -> dict[str, Any]:
         out["zmp_margin_min_measured_m"] = _m.num(_m.zmp_margin_min(log, mask, "measured"))
     out["com_horizontal_drift_m"] = _m.num(np.linalg.norm(com[-1, :2] - com[0, :2]))
     out["peak_torque_ratio"] = _m.peak_torque_ratio(log)
+    _, out["peak_torque_joint"] = _m.peak_use(log, "torque")
+    out["peak_speed_ratio"], out["peak_speed_joint"] = _m.peak_use(log, "speed")
+    plan = config.get("plan") or {}
+    used = {}
+    for key in ("liftoff_torque", "liftoff_speed", "landing_torque"):  # viip.feasibility.jump_demands
+        d = plan.get(key)
+        if isinstance(d, Mapping) and "joint" in d:
+            kind = "speed" if d.get("kind") == "rad/s" else "torque"
+            used[key] = {"joint": d["joint"], "kind": kind, "planned": d.get("ratio"),
+                         "run_peak": _m.joint_peak(log, d["joint"], kind)}
+    out["limits_used"] = used or None
     out["tau_clip_ticks"] = int(np.sum(log["tau_clipped"])) if "tau_clipped" in log else None
     out["final_com_height_m"] = _m.num(com[-1, 2] - floor[-1])
     return out

@@ -7,6 +7,7 @@ They take any mapping of field name -> array with the fields of docs/log-format.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Mapping
 
@@ -259,6 +260,54 @@ def peak_torque_ratio(log: Mapping) -> float | None:
     return nanmax(np.abs(tau[:, ok]) / lim[ok])
 
 
+
+
+def joint_peak(log: Mapping, joint: str, kind: str) -> float | None:
+    """max over ticks of |x| / limit of one joint (by name), ``kind`` as ``peak_use``;
+    None without the fields or the joint."""
+    if "joint_names" not in log:
+        return None
+    names = [str(n) for n in np.asarray(log["joint_names"])]
+    if joint not in names:
+        return None
+    k = names.index(joint)
+    if kind == "torque":
+        if "tau" not in log or "tau_limit" not in log:
+            return None
+        x, lim = np.asarray(log["tau"], dtype=float)[:, k], float(np.asarray(log["tau_limit"])[k])
+    else:
+        if "q" not in log or "velocity_limit" not in log or np.asarray(log["t"]).size < 2:
+            return None
+        x = np.gradient(np.asarray(log["q"], dtype=float)[:, 7 + k], np.asarray(log["t"], dtype=float))
+        lim = float(np.asarray(log["velocity_limit"])[k])
+    return float(np.nanmax(np.abs(x)) / lim) if math.isfinite(lim) and lim > 0 and x.size else None
+
+
+def peak_use(log: Mapping, kind: str) -> tuple[float | None, str | None]:
+    """(max over ticks and joints of |x| / limit, that joint's name) with ``kind`` "torque"
+    (``tau`` / ``tau_limit``) or "speed" (the joint rates, differentiated from ``q``, /
+    ``velocity_limit``); (None, None) without those fields. Joints without a finite
+    positive limit are skipped."""
+    if kind == "torque":
+        if "tau" not in log or "tau_limit" not in log:
+            return None, None
+        x, lim = np.asarray(log["tau"], dtype=float), np.asarray(log["tau_limit"], dtype=float)
+    else:
+        if "q" not in log or "velocity_limit" not in log:
+            return None, None
+        t = np.asarray(log["t"], dtype=float)
+        q = np.asarray(log["q"], dtype=float)[:, 7:]
+        if t.size < 2:
+            return None, None
+        x, lim = np.gradient(q, t, axis=0), np.asarray(log["velocity_limit"], dtype=float)
+    ok = np.isfinite(lim) & (lim > 0)
+    if not ok.any() or x.shape[0] == 0:
+        return None, None
+    r = np.where(ok[None, :], np.abs(x) / np.where(ok, lim, 1.0)[None, :], 0.0)
+    r = np.where(np.isfinite(r), r, 0.0)
+    k = int(np.argmax(r.max(axis=0)))
+    names = np.asarray(log["joint_names"]) if "joint_names" in log else None
+    return float(r[:, k].max()), (str(names[k]) if names is not None else str(k))
 
 
 def config_value(config: Mapping, key: str, motion: str):

@@ -184,6 +184,8 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
         "phase_names": np.array(ctrl.scheme.phase_names),
         "sole_half_extents": robot.sole_half_extents,
         "tau_limit": sim.tau_limit,
+        "velocity_limit": np.asarray(robot.velocity_limit, dtype=float),
+        "joint_names": np.array(robot.joint_names),
         "residual_names": np.array(names),
         "mass": robot.mass,
         "g": robot.gravity,
