@@ -177,6 +177,8 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
         status, reason = "interrupted", f"interrupted by the user at t = {sim.time:.3f} s"
     except FloatingPointError as exc:
         status, reason = "diverged", f"{exc} at t = {sim.time:.3f} s"
+    except ParameterError as exc:  # a law left its domain (e.g. the COG down at the ZMP plane): the robot fell
+        status, reason = "fell", f"the controller's law left its domain at t = {sim.time:.3f} s ({exc})"
     finally:
         prog.close()
     wall = time.perf_counter() - t_wall0
