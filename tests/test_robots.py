@@ -1,0 +1,125 @@
+"""Talos and Unitree G1 (example-robot-data, as shipped) under their derived profiles:
+standing, a push, the paper's jump scaled (or the largest the limits allow) and the step,
+as ``viip stand|jump|step --robot FILE`` runs them. docs/robots.md has the numbers.
+
+Skipped when example-robot-data is not installed.
+"""
+
+import math
+import sys
+from pathlib import Path
+
+import pytest
+
+from viip.feasibility import check_jump, landing_depth_for, largest_jump_height
+from viip.model.profile import load_with_profile
+from viip.sim.scenarios import run_jump, run_stand, run_step
+
+pytestmark = pytest.mark.closed_loop
+
+
+def _erd() -> Path | None:
+    for base in [Path(p) for p in sys.path if p]:
+        cand = base / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
+        if cand.is_dir():
+            return cand
+    return None
+
+
+ERD = _erd()
+FILES = {"talos": "talos_data/robots/talos_reduced.urdf", "g1": "g1_description/urdf/g1_29dof_rev_1_0.urdf"}
+needs_erd = pytest.mark.skipif(ERD is None, reason="example-robot-data not installed")
+ROBOTS = [pytest.param(k, marks=needs_erd) for k in FILES]
+_loaded = {}
+
+
+def _robot(name):
+    if name not in _loaded:
+        _loaded[name] = load_with_profile(ERD / FILES[name])
+    return _loaded[name]
+
+
+def _stand(robot, out, **kw):
+    prof = robot.profile
+    return run_stand(robot, out, height=prof.standing_height, gains=prof.joint_gains("contact"),
+                     tasks=prof.task_gains(), plots=False, progress=False, **kw)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_stands_at_its_height(name, tmp_path):
+    """1 s at the standing height: within 1 mm, both soles down, the ZMP inside."""
+    res = _stand(_robot(name), tmp_path, duration=1.0)
+    m = res.metrics
+    assert res.status == "ok", res.reason
+    assert m["com_height_error_final_m"] < 1e-3
+    assert m["foot_lifted"] is False
+    assert m["zmp_margin_min_m"] > 0.0
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_recovers_from_a_scaled_push(name, tmp_path):
+    """0.3 N s x (mass / 6 kg) sideways: back within 1 mm of the height 2 s later, no foot lift."""
+    robot = _robot(name)
+    push = 0.3 * robot.mass / 6.0
+    res = _stand(robot, tmp_path, duration=2.25, push=push, push_time=0.2, push_dir="+y")
+    m = res.metrics
+    assert m["verdict"] == "pass", m["targets"]
+    assert m["max_com_horizontal_excursion_m"] > 1e-3  # the push moved it
+
+
+def _scaled_jump(robot, out):
+    """The CLI's default jump: the profile's heights, the largest jump the limits allow when
+    the scaled one is refused, the touchdown spring at the design's landing frequency."""
+    prof, J = robot.profile, robot.profile.jump
+    z_lo, z_d = J["liftoff_height"], J["stoop_depth"]
+    z_H, refused = largest_jump_height(robot, z_lo, z_d, J["jump_height"], None, J["landing_height"])
+    depth = landing_depth_for(z_d, z_H, J["jump_height"])
+    plan = check_jump(robot, z_lo, z_d, z_H, depth, J["landing_height"])
+    res = run_jump(robot, out, liftoff_height=z_lo, stoop_depth=z_d, jump_height=z_H, landing_depth=depth,
+                   landing_height=J["landing_height"], gains=prof.joint_gains("contact"),
+                   aerial_gains=prof.joint_gains("aerial"), tasks=prof.task_gains(),
+                   scheme_kwargs={k: J[k] for k in ("stoop_time", "stand_omega", "landing_omega")},
+                   plots=False, progress=False, config_extra={"plan": plan})
+    return z_H, refused, plan, res
+
+
+@needs_erd
+def test_talos_jumps_the_largest_its_knees_allow(tmp_path):
+    """The scaled 0.199 m needs 2.3x the knee's 7 rad/s; the largest allowed (0.030 m, knee
+    speed the binding limit) lands with every target met, and the run does near that limit."""
+    robot = _robot("talos")
+    z_H, refused, plan, res = _scaled_jump(robot, tmp_path)
+    assert refused is not None and "rad/s at leg_left_4_joint" in str(refused)
+    assert 0.025 < z_H < 0.035
+    assert plan["liftoff_speed"]["ratio"] > max(plan["liftoff_torque"]["ratio"], plan["landing_torque"]["ratio"])
+    m = res.metrics
+    assert m["verdict"] == "pass", {k: v for k, v in m["targets"].items() if not v["ok"]}
+    assert m["limits_used"]["liftoff_speed"]["run_peak"] >= 0.8
+    assert m["apex_error_m"] == pytest.approx(0.0, abs=2e-3)
+
+
+@needs_erd
+@pytest.mark.xfail(strict=True, reason="G1's zero-momentum squat leans the torso 25 deg and saturates the 35 N m "
+                                       "waist pitch during the lift-off (docs/robots.md)")
+def test_g1_jumps_the_largest_its_knees_allow(tmp_path):
+    robot = _robot("g1")
+    z_H, refused, plan, res = _scaled_jump(robot, tmp_path)
+    assert refused is not None and "rad/s at left_knee_joint" in str(refused)
+    assert z_H >= 0.5 * robot.profile.jump["jump_height"]
+    assert res.metrics["took_off"] is True
+    assert res.metrics["verdict"] == "pass"
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_steps_in_place(name, tmp_path):
+    """The step of the profile (design scaled, increment from the stance geometry): kick,
+    swing with clearance >= 2.5 % of the standing COG height, land, settle within 1 s."""
+    robot = _robot(name)
+    prof, P = robot.profile, robot.profile.step
+    res = run_step(robot, tmp_path, increment=P["increment"], stance=P["stance"], height=P["height"],
+                   gains=prof.joint_gains("step"), tasks=prof.task_gains(), design_kwargs=prof.step_design,
+                   plots=False, progress=False)
+    m = res.metrics
+    assert m["verdict"] == "pass", {k: v for k, v in m["targets"].items() if not v["ok"]}
+    assert m["swing_clearance_m"] >= 0.025 * prof.standing_height
+    assert math.isfinite(m["settle_time_s"])
