@@ -272,7 +272,10 @@ def derive_profile(robot, *, feet=None, sole_size=None, seed_posture=None, srdf=
         design = scaled_step_design(robot.mass, robot.gravity, s, step["height"], step["stance"])
     limits = {n: {"effort": float(robot.torque_limit[k]), "velocity": float(robot.velocity_limit[k])}
               for k, n in enumerate(robot.joint_names)}
-    return Profile(robot=robot.source if robot.name != "hoap1" else "hoap1", feet=feet or dict(robot.foot_frames),
+    if feet is None:  # as the model file names them (the scene's sole sites exist only in the scene)
+        feet = dict(robot.scene.source_feet) if robot.scene is not None and robot.scene.source_feet \
+            else dict(robot.foot_frames)
+    return Profile(robot=robot.source if robot.name != "hoap1" else "hoap1", feet=feet,
                    sole_size=tuple(sole_size) if sole_size is not None else None, seed_posture=seed_posture or
                    robot.seed_name, srdf=None if srdf is None else str(srdf), standing_height=h, scale=s,
                    gains=gains, jump=jump, step=step, tasks=tasks, step_design=design, limits=limits)

@@ -65,6 +65,8 @@ class Scene:
         4x4 placement in that body)} — for the pinocchio model (``add_pinocchio_frames``)
     changes, warnings : list[str]
     build_time : float — seconds ``build_scene`` took
+    source_feet : {side: name} — the foot frames as the source file names them (given or
+        detected), e.g. Talos' ``left_sole_link``: what to pass back as ``feet``
     """
 
     spec: mujoco.MjSpec
@@ -79,6 +81,7 @@ class Scene:
     changes: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
     build_time: float = 0.0
+    source_feet: dict = field(default_factory=dict)
 
     def summary(self) -> str:
         """One line: what the builder changed."""
@@ -176,7 +179,8 @@ def build_scene(path, feet=None, sole_size=None, *, timestep=0.0005, mesh_dirs=(
         frames={**{f"{s}_sole": (tree.name(soles[s].moving), soles[s].site) for s in SIDES},
                 **{f"{s}_ft": (tree.name(soles[s].moving), np.eye(4)) for s in SIDES},
                 "imu": (root, np.eye(4))},
-        changes=changes, warnings=src.warnings, build_time=time.perf_counter() - t0)
+        changes=changes, warnings=src.warnings, build_time=time.perf_counter() - t0,
+        source_feet={s: frames[s].name for s in SIDES})
 
 
 def _elements(spec) -> dict:
