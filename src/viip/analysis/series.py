@@ -7,6 +7,7 @@ They take any mapping of field name -> array with the fields of docs/log-format.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Mapping
 
@@ -120,14 +121,13 @@ def num(x) -> float | None:
 # ---------------------------------------------------------------------------------------
 
 
-def _soles_at(log: Mapping, i: int, half_window: int = 0) -> list[tuple[np.ndarray, float]]:
+def _soles_at(log: Mapping, i: int, contact=None) -> list[tuple[np.ndarray, float]]:
     sole_pos = np.asarray(log["sole_pos"])
-    contact = np.asarray(log["contact"])
+    contact = np.asarray(log["contact"]) if contact is None else contact
     yaw = np.asarray(log["sole_yaw"]) if "sole_yaw" in log else None
     soles = []
-    lo, hi = max(0, i - half_window), i + half_window + 1
     for k in range(sole_pos.shape[1]):
-        if not contact[lo:hi, k].any():
+        if not contact[i, k]:
             continue
         c = sole_pos[i, k, :2]
         y = float(yaw[i, k]) if yaw is not None else 0.0
@@ -136,15 +136,14 @@ def _soles_at(log: Mapping, i: int, half_window: int = 0) -> list[tuple[np.ndarr
     return soles
 
 
-def support_polygon_at(log: Mapping, i: int, half_window: int = 0) -> np.ndarray:
-    """Support polygon (m, 2) (CCW, world xy) of the soles in contact at tick ``i`` (with
-    ``half_window``: at any tick within that many of ``i``, at their positions at ``i``).
+def support_polygon_at(log: Mapping, i: int, contact=None) -> np.ndarray:
+    """Support polygon (m, 2) (CCW, world xy) of the soles in contact at tick ``i``.
 
     Built by ``viip.laws.support.support_polygon`` from sole_pos, sole_yaw (0 if absent),
-    contact and sole_half_extents; (0, 2) when no sole is in contact (soles with a
-    non-finite position or yaw count as not in contact).
+    contact (or the (N, 2) ``contact`` given) and sole_half_extents; (0, 2) when no sole
+    is in contact (soles with a non-finite position or yaw count as not in contact).
     """
-    soles = _soles_at(log, i, half_window)
+    soles = _soles_at(log, i, contact)
     if not soles:
         return np.zeros((0, 2))
     return np.asarray(support_polygon(soles, np.asarray(log["sole_half_extents"], dtype=float)), dtype=float)
@@ -185,10 +184,12 @@ def zmp_series(log: Mapping, source: str = "true") -> np.ndarray:
         return cop
     if source != "true":
         raise ValueError(f"source: got {source!r}; must be 'true', 'true_raw' or 'measured'")
+    t = np.asarray(log["t"], dtype=float)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1e-3
     fz = np.asarray(log["grf"], dtype=float)[:, 2]
     ok = np.isfinite(cop).all(axis=1) & (fz > 0)
     w = np.where(ok, fz, 0.0)
-    k = _zmp_window_ticks(log)
+    k = max(1, int(round(ZMP_WINDOW_S / dt)))
     kern = np.ones(k)
     den = np.convolve(w, kern, mode="same")
     out = np.full_like(cop, np.nan)
@@ -199,34 +200,40 @@ def zmp_series(log: Mapping, source: str = "true") -> np.ndarray:
     return out
 
 
+def window_contact(log: Mapping) -> np.ndarray:
+    """(N, 2) bool: the sole is in contact at some tick of the ``ZMP_WINDOW_S`` window the
+    averaged true ZMP of that tick uses (``zmp_series``, the same centred window)."""
+    contact = np.asarray(log["contact"], dtype=bool)
+    t = np.asarray(log["t"], dtype=float)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1e-3
+    k = max(1, int(round(ZMP_WINDOW_S / dt)))
+    kern = np.ones(k)
+    return np.stack([np.convolve(contact[:, j].astype(float), kern, mode="same") > 0.5
+                     for j in range(contact.shape[1])], axis=1)
+
+
 def zmp_margins(log: Mapping, mask=None, source: str = "true") -> np.ndarray:
     """Signed margin (m, positive inside) of the ZMP (``zmp_series(log, source)``) in the
-    support polygon of the soles in contact, per tick. The averaged true ZMP is the centre of
-    pressure of the forces of the whole window, so its polygon holds every sole in contact
-    during the window (at a lift-off the last sole's polygon alone would cut the average off).
+    support polygon of the soles in contact, per tick.
 
     NaN where ``mask`` is False (default mask: any sole in contact), where no sole is in
     contact, or where the ZMP is NaN.
     """
     zmp = zmp_series(log, source)
-    half = _zmp_window_ticks(log) // 2 if source == "true" and "zmp_true" in log else 0
     n = zmp.shape[0]
     contact = np.asarray(log["contact"], dtype=bool)
     m = contact.any(axis=1) if mask is None else (np.asarray(mask, dtype=bool) & contact.any(axis=1))
     m &= np.isfinite(zmp).all(axis=1)
+    # the averaged ZMP mixes the forces of every tick of its window: it lies in the hull of
+    # the soles in contact at some tick of that window (a sole that chatters off the floor
+    # for one tick as it unloads still carried the window's force on the other ticks)
+    polygon_contact = window_contact(log) if (source == "true" and "zmp_true" in log) else contact
     out = np.full(n, np.nan)
     for i in np.flatnonzero(m):
-        poly = support_polygon_at(log, int(i), half)
+        poly = support_polygon_at(log, int(i), polygon_contact)
         if poly.shape[0]:
             out[i] = float(signed_margin(zmp[i], poly))
     return out
-
-
-def _zmp_window_ticks(log: Mapping) -> int:
-    """Samples in the ZMP average of ``zmp_series`` (odd: centred)."""
-    t = np.asarray(log["t"], dtype=float)
-    dt = float(np.median(np.diff(t))) if t.size > 1 else 1e-3
-    return max(1, int(round(ZMP_WINDOW_S / dt)))
 
 
 def zmp_margin_min(log: Mapping, mask=None, source: str = "true") -> float:
@@ -253,6 +260,54 @@ def peak_torque_ratio(log: Mapping) -> float | None:
     return nanmax(np.abs(tau[:, ok]) / lim[ok])
 
 
+
+
+def joint_peak(log: Mapping, joint: str, kind: str) -> float | None:
+    """max over ticks of |x| / limit of one joint (by name), ``kind`` as ``peak_use``;
+    None without the fields or the joint."""
+    if "joint_names" not in log:
+        return None
+    names = [str(n) for n in np.asarray(log["joint_names"])]
+    if joint not in names:
+        return None
+    k = names.index(joint)
+    if kind == "torque":
+        if "tau" not in log or "tau_limit" not in log:
+            return None
+        x, lim = np.asarray(log["tau"], dtype=float)[:, k], float(np.asarray(log["tau_limit"])[k])
+    else:
+        if "q" not in log or "velocity_limit" not in log or np.asarray(log["t"]).size < 2:
+            return None
+        x = np.gradient(np.asarray(log["q"], dtype=float)[:, 7 + k], np.asarray(log["t"], dtype=float))
+        lim = float(np.asarray(log["velocity_limit"])[k])
+    return float(np.nanmax(np.abs(x)) / lim) if math.isfinite(lim) and lim > 0 and x.size else None
+
+
+def peak_use(log: Mapping, kind: str) -> tuple[float | None, str | None]:
+    """(max over ticks and joints of |x| / limit, that joint's name) with ``kind`` "torque"
+    (``tau`` / ``tau_limit``) or "speed" (the joint rates, differentiated from ``q``, /
+    ``velocity_limit``); (None, None) without those fields. Joints without a finite
+    positive limit are skipped."""
+    if kind == "torque":
+        if "tau" not in log or "tau_limit" not in log:
+            return None, None
+        x, lim = np.asarray(log["tau"], dtype=float), np.asarray(log["tau_limit"], dtype=float)
+    else:
+        if "q" not in log or "velocity_limit" not in log:
+            return None, None
+        t = np.asarray(log["t"], dtype=float)
+        q = np.asarray(log["q"], dtype=float)[:, 7:]
+        if t.size < 2:
+            return None, None
+        x, lim = np.gradient(q, t, axis=0), np.asarray(log["velocity_limit"], dtype=float)
+    ok = np.isfinite(lim) & (lim > 0)
+    if not ok.any() or x.shape[0] == 0:
+        return None, None
+    r = np.where(ok[None, :], np.abs(x) / np.where(ok, lim, 1.0)[None, :], 0.0)
+    r = np.where(np.isfinite(r), r, 0.0)
+    k = int(np.argmax(r.max(axis=0)))
+    names = np.asarray(log["joint_names"]) if "joint_names" in log else None
+    return float(r[:, k].max()), (str(names[k]) if names is not None else str(k))
 
 
 def config_value(config: Mapping, key: str, motion: str):

@@ -103,7 +103,7 @@ def cmd_stand(args):
                                          physics_dt=args.physics_dt, push=args.push, push_time=args.push_time,
                                          push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
                                          delay=args.delay, gains=prof.joint_gains("contact"), **sensing,
-                                         progress=False if args.quiet else None,
+                                         tasks=prof.task_gains(), progress=False if args.quiet else None,
                                          viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
                                          fault_policy=args.fault_policy))
 
@@ -120,20 +120,31 @@ def _jump_design(args, robot):
         liftoff_impedance(z_lo, z_d, 0.0 if args.jump_height is None else args.jump_height)
     except ValueError as exc:
         raise BadInput(f"--stoop-depth: got {z_d} m; {one_line(exc)}") from None
-    landing_d = z_d if args.landing_depth is None else args.landing_depth
-    if not landing_d < z_lo:  # Eq. (12)'s spring must bottom out above the floor
-        raise BadInput(f"--landing-depth: got {landing_d:g} m; the COG would end the landing spring "
-                       f"{landing_d:g} m below the touchdown height {z_lo:g} m (--liftoff-height), "
+    if args.landing_depth is not None and not args.landing_depth < z_lo:  # Eq. (12)'s spring above the floor
+        raise BadInput(f"--landing-depth: got {args.landing_depth:g} m; the COG would end the landing spring "
+                       f"{args.landing_depth:g} m below the touchdown height {z_lo:g} m (--liftoff-height), "
                        "under the floor: must be < --liftoff-height")
     z_H, note = args.jump_height, None
     check_posture(robot, z_lo, "--liftoff-height")
+    from ..feasibility import describe_use, jump_demands, landing_depth_for, largest_jump_height
     if z_H is None:
-        from ..feasibility import largest_jump_height
-        z_H, refused = largest_jump_height(robot, z_lo, z_d, J["jump_height"], landing_d, landing_h,
+        z_H, refused = largest_jump_height(robot, z_lo, z_d, J["jump_height"], args.landing_depth, landing_h,
                                            args.ground_offset)
         if refused is not None:
             note = (f"jump height: the scaled {J['jump_height']:.3f} m is refused ({one_line(refused)}); "
                     f"using {z_H:.3f} m, the largest the limits allow")
+    # Eq. (12) at the design's landing frequency (the stoop depth at the design height)
+    landing_d = landing_depth_for(z_d, z_H, J["jump_height"]) if args.landing_depth is None else args.landing_depth
+    if note is not None:
+        try:
+            d = jump_demands(robot, z_lo, z_d, z_H, landing_d, args.ground_offset)
+            uses = sorted((d[k] for k in ("liftoff_torque", "liftoff_speed", "landing_torque")),
+                          key=lambda u: -u["ratio"])
+            note += "; there it uses " + ", ".join(f"{k}: {describe_use(d[k])}" for k in
+                                                   ("liftoff_speed", "liftoff_torque", "landing_torque"))
+            note += f" (binding: {uses[0]['joint']} {'speed' if uses[0]['kind'] == 'rad/s' else 'torque'})"
+        except ValueError:
+            pass
     return z_lo, z_d, z_H, landing_d, landing_h, note
 
 
@@ -167,7 +178,7 @@ def cmd_jump(args):
                        duration=args.duration, dt=args.dt, physics_dt=args.physics_dt, push=args.push,
                        push_time=args.push_time, push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
                        delay=args.delay, gains=prof.joint_gains("contact"), **sensing,
-                       aerial_gains=prof.joint_gains("aerial"), scheme_kwargs=timing,
+                       aerial_gains=prof.joint_gains("aerial"), tasks=prof.task_gains(), scheme_kwargs=timing,
                        progress=False if args.quiet else None,
                        viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
                        snapshots=True, video=args.video, fault_policy=args.fault_policy)
@@ -267,7 +278,8 @@ def _cmd_step_robot(args):
                    lambda out: run_step(robot, out, increment=increment, increment_leg=args.increment_leg,
                                         stance=stance, height=height, step_length=args.step_length,
                                         duration=args.duration, dt=args.dt, physics_dt=args.physics_dt,
-                                        gains=robot.profile.joint_gains("step"), snapshots=True, video=args.video,
+                                        gains=robot.profile.joint_gains("step"), tasks=robot.profile.task_gains(),
+                                        design_kwargs=robot.profile.step_design, snapshots=True, video=args.video,
                                         **sensing, progress=False if args.quiet else None,
                                         viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
                                         fault_policy=args.fault_policy))

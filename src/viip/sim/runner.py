@@ -176,6 +176,8 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
             "phase_names": np.array(ctrl.scheme.phase_names),
             "sole_half_extents": robot.sole_half_extents,
             "tau_limit": sim.tau_limit,
+            "velocity_limit": np.asarray(robot.velocity_limit, dtype=float),
+            "joint_names": np.array(robot.joint_names),
             "residual_names": np.array(names),
             "mass": robot.mass,
             "g": robot.gravity,
@@ -272,6 +274,8 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
         status, reason = "faulted", f"{exc} (at t = {sim.time - t_cal:.3f} s)"
     except FloatingPointError as exc:
         status, reason = "diverged", f"{exc} at t = {sim.time - t_cal:.3f} s"
+    except ParameterError as exc:  # a law left its domain (e.g. the COG down at the ZMP plane): the robot fell
+        status, reason = "fell", f"the controller's law left its domain at t = {sim.time - t_cal:.3f} s ({exc})"
     finally:
         prog.close()
     return status, reason, t_cal
