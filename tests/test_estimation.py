@@ -12,8 +12,8 @@ from viip.estimation import BaseEstimator, EstimatorParams, Flag
 from viip.estimation import ekf as E
 from viip.estimation.lie import so3_exp, so3_log
 from viip.estimation.synthetic import PHASES, make_run
-from viip.posture import standing_posture
-from viip.robot import load_robot
+from viip.model.posture import standing_posture
+from viip.model.loading import load_robot
 from viip.sim.sensors import G0, SensorModel, SensorSuite, SensorTruth
 
 G = np.array([0.0, 0.0, -9.81])
@@ -297,7 +297,7 @@ def test_loop_is_run_stand(imu_robot, tmp_path):
     """The test-side loop drives the controller as viip.experiments.run_stand does (the model
     with the IMU sensors added has the same physics): the truth of 0.3 s agrees to 1e-12."""
     from viip.estimation import mujoco_check as mc
-    from viip.experiments import run_stand
+    from viip.sim.scenarios import run_stand
     from viip.log import load_log
 
     run_stand(load_robot("hoap1"), tmp_path, duration=0.3, plots=False, progress=False)
