@@ -23,6 +23,7 @@ Differences from the Python object, all outside the estimate itself:
 
 from __future__ import annotations
 
+import importlib
 import os
 
 import numpy as np
@@ -31,7 +32,7 @@ import pinocchio as pin
 from .params import Estimate, EstimatorParams
 
 try:
-    from . import _estimator
+    _estimator = importlib.import_module(f"{__package__}._estimator")
     IMPORT_ERROR = ""
 except ImportError as exc:  # not built (no compiler, or a source checkout without install)
     _estimator = None
