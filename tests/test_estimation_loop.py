@@ -59,11 +59,13 @@ def test_robot_sensors_give_no_base_state(robot):
         sens(MujocoSim(robot).measure())
 
 
-def _controller(robot, sensor_model, seed=0, scheme=None):
+def _controller(robot, sensor_model, seed=0, scheme=None, **params):
+    from viip.estimation import EstimatorParams
+
     sim = MujocoSim(robot, imu=True)
     sim.set_state(standing_posture(robot, 0.22))
     sens = RobotSensors(sensor_model, robot, 0.001, seed)
-    est = StateEstimator(robot, sensor_model=sensor_model)
+    est = StateEstimator(robot, EstimatorParams.from_sensor_model(sensor_model, **params))
     ctrl = Controller(robot, scheme or StandScheme(height=0.22), dt=0.001, estimator=est)
     return sim, sens, est, ctrl
 
@@ -100,8 +102,7 @@ def test_level_start_resolves_the_accelerometer_offset(robot):
     level floor, the soles give the tilt (encoders) and the whole offset is calibrated."""
     model = dataclasses.replace(SensorModel.ideal(), acc_bias_bound=0.2)   # up to 20 mg per axis
     for level, bound in ((True, 1e-3), (False, None)):
-        sim, sens, est, ctrl = _controller(robot, model, seed=1)
-        est.filter.params.level_start = level
+        sim, sens, est, ctrl = _controller(robot, model, seed=1, level_start=level)
         ctrl.reset(sens(sim.measure()))
         while ctrl.calibrating:
             sim.apply(ctrl.tick(sens(sim.measure())))
@@ -113,7 +114,8 @@ def test_level_start_resolves_the_accelerometer_offset(robot):
         offset = sens.suite.acc_bias0
         if level:
             assert tilt < bound
-            assert np.allclose(est.filter.ekf.s.ba, offset, atol=0.01)
+            ba = est.filter.filter_state()["ba"] if hasattr(est.filter, "filter_state") else est.filter.ekf.s.ba
+            assert np.allclose(ba, offset, atol=0.01)
         else:   # the horizontal offset is read as a tilt: offset / g
             assert tilt == pytest.approx(np.linalg.norm(offset[:2]) / 9.81, rel=0.2)
 

@@ -241,8 +241,9 @@ class BaseEstimator:
         P[:, P_] = P[P_, :].T
         P[P_, P_] += Sp @ P[R_, R_] @ Sp.T
         ekf.active[:] = False
+        none = not self._stance.any()  # no debounced contact yet: the robot stands on both soles
         for k in range(2):
-            if self._stance[k] or not self._stance.any():
+            if self._stance[k] or none:
                 ekf.anchor_foot(k, self.y[k], self.Sigma_y[k], p.foothold_init_std ** 2)
                 self._stance[k] = True
         self.calibrating = False
