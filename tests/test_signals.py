@@ -73,6 +73,7 @@ def _assert_complete(out: Path, stage: str):
         assert f in names, names
     m = json.loads((out / "metrics.json").read_text())
     assert m["status"] == "interrupted" and m["stage"] == stage, m
+    assert m["verdict"] == "fail", m  # bug kept as a test: a run stopped while saving said "pass"
     return load_log(out), m
 
 

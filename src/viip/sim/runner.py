@@ -327,10 +327,12 @@ def save_run(out_dir, log: RunLog, extra: dict, config: dict, status: str, reaso
         sig = interrupts.received()
         if sig is not None and status != "interrupted":  # held while saving
             status, reason, stage = _interrupted(sig, "save", status, reason)
+            metrics.update(verdict(config.get("motion"), metrics, config, status))  # interrupted: no pass
             write_metrics(out_dir, metrics, status=status, reason=reason, stage=stage)
         if plots_fn is not None and len(log) > 1 and status != "interrupted":
             status, reason, stage = _draw(plots_fn, log.to_log(extra=extra, config=config, metrics=metrics), out_dir,
-                                          metrics, status, reason)
+                                          metrics, status, reason,
+                                          lambda st: metrics.update(verdict(config.get("motion"), metrics, config, st)))
         sig = interrupts.received()  # read inside: the outermost catching() forgets it
     files = sorted(p.name for p in out_dir.iterdir() if p.is_file() and not p.name.startswith("."))
     return RunResult(status, reason, out_dir, metrics, wall, len(log) * dt, signal=sig[0] if sig else None,
@@ -343,14 +345,16 @@ def _interrupted(sig, stage, status, reason):
     return "interrupted", f"{interrupts.signal_name(signum)} {what}; the run itself: {status} ({reason})", stage
 
 
-def _draw(plots_fn, log, out_dir, metrics, status, reason):
-    """The pictures, stoppable by a signal; metrics.json says what stopped them."""
+def _draw(plots_fn, log, out_dir, metrics, status, reason, rejudge):
+    """The pictures, stoppable by a signal; metrics.json says what stopped them (and the
+    verdict, through ``rejudge(status)``, that an interrupted run does not pass)."""
     interrupts.stage("plots")
     try:
         with interrupts.raising():
             plots_fn(log, out_dir)
     except KeyboardInterrupt:
         status, reason, stage = _interrupted(interrupts.received() or (2, "plots"), "plots", status, reason)
+        rejudge(status)
         write_metrics(out_dir, metrics, status=status, reason=reason, stage=stage)
         return status, reason, stage
     except Exception as exc:  # a picture that cannot be drawn (no OpenGL, ...) is not a lost run
