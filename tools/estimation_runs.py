@@ -39,12 +39,14 @@ def one(job):
             "realtime": r.metrics.get("realtime_factor")}
 
 
-def _fmt(xs, scale, digits=1):
+def _fmt(xs, scale, digits=1, worst=None):
+    """mean / worst of the seeds: the largest magnitude, or ``worst`` (min, max) of them."""
     xs = [x for x in xs if x is not None]
     if not xs:
         return "—"
     a = np.asarray(xs) * scale
-    return f"{a.mean():.{digits}f} / {a[np.argmax(np.abs(a))]:.{digits}f}"
+    w = worst(a) if worst is not None else a[np.argmax(np.abs(a))]
+    return f"{a.mean():.{digits}f} / {w:.{digits}f}"
 
 
 def main(argv=None):
@@ -73,8 +75,8 @@ def main(argv=None):
               f"| {_fmt([r['vel_contact'] for r in R], 1e3)} | {_fmt([r['vel_landing'] for r in R], 1e3)} "
               f"| {_fmt([r['vel_flight'] for r in R], 1e3)} | {_fmt([r['com_vel'] for r in R], 1e3)} "
               f"| {_fmt([r['height_drift'] for r in R], 1e3, 2)} | {_fmt([r['yaw_drift'] for r in R], 1e3, 2)} "
-              f"| {_fmt([r['tilt'] for r in R], 1e3, 2)} | {_fmt([r['nees_inside'] for r in R], 100, 0)} % "
-              f"| {_fmt([r['realtime'] for r in R], 1, 1)} |")
+              f"| {_fmt([r['tilt'] for r in R], 1e3, 2)} | {_fmt([r['nees_inside'] for r in R], 100, 0, min)} % "
+              f"| {_fmt([r['realtime'] for r in R], 1, 1, min)} |")
     print("\n(mean / worst of the seeds)")
 
 

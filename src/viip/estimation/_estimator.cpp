@@ -778,6 +778,15 @@ class Estimator {
     return d;
   }
 
+  // the covariance of the rotation and velocity errors (6 x 6) into ``out`` (a run log's row)
+  void rv_covariance(py::array_t<double, py::array::c_style> out) const {
+    if (out.ndim() != 2 || out.shape(0) != 6 || out.shape(1) != 6)
+      throw std::invalid_argument("rv_covariance: out must be a (6, 6) C-contiguous float64 array");
+    auto o = out.mutable_unchecked<2>();
+    for (int i = 0; i < 6; ++i)
+      for (int j = 0; j < 6; ++j) o(i, j) = P_(i, j);
+  }
+
   // the filter's mean and covariance (tests, diagnostics)
   py::dict state() const {
     py::dict d;
@@ -1452,6 +1461,7 @@ PYBIND11_MODULE(_estimator, mod) {
       .def("update", &Estimator::update, py::arg("t"), py::arg("q_joints"), py::arg("v_joints"), py::arg("gyro"),
            py::arg("acc"), py::arg("contact"), py::arg("ankle_fz"))
       .def("state", &Estimator::state)
+      .def("rv_covariance", &Estimator::rv_covariance, py::arg("out"))
       .def("check_kinematics", &Estimator::check_kinematics, py::arg("q_joints"))
       .def("profile", &Estimator::profile, py::arg("q_joints"), py::arg("v_joints"), py::arg("gyro"), py::arg("acc"),
            py::arg("contact"), py::arg("ankle_fz"), py::arg("dt"), py::arg("repeats"));

@@ -93,7 +93,7 @@ class StateEstimator:
         B["base_vel_est"][i] = e.base_linvel
         B["com_vel_est"][i] = e.com_vel
         B["est_cov"][i] = e.cov_diag
-        B["est_cov_rv"][i] = self.filter.covariance()[0:6, 0:6]
+        self.filter.rv_covariance(B["est_cov_rv"][i])
         B["est_flags"][i] = e.flags
 
     def _fill(self, m: Measurement) -> Measurement:

@@ -164,6 +164,10 @@ class CompiledEstimator:
         """The filter's covariance (21, 21), ``viip.estimation.ekf`` error order (a copy)."""
         return self._c.state()["P"]
 
+    def rv_covariance(self, out: np.ndarray) -> None:
+        """The covariance of the rotation and velocity errors (6, 6) written into ``out``."""
+        self._c.rv_covariance(out)
+
     def filter_state(self) -> dict:
         """A copy of the filter's mean and covariance: R, v, p, d (2, 3), bg, ba, P (21, 21),
         active, stance (diagnostics, tests)."""

@@ -423,6 +423,10 @@ class BaseEstimator:
         """The filter's covariance (21, 21), ``viip.estimation.ekf`` error order (a view)."""
         return self.ekf.P
 
+    def rv_covariance(self, out: np.ndarray) -> None:
+        """The covariance of the rotation and velocity errors (6, 6) written into ``out``."""
+        out[:] = self.ekf.P[0:6, 0:6]
+
     # -- outputs ---------------------------------------------------------------------------
     def _stationary_output(self, q_joints):
         """During the calibration: still, tilt from the running accelerometer mean."""
