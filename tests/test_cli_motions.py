@@ -128,6 +128,14 @@ def test_jump_runs_on_the_estimator(capsys, tmp_path):
     assert m["verdict"] == "pass" and "estimate: base velocity error RMS" in text
     cfg = json.loads((tmp_path / "run" / "config.json").read_text())
     assert cfg["estimator"] == "ekf" and cfg["seed"] == 4 and cfg["sensor_model"].startswith("BMI088")
+    # viip plot redraws estimate.png too, next to its name: a symlink there is replaced, not followed
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep")
+    (tmp_path / "run" / "estimate.png").unlink()
+    (tmp_path / "run" / "estimate.png").symlink_to(victim)
+    assert main(["plot", str(tmp_path / "run")]) == 0
+    assert "estimate.png" in capsys.readouterr().out
+    assert victim.read_text() == "keep" and not (tmp_path / "run" / "estimate.png").is_symlink()
 
 
 @pytest.mark.parametrize("model", ["robot", "pointmass"])

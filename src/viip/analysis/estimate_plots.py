@@ -67,8 +67,9 @@ def plot_estimate(t, est: dict, true: dict, out_path, *, phases: dict | None = N
         fig.legend(handles=[Patch(color=_COLORS.get(n, "#f0f0f0"), label=n) for n in phases], loc="outside lower center",
                    ncol=len(phases), fontsize=8)
     fig.suptitle(title)
+    from ..files import save_figure_atomic
     out_path = Path(out_path)
-    fig.savefig(out_path, dpi=110)
+    save_figure_atomic(fig, out_path, 110)  # next to the final name, never through a symlink
     return out_path
 
 

@@ -309,6 +309,12 @@ def cmd_plot(args):
         from ..analysis.jump_plots import plot_jump_grf
         from ..analysis.snapshots import render_snapshots
         jobs += [("grf.png", lambda p: plot_jump_grf(log, p)), ("snapshots.png", lambda p: render_snapshots(log, p))]
+    if motion == "step" and "leg_force" in log:
+        from ..analysis.step_plots import plot_legs
+        jobs.append(("legs.png", lambda p: plot_legs(log, p, title=f"viip step ({log.config.get('robot', '')})")))
+    if "base_vel_est" in log:  # a run on the estimator
+        from ..analysis.estimate_plots import plot_estimate_log
+        jobs.append(("estimate.png", lambda p: plot_estimate_log(log, p)))
     for name, job in jobs:
         try:
             job(d / name)
