@@ -60,20 +60,9 @@ def wanted(core: bool | None) -> bool:
 def joint_spec(model) -> list | None:
     """The joints of a pinocchio model as the core rebuilds them, or None if a joint type
     is not supported (the object then takes the Python path)."""
-    spec = []
-    for j in range(1, model.njoints):
-        jm = model.joints[j]
-        kind = jm.shortname()
-        if kind not in JOINT_TYPES:
-            return None
-        axis = np.asarray(jm.extract().axis, dtype=float) if kind == "JointModelRevoluteUnaligned" else np.zeros(3)
-        inertia = model.inertias[j]
-        spec.append((kind, int(model.parents[j]), np.asarray(model.jointPlacements[j].homogeneous, dtype=float),
-                     axis, float(inertia.mass), np.asarray(inertia.lever, dtype=float),
-                     np.asarray(inertia.inertia, dtype=float)))
-    if not spec or spec[0][0] != "JointModelFreeFlyer":
-        return None
-    return spec
+    from ..model.kinematics import joint_spec as spec_of
+
+    return spec_of(model, JOINT_TYPES)
 
 
 def make_core(robot, contact_threshold: float):

@@ -29,6 +29,7 @@ import os
 import numpy as np
 import pinocchio as pin
 
+from ..model.kinematics import joint_spec as spec_of
 from .params import Estimate, EstimatorParams
 
 try:
@@ -58,23 +59,10 @@ def status() -> str:
 
 
 def joint_spec(model) -> list | None:
-    """The joints of a pinocchio model as the twin rebuilds them (the layout of
-    ``viip.core.joint_spec``, checked against this extension's joint types), or None if a
-    joint is not supported."""
-    spec = []
-    for j in range(1, model.njoints):
-        jm = model.joints[j]
-        kind = jm.shortname()
-        if kind not in JOINT_TYPES:
-            return None
-        axis = np.asarray(jm.extract().axis, dtype=float) if kind == "JointModelRevoluteUnaligned" else np.zeros(3)
-        inertia = model.inertias[j]
-        spec.append((kind, int(model.parents[j]), np.asarray(model.jointPlacements[j].homogeneous, dtype=float),
-                     axis, float(inertia.mass), np.asarray(inertia.lever, dtype=float),
-                     np.asarray(inertia.inertia, dtype=float)))
-    if not spec or spec[0][0] != "JointModelFreeFlyer" or model.nq != model.nv + 1:
-        return None
-    return spec
+    """The joints of a pinocchio model as the twin rebuilds them (``viip.model.kinematics.
+    joint_spec`` against this extension's joint types), or None if one is not supported."""
+    spec = spec_of(model, JOINT_TYPES)
+    return spec if spec is not None and model.nq == model.nv + 1 else None
 
 
 def _param_table(pin_model, p: EstimatorParams) -> dict:

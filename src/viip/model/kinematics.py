@@ -47,3 +47,24 @@ def cog_jacobian_support(Jj_com: np.ndarray, Jj_sole: np.ndarray, com: np.ndarra
     np.matmul(C, Jj_sole, out=out)
     out += Jj_com
     return out
+
+
+def joint_spec(model, supported) -> list | None:
+    """The joints of a pinocchio model as a compiled twin rebuilds them (the tick core, the
+    base estimator): per joint (type name, parent, placement 4x4, axis of an unaligned
+    revolute, mass, lever, inertia 3x3); None when a joint's type is not in ``supported``
+    or the root is not a free flyer (the object then takes its Python path)."""
+    spec = []
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        kind = jm.shortname()
+        if kind not in supported:
+            return None
+        axis = np.asarray(jm.extract().axis, dtype=float) if kind == "JointModelRevoluteUnaligned" else np.zeros(3)
+        inertia = model.inertias[j]
+        spec.append((kind, int(model.parents[j]), np.asarray(model.jointPlacements[j].homogeneous, dtype=float),
+                     axis, float(inertia.mass), np.asarray(inertia.lever, dtype=float),
+                     np.asarray(inertia.inertia, dtype=float)))
+    if not spec or spec[0][0] != "JointModelFreeFlyer":
+        return None
+    return spec
