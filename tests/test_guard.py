@@ -202,18 +202,13 @@ def test_the_watchdog_and_the_policy_are_checked(robot):
 
 
 @pytest.mark.parametrize("core", PATHS)
-def test_a_non_finite_solve_is_held_not_commanded(robot, recorded, core, monkeypatch):
+def test_a_non_finite_solve_is_held_not_commanded(robot, recorded, core):
     """A good measurement but a diverged solve (NaN rates): "hold" keeps the last good posture."""
-    from viip.wbc import controller as controller_module
     ctrl = _started(robot, recorded, core, "hold")
     theta = ctrl.theta_ref.copy()
-    solve = controller_module.damped_solve
-
-    def nan_solve(stack, out, **kw):
-        res = solve(stack, out, **kw)
-        out[3] = math.nan
-        return res
-    monkeypatch.setattr(controller_module, "damped_solve", nan_solve)
+    # the solve's last step, theta_dot = W^-1/2 y, on either path (the compiled one solves,
+    # integrates and finishes in one call): joint 3's rate comes out NaN from finite rows
+    ctrl.stack.inv_sqrt_joint_weights[3] = math.nan
     cmd = ctrl.tick(recorded[11])
     _assert_command_ok(robot, cmd)
     assert "theta_dot_ref[3]" in ctrl.fault and np.array_equal(cmd.theta_ref, theta)

@@ -7,7 +7,10 @@
 //   Core.horizontal      = viip.laws.zmp.HorizontalLaw.step, its common case
 //   Core.finish          = the end of Controller.tick (clip, feed-forward, integrate)
 //   Core.update(checked) = viip.guard.MeasurementGuard.check, its rules bound by bind_guard
-//   Solver.solve         = viip.wbc.solve.damped_solve of one active set (Eq. 22-23, damped)
+//   Solver.solve         = viip.wbc.solve.damped_solve of one active set (Eq. 22-23, damped;
+//                          solver.hpp)
+//   Core.run             = write_blocks + Solver.solve + finish in one call (the tick of an
+//                          active set whose blocks are all compiled)
 //
 // The Python side is the reference and defines every protocol; this file retypes none:
 // the joint types come as pinocchio's own type names (joint_types() lists what is
@@ -28,7 +31,8 @@
 #include <pybind11/numpy.h>
 #include <pybind11/stl.h>
 
-#include <Eigen/Cholesky>
+#include "buffers.hpp"
+#include "solver.hpp"
 
 #include <cmath>
 #include <stdexcept>
@@ -47,42 +51,15 @@ using MapRMat3 = Eigen::Map<RMat3>;
 using MapVecX = Eigen::Map<Eigen::VectorXd>;
 using MapVec3 = Eigen::Map<Vec3>;
 using Arr = py::array_t<double, py::array::c_style>;
+using viip::bind;
+using viip::bind_bool;
+using viip::bind_int;
+using viip::Buf;
+using viip::IBuf;
+using viip::Solver;
 
 namespace {
 
-// A bound numpy array: the reference keeps it alive, the pointer is written in place.
-struct Buf {
-  py::object ref;
-  double* p = nullptr;
-  py::ssize_t size = 0;
-};
-
-Buf bind(py::handle obj, const char* name, py::ssize_t size) {
-  if (!py::isinstance<py::array>(obj))
-    throw std::invalid_argument(std::string(name) + ": must be a numpy array");
-  py::array a = py::reinterpret_borrow<py::array>(obj);
-  if (!a.dtype().is(py::dtype::of<double>()) || !(a.flags() & py::array::c_style) || !a.writeable())
-    throw std::invalid_argument(std::string(name) + ": must be a writable C-contiguous float64 array");
-  if (a.size() != size)
-    throw std::invalid_argument(std::string(name) + ": got " + std::to_string(a.size()) +
-                                " entries; must have " + std::to_string(size));
-  Buf b;
-  b.ref = a;
-  b.p = static_cast<double*>(a.mutable_data());
-  b.size = size;
-  return b;
-}
-
-// The same for a bool array (the contact flags).
-bool* bind_bool(py::handle obj, const char* name, py::ssize_t size, py::object& keep) {
-  if (!py::isinstance<py::array>(obj)) throw std::invalid_argument(std::string(name) + ": must be a numpy array");
-  py::array a = py::reinterpret_borrow<py::array>(obj);
-  if (!a.dtype().is(py::dtype::of<bool>()) || !(a.flags() & py::array::c_style) || !a.writeable() || a.size() != size)
-    throw std::invalid_argument(std::string(name) + ": must be a writable C-contiguous bool array of " +
-                                std::to_string(size));
-  keep = a;
-  return static_cast<bool*>(a.mutable_data());
-}
 
 // A measurement the controller refuses (Python: MeasurementFault, a ValueError); the
 // Python guard then names the field and the value (viip.guard).
@@ -92,9 +69,13 @@ struct MeasurementFault : std::runtime_error {
 
 [[noreturn]] void fault(const char* name) { throw MeasurementFault(std::string("measurement ") + name); }
 
-// A measurement field as contiguous doubles (converted only if it is not already).
-Arr field(py::handle m, const char* name, py::ssize_t size) {
-  Arr a = Arr::ensure(m.attr(name));
+// A measurement field as contiguous doubles (converted only if it is not already); `key`
+// is the field's name interned once (no string is made per tick).
+Arr field(py::handle m, PyObject* key, const char* name, py::ssize_t size) {
+  PyObject* raw = PyObject_GetAttr(m.ptr(), key);
+  if (raw == nullptr) throw py::error_already_set();
+  py::object obj = py::reinterpret_steal<py::object>(raw);
+  Arr a = py::isinstance<Arr>(obj) ? py::reinterpret_steal<Arr>(obj.release()) : Arr::ensure(obj);
   if (!a) {
     PyErr_Clear();
     throw std::invalid_argument(std::string("measurement ") + name + ": not convertible to a float array");
@@ -134,28 +115,6 @@ inline pin::SE3 se3_from(py::handle h) {
 }  // namespace
 
 namespace {
-
-// A bound int64 array (indices, the support sole).
-struct IBuf {
-  py::object ref;
-  long* p = nullptr;
-  py::ssize_t size = 0;
-};
-
-IBuf bind_int(py::handle obj, const char* name, py::ssize_t size) {
-  if (!py::isinstance<py::array>(obj)) throw std::invalid_argument(std::string(name) + ": must be a numpy array");
-  py::array a = py::reinterpret_borrow<py::array>(obj);
-  if (!a.dtype().is(py::dtype::of<long>()) || !(a.flags() & py::array::c_style) || !a.writeable())
-    throw std::invalid_argument(std::string(name) + ": must be a writable C-contiguous int64 array");
-  if (size >= 0 && a.size() != size)
-    throw std::invalid_argument(std::string(name) + ": got " + std::to_string(a.size()) + " entries; must have " +
-                                std::to_string(size));
-  IBuf b;
-  b.ref = a;
-  b.p = static_cast<long*>(a.mutable_data());
-  b.size = a.size();
-  return b;
-}
 
 py::handle item(py::dict d, const char* key, const std::string& block) {
   if (!d.contains(key)) throw std::invalid_argument("block " + block + ": buffer '" + key + "' missing");
@@ -381,8 +340,17 @@ class Core {
   int block_set(std::vector<int> ids) {
     for (int i : ids)
       if (i < 0 || i >= static_cast<int>(blocks_.size())) throw std::invalid_argument("block_set: unknown block");
-    sets_.push_back(ids);
+    sets_.push_back(SetRec{ids, py::none(), nullptr});
     return static_cast<int>(sets_.size()) - 1;
+  }
+
+  // The set's solve (a Solver of the same active set, on the stack bound here): run() then
+  // writes, solves and finishes in one call.
+  void attach_solver(int handle, py::object solver) {
+    check_handle(handle, "attach_solver");
+    Solver* s = solver.cast<Solver*>();
+    sets_[handle].solver_ref = solver;
+    sets_[handle].solver = s;
   }
 
   // -- the state (RobotState.update) -------------------------------------------------------
@@ -393,9 +361,16 @@ class Core {
     if (!state_bound_) throw std::runtime_error("Core.update: bind_state first");
     if (checked && !guard_bound_) throw std::runtime_error("Core.update: bind_guard first");
     const double t = checked ? time_of(m) : 0.0;
-    Arr bp = field(m, "base_pos", 3), bq = field(m, "base_quat", 4), qj = field(m, "q_joints", n_);
-    Arr vj = field(m, "v_joints", n_), bl = field(m, "base_linvel", 3), ba = field(m, "base_angvel", 3);
-    Arr aw = field(m, "ankle_wrench", 12);
+    static PyObject* const k_bp = PyUnicode_InternFromString("base_pos");
+    static PyObject* const k_bq = PyUnicode_InternFromString("base_quat");
+    static PyObject* const k_qj = PyUnicode_InternFromString("q_joints");
+    static PyObject* const k_vj = PyUnicode_InternFromString("v_joints");
+    static PyObject* const k_bl = PyUnicode_InternFromString("base_linvel");
+    static PyObject* const k_ba = PyUnicode_InternFromString("base_angvel");
+    static PyObject* const k_aw = PyUnicode_InternFromString("ankle_wrench");
+    Arr bp = field(m, k_bp, "base_pos", 3), bq = field(m, k_bq, "base_quat", 4), qj = field(m, k_qj, "q_joints", n_);
+    Arr vj = field(m, k_vj, "v_joints", n_), bl = field(m, k_bl, "base_linvel", 3);
+    Arr ba = field(m, k_ba, "base_angvel", 3), aw = field(m, k_aw, "ankle_wrench", 12);
     if (checked) {
       shaped(bp, "base_pos", 3); shaped(bq, "base_quat", 4); shaped(qj, "q_joints", n_); shaped(vj, "v_joints", n_);
       shaped(bl, "base_linvel", 3); shaped(ba, "base_angvel", 3); shaped(aw, "ankle_wrench", 2, 6);
@@ -453,10 +428,24 @@ class Core {
   // -- the blocks (viip.wbc.blocks) ---------------------------------------------------------
   void write_blocks(int handle) {
     if (!state_bound_ || !plan_bound_ || M_.p == nullptr) throw std::runtime_error("Core: bind state, stack, plan first");
-    if (handle < 0 || handle >= static_cast<int>(sets_.size())) throw std::invalid_argument("write_blocks: bad handle");
+    check_handle(handle, "write_blocks");
     const long s = support_.p[0];
     if (s != 0 && s != 1) throw std::invalid_argument("plan support: must be 0 (left) or 1 (right)");
-    for (int i : sets_[handle]) write(blocks_[i], static_cast<int>(s));
+    for (int i : sets_[handle].ids) write(blocks_[i], static_cast<int>(s));
+  }
+
+  // -- the tick after the plan (Controller.tick): write_blocks, the set's solve into
+  // theta_dot_ref, finish. Returns λ >= 0 when all went; else what stopped it, the Python
+  // path taking over from there: the solve's NaN / -1 / -2 (Solver::solve_into; the blocks
+  // are written, nothing else), or -3 when finish refused a non-finite command.
+  double run(int handle, double floor, double gain, bool unit_scale, double dt) {
+    if (!command_bound_) throw std::runtime_error("Core.run: bind_command first");
+    write_blocks(handle);
+    Solver* solver = sets_[handle].solver;
+    if (solver == nullptr) throw std::runtime_error("Core.run: attach_solver first");
+    const double lam = solver->solve_into(floor, gain, unit_scale, theta_dot_ref_.p);
+    if (!(lam >= 0.0)) return lam;
+    return finish(dt) ? lam : -3.0;
   }
 
   // -- the horizontal law (HorizontalLaw.step), its common case ------------------------------
@@ -719,118 +708,17 @@ class Core {
   Buf q_lo_, q_hi_, clock_;
   double watchdog_ = 0, max_pos_ = 0, max_speed_ = 0, max_rate_ = 0, max_wrench_ = 0, quat_tol_ = 0;
   std::vector<BlockRec> blocks_;
-  std::vector<std::vector<int>> sets_;
-};
+  struct SetRec {
+    std::vector<int> ids;
+    py::object solver_ref;  // keeps the Solver alive
+    Solver* solver;
+  };
+  std::vector<SetRec> sets_;
 
-// ------------------------------------------------------------------------------------------
-// One active set of a ConstraintStack: gather, scale, Gram, damped SPD solve (Eq. 22-23).
-// Writes the scaled rows [Ĵ | v̂] into Ah and y = W^½ θ̇ into y (the Python residuals read
-// both), and θ̇ into `out`. Returns λ; NaN if a row is not finite; -1 when λ = 0 is asked
-// for with a non-zero demand (the Python path's undamped branch); -2 if the Cholesky
-// factorization failed (the Python path's fallback).
-class Solver {
- public:
-  Solver(py::object M, py::object rows, py::object scale, py::object Ah, py::object y, py::object inv_sqrt_w,
-         py::object inv_sqrt_e, py::object block_ids, py::object block_sizes, int n, double inv_k)
-      : n_(n), inv_k_(inv_k) {
-    const py::ssize_t R = py::reinterpret_borrow<py::array>(M).shape(0);
-    M_ = bind(M, "M", R * (n + 1));
-    py::array_t<long> r = py::array_t<long, py::array::c_style | py::array::forcecast>::ensure(rows);
-    rows_.assign(r.data(), r.data() + r.size());
-    m_ = static_cast<int>(rows_.size());
-    for (long i : rows_)
-      if (i < 0 || i >= R) throw std::invalid_argument("rows: index out of range");
-    scale_ = bind(scale, "scale", static_cast<py::ssize_t>(m_) * (n + 1));
-    Ah_ = bind(Ah, "Ah", static_cast<py::ssize_t>(m_) * (n + 1));
-    y_ = bind(y, "y", n);
-    isw_ = bind(inv_sqrt_w, "inv_sqrt_w", n);
-    ise_ = bind(inv_sqrt_e, "inv_sqrt_e", m_);
-    py::array_t<long> ids = py::array_t<long, py::array::c_style | py::array::forcecast>::ensure(block_ids);
-    py::array_t<long> sz = py::array_t<long, py::array::c_style | py::array::forcecast>::ensure(block_sizes);
-    block_ids_.assign(ids.data(), ids.data() + ids.size());
-    block_sizes_.assign(sz.data(), sz.data() + sz.size());
-    long total = 0;
-    for (long k : block_sizes_) total += k;
-    if (block_ids_.size() != block_sizes_.size() || total != m_)
-      throw std::invalid_argument("block_ids, block_sizes: must describe the active rows");
-    tall_ = m_ > n;
-    const int k = tall_ ? n : m_;
-    G_.setZero(k, k);
-    rhs_.setZero(k);
+  void check_handle(int handle, const char* what) const {
+    if (handle < 0 || handle >= static_cast<int>(sets_.size()))
+      throw std::invalid_argument(std::string(what) + ": bad handle");
   }
-
-  double solve(double floor, double gain, bool unit_scale, py::object out_obj) {
-    Buf out = bind(out_obj, "out", n_);
-    MapRMatX M(M_.p, M_.size / (n_ + 1), n_ + 1);
-    MapRMatX A(Ah_.p, m_, n_ + 1);
-    MapVecX y(y_.p, n_);
-    double lam = 0.0;
-    if (m_ == 0) {
-      y.setZero();
-    } else {
-      for (int i = 0; i < m_; ++i) A.row(i) = M.row(rows_[i]);
-      if (!unit_scale) A.array() *= MapRMatX(scale_.p, m_, n_ + 1).array();
-      auto J = A.leftCols(n_);
-      auto v = A.col(n_);
-      double s, vv;
-      // the Gram matrix, lower triangle only (all that the Cholesky factorization reads)
-      G_.setZero();
-      if (tall_) {
-        G_.selfadjointView<Eigen::Lower>().rankUpdate(J.transpose());
-        rhs_.noalias() = J.transpose() * v;
-      } else {
-        G_.selfadjointView<Eigen::Lower>().rankUpdate(J);
-        rhs_ = v;
-      }
-      s = G_.trace();
-      vv = v.squaredNorm();
-      if (!std::isfinite(s + vv)) return std::nan("");
-      lam = floor * inv_k_ * s + gain * vv;
-      if (vv == 0.0 || s == 0.0) {
-        y.setZero();
-      } else if (lam > 0.0) {
-        G_.diagonal().array() += lam;
-        llt_.compute(G_);
-        if (llt_.info() != Eigen::Success) return -2.0;
-        llt_.solveInPlace(rhs_);
-        if (tall_) y = rhs_;
-        else y.noalias() = J.transpose() * rhs_;
-      } else {
-        return -1.0;
-      }
-    }
-    MapVecX(out.p, n_) = y.cwiseProduct(MapVecX(isw_.p, n_));
-    return lam;
-  }
-
-  // ||J_i theta_dot - v_i|| of each active block from the last solve's Ah and y, written
-  // at the blocks' indices of `out` (every other entry NaN): Workspace.residual_array.
-  void residuals(py::object out_obj) {
-    py::array a = py::reinterpret_borrow<py::array>(out_obj);
-    Buf out = bind(out_obj, "out", a.size());
-    std::fill(out.p, out.p + out.size, std::nan(""));
-    MapRMatX A(Ah_.p, m_, n_ + 1);
-    const Eigen::VectorXd r =
-        (A.leftCols(n_) * MapVecX(y_.p, n_) - A.col(n_)).cwiseProduct(MapVecX(ise_.p, m_));  // E^-1/2 (..)
-    long r0 = 0;
-    for (size_t j = 0; j < block_ids_.size(); ++j) {
-      const long k = block_sizes_[j];
-      if (block_ids_[j] < 0 || block_ids_[j] >= out.size) throw std::invalid_argument("out: too short");
-      out.p[block_ids_[j]] = std::sqrt(r.segment(r0, k).squaredNorm());
-      r0 += k;
-    }
-  }
-
- private:
-  int n_, m_ = 0;
-  double inv_k_;
-  bool tall_ = false;
-  std::vector<long> rows_;
-  Buf M_, scale_, Ah_, y_, isw_, ise_;
-  std::vector<long> block_ids_, block_sizes_;
-  Eigen::MatrixXd G_;
-  Eigen::VectorXd rhs_;
-  Eigen::LLT<Eigen::MatrixXd> llt_;
 };
 
 PYBIND11_MODULE(_core, mod) {
@@ -850,6 +738,8 @@ PYBIND11_MODULE(_core, mod) {
       .def("bind_guard", &Core::bind_guard)
       .def("bind_block", &Core::bind_block)
       .def("block_set", &Core::block_set)
+      .def("attach_solver", &Core::attach_solver)
+      .def("run", &Core::run)
       .def("update", &Core::update, py::arg("m"), py::arg("floor_z"), py::arg("checked") = false)
       .def("centroidal_map", &Core::centroidal_map)
       .def("write_blocks", &Core::write_blocks)
@@ -859,5 +749,6 @@ PYBIND11_MODULE(_core, mod) {
       .def(py::init<py::object, py::object, py::object, py::object, py::object, py::object, py::object,
                     py::object, py::object, int, double>())
       .def("solve", &Solver::solve)
+      .def_property_readonly("damping", &Solver::damping)
       .def("residuals", &Solver::residuals);
 }

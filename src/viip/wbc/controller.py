@@ -36,7 +36,7 @@ from ..state import RobotState
 from .blocks import default_blocks
 from .gains import Gains
 from .plan import TickPlan
-from .solve import DEFAULT_DAMPING_FLOOR, DEFAULT_DAMPING_GAIN, damped_solve
+from .solve import DEFAULT_DAMPING_FLOOR, DEFAULT_DAMPING_GAIN, check_damping, damped_solve, workspace
 from .stack import ConstraintStack
 
 _clip = np._core.umath.clip if hasattr(np, "_core") and hasattr(np._core.umath, "clip") else np.clip
@@ -48,13 +48,17 @@ FAULT_POLICIES = ("raise", "hold")
 
 
 class _SetWriters:
-    """How one active set's blocks are written: a handle of the compiled ones, the rest in Python."""
+    """How one active set's blocks are written: a handle of the compiled ones, the rest in
+    Python; ``fused``: the set's solve workspace when the core runs the whole rest of the
+    tick (every block compiled: ``core.run``), else None."""
 
-    __slots__ = ("native", "python")
+    __slots__ = ("native", "python", "entry", "fused")
 
-    def __init__(self, native, python):
+    def __init__(self, native, python, entry, fused):
         self.native = native      # handle of core.block_set, or None
         self.python = python      # [(block, J view, v view)]
+        self.entry = entry        # the stack's ActiveSet
+        self.fused = fused        # viip.wbc.solve.Workspace with a compiled solve, or None
 
 
 class Controller:
@@ -151,6 +155,8 @@ class Controller:
         self._gains_applied = None
         self._weights_applied = -1
         self._writers: dict[tuple, _SetWriters] = {}
+        self._last_active = None   # the plan's last active tuple and its writers
+        self._last_writers = None
         self._twin_ids: dict[str, int] = {}
         if self.core is not None:
             self._bind_core()
@@ -220,12 +226,21 @@ class Controller:
         w = self._writers.get(active)
         if w is None:
             S = self.stack
-            names = S.set_active(active).names
+            entry = S.set_active(active)
+            names = entry.names
             by_name = {b.name: b for b in self.blocks}
             native_ids = [self._twin_ids[nm] for nm in names if nm in self._twin_ids]
             python = [(by_name[nm], S.J(nm), S.v(nm)) for nm in names if nm not in self._twin_ids]
             handle = self.core.block_set(native_ids) if (self.core is not None and native_ids) else None
-            w = self._writers[active] = _SetWriters(handle, python)
+            fused = None
+            if handle is not None and not python:  # all compiled: the core writes, solves and finishes
+                fused = workspace(S, entry, core=True)
+                if fused.native is not None:
+                    self.core.attach_solver(handle, fused.native)
+                else:
+                    fused = None
+            w = self._writers[active] = _SetWriters(handle, python, entry, fused)
+        self._last_active, self._last_writers = active, w
         return w
 
     # -- the tick --------------------------------------------------------------------------
@@ -248,7 +263,9 @@ class Controller:
                 self._apply_settings(plan)
             active = plan.active
             self.stack.set_active(active)
-            w = self._set_writers(active)
+            w = self._last_writers if active is self._last_active else self._set_writers(active)
+            if w.fused is not None:  # the same steps as below, compiled, in one call
+                return self._run_fused(w)
             if w.native is not None:
                 self.core.write_blocks(w.native)
             for block, J, v in w.python:
@@ -276,6 +293,32 @@ class Controller:
             if self.fault_policy == "raise":
                 raise
             return self._hold(exc)
+
+    def _run_fused(self, w: _SetWriters) -> Command:
+        """The blocks, the damped solve and the end of the tick in the core (``core.run``);
+        where the compiled solve stops (a non-finite row, damping off, a refused
+        factorization) the Python path goes on from the written blocks."""
+        e, S = w.entry, self.stack
+        if e.weights_version != S.weights_version:
+            e.refresh_scale(S)
+        df, dg = self.damping_floor, self.damping_gain
+        if not (df >= 0.0 and dg >= 0.0 and _isfinite(df + dg)):
+            check_damping("damping_floor", df)
+            check_damping("damping_gain", dg)
+        lam = self.core.run(w.native, df, dg, e.unit_scale, self.dt)
+        ws = self.solution = w.fused
+        if lam >= 0.0:
+            ws.solved(lam, self.theta_dot_ref)
+            self.tick_count += 1
+            return self.command
+        if lam == -3.0:  # solved, but the command is not finite
+            ws.solved(ws.native.damping, self.theta_dot_ref)
+            raise CommandError(self._bad_command())
+        self.solution = damped_solve(S, self.theta_dot_ref, damping_floor=df, damping_gain=dg, core=True)
+        if not self.core.finish(self.dt):
+            raise CommandError(self._bad_command())
+        self.tick_count += 1
+        return self.command
 
     def _calibration_hold(self, st: RobotState) -> Command:
         """Still during the calibration: the joints held where reset found them and a

@@ -188,6 +188,13 @@ class Workspace:
                                                 [stack.sizes[i] for i in entry.block_ids], n, self.inv_k)
 
     # ----------------------------------------------------------------- results
+    def solved(self, damping: float, theta_dot: np.ndarray) -> None:
+        """Record a solve done elsewhere on this workspace's buffers (the compiled
+        ``Core.run``): its λ and the array θ̇ went into."""
+        self.damping = damping
+        self.theta_dot = theta_dot
+        self._stale = True
+
     def residual_array(self) -> np.ndarray:
         """(n_blocks,) ‖J_i θ̇ − v_i‖₂ of the last solve in block order; NaN if inactive.
 
@@ -239,6 +246,14 @@ class Workspace:
         self._last_out = out
 
 
+def workspace(stack: ConstraintStack, entry: ActiveSet, core: bool | None = None) -> Workspace:
+    """The workspace of the active set ``entry`` of ``stack``, made the first time it is
+    asked for (``core``: the compiled solve, as :func:`damped_solve` decides it)."""
+    if entry.workspace is None:
+        entry.workspace = Workspace(stack, entry, _core_mod.wanted(core))
+    return entry.workspace
+
+
 def check_damping(param: str, value) -> float:
     """A damping parameter as a float, finite and >= 0 (ParameterError otherwise)."""
     try:
@@ -288,7 +303,7 @@ def damped_solve(stack: ConstraintStack, out: np.ndarray | None = None, *,
     e = stack.active_set
     ws = e.workspace
     if ws is None:
-        ws = e.workspace = Workspace(stack, e, _core_mod.wanted(core))
+        ws = workspace(stack, e, core)
     if e.weights_version != stack.weights_version:
         e.refresh_scale(stack)
     if out is None:
