@@ -7,7 +7,8 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test mutants venv bench bench-peers clean
 
-$(STAMP): pyproject.toml setup.py src/viip/core/_core.cpp
+$(STAMP): pyproject.toml setup.py src/viip/core/_core.cpp src/viip/core/buffers.hpp src/viip/core/solver.hpp \
+		src/viip/sim/_harness.cpp
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[test]"
@@ -35,4 +36,4 @@ bench-peers:
 	bash bench/peers/setup.sh
 
 clean:
-	rm -rf $(VENV) .venv-placo .venv-tsid build *.egg-info src/*.egg-info src/viip/core/_core*.so src/viip/_core*.so
+	rm -rf $(VENV) .venv-placo .venv-tsid build *.egg-info src/*.egg-info src/viip/core/_core*.so src/viip/_core*.so src/viip/sim/_harness*.so

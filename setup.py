@@ -1,10 +1,14 @@
-"""Build of viip's compiled tick core, ``viip.core._core`` (src/viip/core/_core.cpp).
+"""Build of viip's compiled extensions: the tick core, ``viip.core._core``
+(src/viip/core/_core.cpp), and the closed-loop harness, ``viip.sim._harness``
+(src/viip/sim/_harness.cpp).
 
 Everything else is in pyproject.toml. The core uses pinocchio's C++ algorithms
 header-only; the headers come with the ``pin`` wheel (under ``cmeel.prefix``), Eigen's
-with ``cmeel-eigen``, both build requirements. The extension is optional: where it does
-not compile, viip installs and runs on its Python path (``viip.core.AVAILABLE`` tells,
-``viip bench`` prints it).
+with ``cmeel-eigen``, both build requirements. The harness uses MuJoCo's C API: its
+headers and ``libmujoco`` come with the ``mujoco`` wheel (a build requirement too). Each
+extension is optional: where it does not compile, viip installs and runs that part on its
+Python path (``viip.core.AVAILABLE`` and ``viip.sim.harness.COMPILED`` tell, ``viip bench``
+prints both).
 """
 
 import os
@@ -23,9 +27,20 @@ def _cmeel_include() -> list[str]:
     return []
 
 
+def _mujoco_dir() -> str | None:
+    """The build environment's ``mujoco`` package folder (headers and libmujoco), found
+    without importing it."""
+    for entry in sys.path:
+        pkg = os.path.join(entry, "mujoco")
+        if os.path.isfile(os.path.join(pkg, "include", "mujoco", "mujoco.h")):
+            return pkg
+    return None
+
+
 core = Pybind11Extension(
     "viip.core._core",
     ["src/viip/core/_core.cpp"],
+    depends=["src/viip/core/buffers.hpp", "src/viip/core/solver.hpp"],
     include_dirs=_cmeel_include(),
     cxx_std=17,
     # pinocchio's joint variant needs these (its CMake targets set them)
@@ -38,4 +53,23 @@ core = Pybind11Extension(
 )
 core.optional = True  # no compiler, no headers: install anyway, on the Python path
 
-setup(ext_modules=[core])
+extensions = [core]
+_mj = _mujoco_dir()
+_libmujoco = sorted(f for f in os.listdir(_mj) if f.startswith("libmujoco.so")) if _mj else []
+if _libmujoco:
+    harness = Pybind11Extension(
+        "viip.sim._harness",
+        ["src/viip/sim/_harness.cpp"],
+        depends=["src/viip/core/buffers.hpp"],
+        include_dirs=[os.path.join(_mj, "include")],
+        cxx_std=17,
+        # linked against the wheel's libmujoco by its soname: `import mujoco` has loaded it
+        # when viip.sim.harness imports this module
+        extra_link_args=[os.path.join(_mj, _libmujoco[-1])],
+        # the reference's arithmetic, operation by operation: no fused multiply-add
+        extra_compile_args=["-O2", "-ffp-contract=off"],
+    )
+    harness.optional = True
+    extensions.append(harness)
+
+setup(ext_modules=extensions)

@@ -311,15 +311,15 @@ def test_bad_run_folder(capsys, tmp_path, good_run, command, case):
 
 def test_interrupted_run_writes_its_log(capsys, tmp_path, monkeypatch):
     from viip.sim import harness as mujoco_sim
-    step = mujoco_sim.MujocoSim.step
+    measure = mujoco_sim.MujocoSim.measure
     calls = {"n": 0}
 
-    def step_then_interrupt(self, duration):
+    def measure_then_interrupt(self):  # every tick measures (either harness path), the reset first
         calls["n"] += 1
-        if calls["n"] > 100:
+        if calls["n"] > 102:
             raise KeyboardInterrupt
-        return step(self, duration)
-    monkeypatch.setattr(mujoco_sim.MujocoSim, "step", step_then_interrupt)
+        return measure(self)
+    monkeypatch.setattr(mujoco_sim.MujocoSim, "measure", measure_then_interrupt)
     out = tmp_path / "r"
     rc, stdout, err = call(capsys, ["stand", "--duration", "0.5", "--quiet", "--out", str(out)])
     assert rc == 130, (stdout, err)  # 128 + SIGINT

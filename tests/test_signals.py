@@ -20,13 +20,13 @@ SRC = str(Path(__file__).resolve().parents[1] / "src")
 #: patches run in the child before main(): each sends a real signal to the process at a stage
 AT_TICK_100 = """
 from viip.sim import harness
-step, n = harness.MujocoSim.step, [0]
-def at_tick(self, d):
+measure, n = harness.MujocoSim.measure, [0]
+def at_tick(self):  # every tick measures (either harness path); the first call is the reset's
     n[0] += 1
-    if n[0] == 100:
+    if n[0] == 101:
         os.kill(os.getpid(), SIG)
-    return step(self, d)
-harness.MujocoSim.step = at_tick
+    return measure(self)
+harness.MujocoSim.measure = at_tick
 """
 WHILE_SAVING_TWICE = """
 from viip.log import RunLog

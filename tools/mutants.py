@@ -120,6 +120,9 @@ MUTANTS = (
     Mutant("core-cog-lever-sign", "core/_core.cpp", "J.noalias() = skew(MapVec3(com_.p) - ps) * JA(s);",
            "J.noalias() = skew(ps - MapVec3(com_.p)) * JA(s);", ("test_core.py",),
            "compiled COG block: Eq. (42)'s lever with the wrong sign"),
+    Mutant("harness-floor-side", "sim/_harness.cpp", "      if (flip) {  // the floor is geom2",
+           "      if (!flip) {  // the floor is geom2", ("test_harness_compiled.py",),
+           "compiled harness: the floor's force on the robot with the wrong sign"),
     Mutant("aerial-base-compensation", "wbc/blocks/aerial.py", "v[3:] = (k * ex - wx, k * ey - wy, k * ez - wz)",
            "v[3:] = (k * ex + wx, k * ey + wy, k * ez + wz)", ("test_blocks.py",),
            "aerial sole rows add the base's rotation instead of cancelling it"),
@@ -152,7 +155,7 @@ def run(mutant: Mutant) -> tuple[Mutant, bool, float, str]:
         _scratch(dest)
         apply(mutant, dest)
         env = dict(os.environ, PYTHONPATH=str(dest / "src"), PYTHONDONTWRITEBYTECODE="1")
-        if mutant.file.endswith(".cpp"):  # rebuild the compiled core from the mutated source
+        if mutant.file.endswith(".cpp"):  # rebuild the compiled extensions from the mutated source
             b = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace", "--force"], cwd=dest,
                                env=env, capture_output=True, text=True)
             if b.returncode != 0:

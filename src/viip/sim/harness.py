@@ -10,6 +10,13 @@ gain 1 and bias [0, -kp, -kd], driven with ctrl = kp theta_ref + kd theta_dot_re
     tau = kp (theta_ref - theta) + kd (theta_dot_ref - theta_dot) + tau_ff,
 
 clipped to the actuator force range (the joint torque limit).
+
+The per-tick work -- ``measure``, ``apply``, ``step`` and the closed loop's log row with the
+truth (``twin.record_step``, viip.sim.runner) -- has a compiled twin on MuJoCo's C API
+(``viip.sim._harness``, src/viip/sim/_harness.cpp) that computes the same numbers, to the
+bit, from the indices built here; the Python methods below are the reference
+(tests/test_harness_compiled.py holds the two equal). ``MujocoSim(compiled=False)``, or
+``VIIP_NO_CORE=1`` in the environment, takes the Python path.
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ import math
 import mujoco
 import numpy as np
 
+from .. import core as _core
 from ..errors import ParameterError, SimError
 from ..interface import Command, Measurement
 from ..model.conventions import StateConverter
@@ -29,6 +37,30 @@ from ..model.robot import SIDES, Robot
 #: the foot); the Measurement convention is the reverse (ground reaction seen at the sensor),
 #: so the sign is flipped. Checked by tests/test_harness.py (standing: sum f_z = m g).
 _FT_SIGN = -1.0
+
+try:
+    from . import _harness
+    _IMPORT_ERROR = ""
+except ImportError as exc:  # not built (no compiler, no MuJoCo headers)
+    _harness = None
+    _IMPORT_ERROR = str(exc)
+
+#: the compiled twin is built for the libmujoco that runs (the header it was compiled
+#: against is the library's version), and not switched off (VIIP_NO_CORE)
+COMPILED = (_harness is not None and not _core.DISABLED
+            and _harness.header_version() == _harness.library_version() == mujoco.mj_version())
+
+
+def compiled_status() -> str:
+    """One line for reports: which path the harness's per-tick work takes and why."""
+    if COMPILED:
+        return "compiled (viip.sim._harness, MuJoCo's C API)"
+    if _harness is None:
+        return f"Python (viip.sim._harness not built: {_IMPORT_ERROR})"
+    if _core.DISABLED:
+        return "Python (VIIP_NO_CORE is set)"
+    return (f"Python (viip.sim._harness was built against MuJoCo {_harness.header_version()}, "
+            f"this is {mujoco.mj_version()})")
 
 
 def _as_slice(ids: np.ndarray):
@@ -50,9 +82,16 @@ class MujocoSim:
     ----------
     robot : Robot (from an MJCF file that also holds a ``floor`` mocap body)
     physics_dt : float, optional — MuJoCo timestep (default: the model's, 0.5 ms for hoap1)
+    imu : bool — ``measure`` gives the trunk IMU, averaged over the period's substeps
+    compiled : bool or None — the compiled twin of the per-tick work (True: required),
+        the Python reference (False), or the twin where it is built (None, the default)
+
+    ``twin`` is the compiled twin (``viip.sim._harness.Harness``) or None. ``push_force``
+    and the IMU arrays are written in place (the twin reads the same arrays).
     """
 
-    def __init__(self, robot: Robot, physics_dt: float | None = None, imu: bool = False):
+    def __init__(self, robot: Robot, physics_dt: float | None = None, imu: bool = False,
+                 compiled: bool | None = None):
         if robot.scene is None:
             raise SimError(f"robot '{robot.name}': the MuJoCo harness needs the robot's scene; load it with "
                            "viip.load_robot")
@@ -109,6 +148,22 @@ class MujocoSim:
         self._build_tick_views()
         if self.imu:
             self._imu_rest()
+        if compiled and not COMPILED:
+            raise SimError(f"compiled=True: the compiled harness is not available ({compiled_status()})")
+        self.twin = self._make_twin() if (COMPILED if compiled is None else compiled) else None
+
+    def _make_twin(self):
+        """The compiled twin, told every index and constant the Python methods use."""
+        c = self.conv
+        spec = {"n": self.robot.n_joints, "meas_q_idx": self._meas_q_idx, "meas_v_idx": self._meas_v_idx,
+                "ft_idx": self._ft_idx.ravel(), "act": self.act, "q_pin_idx": self._q_pin_idx,
+                "sole_site": self.sole_site, "sole_geom": [self.sole_geom[s] for s in SIDES],
+                "floor_geoms": sorted(self.floor_geoms), "base_body": int(self.base_body),
+                "floor_mocap": int(self.floor_mocap), "ft_sign": _FT_SIGN, "tau_clip": self._tau_clip,
+                "push_force": self.push_force, "imu": self.imu, "imu_gyro": self._imu_gyro,
+                "imu_acc": self._imu_acc}
+        assert c.nq_pin == len(self._q_pin_idx)
+        return _harness.Harness(self.model, self.data, spec, Measurement)
 
     def _build_tick_views(self):
         """Index arrays, scratch and views into MjData / MjModel read or written every tick.
@@ -180,7 +235,10 @@ class MujocoSim:
 
         Every array of the Measurement is its own (an estimator may keep old ones): the base
         and joint entries are views of one fresh gather per MuJoCo array (qpos, qvel,
-        sensordata), three numpy calls instead of one per field."""
+        sensordata), three numpy calls instead of one per field. The compiled twin fills
+        the same numbers into arrays of their own."""
+        if self.twin is not None:
+            return self.twin.measure()
         q = self._qpos[self._meas_q_idx]   # base xyz, quaternion xyzw, joints
         v = self._qvel[self._meas_v_idx]   # base linear (world), angular (base frame), joints
         w = np.multiply(self._sensordata[self._ft_idx], _FT_SIGN)  # [left, right] x (force, moment)
@@ -202,6 +260,9 @@ class MujocoSim:
         """Write the command into the actuators: gains into actuator_biasprm when they change
         (compared as lists, which is what ``np.array_equal`` decides at a tenth of its cost),
         ctrl = kp theta_ref + kd theta_dot_ref + tau_ff straight into MjData's ctrl."""
+        if self.twin is not None:
+            self.twin.apply(cmd)
+            return
         kp, kd = cmd.kp, cmd.kd
         kp_list, kd_list = kp.tolist(), kd.tolist()
         if kp_list != self._kp_set or kd_list != self._kd_set:
@@ -216,9 +277,16 @@ class MujocoSim:
         if not self._ctrl_is_view:
             self.data.ctrl[self._act_sl] = u
 
+    def substeps(self, duration: float) -> int:
+        """The physics steps of ``duration`` (at least one)."""
+        return max(1, int(round(duration / self.model.opt.timestep)))
+
     def step(self, duration: float):
         """Advance the physics by ``duration`` (a whole number of timesteps)."""
-        n = max(1, int(round(duration / self.model.opt.timestep)))
+        n = self.substeps(duration)
+        if self.twin is not None:
+            self.twin.step(n)
+            return
         self._xfrc_force[:] = self.push_force
         if not self.imu:
             mujoco.mj_step(self.model, self.data, nstep=n)

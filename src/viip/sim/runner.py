@@ -125,10 +125,31 @@ def _log_controller(B: dict, i: int, t: float, ctrl: Controller):
     B["fz_ref"][i] = plan.fz_ref
     B["residual"][i] = ctrl.residual_array
     B["fault"][i] = ctrl.fault is not None
-    for name, value in plan.log.items():
+    _log_scheme(B, i, ctrl)
+
+
+def _log_scheme(B: dict, i: int, ctrl: Controller):
+    """The scheme's own per-tick values and the estimator's, into log row ``i``."""
+    for name, value in ctrl.plan.log.items():
         B[name][i] = value
     if ctrl.estimator is not None:
         ctrl.estimator.log(B, i)
+
+
+def _bind_twin(twin, log: RunLog, ctrl: Controller):
+    """Tell the compiled harness the controller's command and log buffers and the log's arrays."""
+    twin.bind_command(ctrl.command)
+    twin.bind_log(log.buf, {"zmp": ctrl.state.zmp, "zmp_ref": ctrl.plan.zmp_ref, "com_ref": ctrl.plan.com_ref},
+                  FALL_TILT)
+
+
+def _compiled_stop(code: int, twin, sim: MujocoSim, B: dict, i: int, t: float) -> tuple[str, str]:
+    """Why ``twin.record_step`` ended the run (its codes), as the Python loop words it."""
+    if code == 1:
+        return "diverged", f"non-finite simulator state at t = {t:.4f} s"
+    if code == 2:
+        return "fell", f"torso tilt {math.degrees(float(B['torso_tilt'][i])):.0f} deg > 45 deg at t = {t:.3f} s"
+    return "fell", f"{sim.bad_contact_name(twin.bad)} touched the floor at t = {t:.3f} s"
 
 
 #: the longest start-up calibration a run waits for before it fails (s)
@@ -229,17 +250,43 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
     sim.push_force[:] = 0.0
     qpos, qvel = sim.data.qpos, sim.data.qvel
     t_cal = 0.0
+    twin, nstep = sim.twin, sim.substeps(dt)
     try:
         with interrupts.raising():
             meas = est(sim.measure())
             ctrl.reset(meas)
             t_cal = _calibrate(ctrl, sim, est, dt)
+            if twin is not None:
+                _bind_twin(twin, log, ctrl)
             for k in range(n_ticks):
                 t = sim.time - t_cal
                 if events is not None:
                     events(sim, ctrl, t)
                 meas = est(sim.measure())
                 cmd = ctrl.tick(meas)
+                if twin is not None and cmd is ctrl.command:  # the period below, compiled
+                    if not twin.apply_checked():
+                        status, reason = "diverged", f"non-finite joint command at t = {t:.4f} s"
+                        break
+                    if pushes:
+                        push_force[:] = 0.0
+                        for p in pushes:
+                            push_force += p.force(t)
+                        sim.push_force[:] = push_force
+                    i = log.next()
+                    if i >= twin.capacity:  # the log grew: its arrays are new
+                        _bind_twin(twin, log, ctrl)
+                    plan = ctrl.plan
+                    _log_scheme(log.buf, i, ctrl)
+                    code = twin.record_step(i, t, plan.phase, plan.fz_ref, ctrl.fault is not None,
+                                            ctrl.residual_array, nstep)
+                    if code:
+                        status, reason = _compiled_stop(code, twin, sim, log.buf, i, t)
+                        break
+                    if viewer is not None:
+                        viewer.sync()
+                    prog.update(t)
+                    continue
                 if not (_all_finite(cmd.theta_ref) and _all_finite(cmd.tau_ff)):
                     status, reason = "diverged", f"non-finite joint command at t = {t:.4f} s"
                     break
