@@ -1,4 +1,5 @@
-"""Smoke test of ``viip bench --quick``: it runs and writes every number (no timing thresholds)."""
+"""Smoke test of ``viip bench --quick``: it runs, checks every solver's convergence and writes
+every number (no timing thresholds)."""
 
 import importlib.util
 import json
@@ -7,11 +8,15 @@ import math
 import pytest
 
 from viip.bench import TIMED_PHASES, talos_paths
+from viip.bench_peers.client import find_peer_python
 from viip.cli import main
+from viip.core import AVAILABLE as CORE
+from viip.sim.harness import COMPILED as HARNESS
 
 TIMED = ("median", "p90", "p99")
 PEERS_INSTALLED = all(importlib.util.find_spec(m) is not None for m in ("pink", "mink", "daqp", "qpsolvers"))
 TALOS_INSTALLED = talos_paths() is not None
+REMOTE_INSTALLED = {k: find_peer_python(k) is not None for k in ("placo", "tsid")}
 
 
 def _positive_finite(x):
@@ -42,8 +47,24 @@ def test_bench_quick_writes_every_number(quick):
     for key in ("cog_jacobian_us", "pinocchio_constrained_jcom_us", "kinematics_pass_us"):
         _timed(r[key])
     bd = r["tick_breakdown_us"]
-    assert set(bd) == {"state.update", "scheme.step", "solve", "rest"}
+    assert set(bd) == {"state.update", "scheme.step", "core.run" if CORE else "solve", "rest"}
     assert all(_positive_finite(v) for v in bd.values()), bd
+    if CORE:  # the scheme's Python and its calls into the core; the compiled pieces alone
+        assert all(_positive_finite(v) for v in r["scheme_split_us"].values()) and len(r["scheme_split_us"]) == 2
+        assert len(r["core_parts_us"]) == 6 and all(_positive_finite(v) for v in r["core_parts_us"].values())
+    # every solver converged, viip's too
+    assert r["converge_check"]["all_converged"] and r["converge_check"]["tol_m"] == 1e-4
+    assert all(0 <= e <= 1e-4 for by in r["com_error_m"].values() for e in by.values()), r["com_error_m"]
+    assert set(r["com_error_m"]["viip"]) == {"hoap1"} | ({"talos"} if TALOS_INSTALLED else set())
+    # the closed loop on each harness path and physics timestep, and the period's parts
+    loop = r["closed_loop"]
+    assert {k.split("/")[0] for k in loop} == ({"compiled_harness", "python_harness"} if HARNESS
+                                               else {"python_harness"})
+    assert all(_positive_finite(x["realtime_factor"]) and x["status"].startswith("ok") for x in loop.values())
+    if HARNESS:
+        for parts in r["period_breakdown_us"].values():
+            assert set(parts) >= {"measure", "tick", "apply", "log row + truth + checks", "physics steps", "rest"}
+            assert parts["physics steps"] > 0 and parts["tick"] > 0
     assert _positive_finite(r["cog_jacobian_ratio"])
     assert _positive_finite(r["realtime_factor_jump"])
     assert r["jump_status"].startswith("ok"), r["jump_status"]
@@ -63,20 +84,18 @@ def test_bench_robots_and_peers(quick):
         _timed(r["viip_tick_us"]["talos"]["stand"])
     else:
         assert "talos" in r["robots_missing"]
-    for peer in ("pink", "mink"):
-        if not PEERS_INSTALLED:
+    for peer in ("pink", "mink", "placo", "tsid"):
+        installed = REMOTE_INSTALLED[peer] if peer in REMOTE_INSTALLED else PEERS_INSTALLED
+        if not installed:
             assert peer in r["peers_missing"] and "not installed" in text
             continue
         for robot in robots:
             _timed(r[f"{peer}_step_us"][robot])
-        assert _positive_finite(r[f"ratio_{peer}_over_viip"])
-        assert r[f"ratio_{peer}_over_viip"] == pytest.approx(
-            r[f"{peer}_step_us"]["hoap1"]["median"] / r["viip_tick_us"]["hoap1"]["stand"]["median"])
-        assert m_version(r, peer)
-
-
-def m_version(r, peer):
-    return r["machine"].get({"pink": "pin-pink", "mink": "mink"}[peer])
+            assert r[f"ratio_{peer}_over_viip"][robot] == pytest.approx(
+                r[f"{peer}_step_us"][robot]["median"] / r["viip_tick_us"][robot]["stand"]["median"])
+            assert r["com_error_m"][peer][robot] <= 1e-4
+        assert r["machine"].get({"pink": "pin-pink"}.get(peer, peer))
+        assert f"{peer} step  hoap1" in text
 
 
 def test_bench_unwritable_json_is_one_line_exit_2(tmp_path, capsys):

@@ -190,28 +190,39 @@ ROBOT_CASES = {}
 
 
 def _case(robot):
-    from viip.bench_peers import measure
+    from viip.bench import setups
     if robot not in ROBOT_CASES:
-        ROBOT_CASES[robot] = measure.ROBOTS[robot]()
+        ROBOT_CASES[robot] = {"hoap1": setups.setup_hoap1_stand, "talos": setups.setup_talos_stand}[robot]()
     return ROBOT_CASES[robot]
 
 
 @pytest.mark.parametrize("robot", ["hoap1", "talos"])
 @pytest.mark.parametrize("kind", ["placo", "tsid"])
 def test_real_peer(kind, robot):
-    from viip.bench_peers import measure
+    from viip.bench import converge, remote
     py = find_peer_python(kind)
     if py is None:
         pytest.skip(f"{client.KINDS[kind][0]} not built (run make bench-peers)")
     case = _case(robot)
     if case is None:
         pytest.skip("Talos not installed (example-robot-data)")
-    args, expect = measure.peer_problem(case)
+    args, expect = remote.peer_problem(case)
     with PeerProcess(kind, py, timeout=120) as peer:
         info = peer.setup(**args)
-        measure.check_same_robot(kind, robot, info, expect)
+        remote.check_same_robot(kind, robot, info, expect)
         assert info["nv"] == case.robot.model.nv
         assert info["variables"] >= info["nv"] and info["inequalities"] > 0
         ns = peer.time(2, 10)
         assert ns.shape == (10,) and np.all(ns > 0)
-        assert peer.converge((0.01, 0.0, 0.0), 200) <= measure.CONVERGE_TOL
+        assert peer.converge(converge.OFFSET, converge.STEPS) <= converge.TOL
+
+
+def test_a_worker_on_another_robot_is_refused():
+    """The same-problem check: a COM or a sole more than SAME_TOL from viip's is an error."""
+    from viip.bench import remote
+    expect = {"com": np.zeros(3), "feet": {"left": np.zeros(3), "right": np.ones(3)}}
+    info = {"com": [0.0, 0.0, 0.0], "feet": {"left": [0.0, 0.0, 0.0], "right": [1.0, 1.0, 1.0 + 2e-6]}}
+    with pytest.raises(PeerError, match="right sole differs from viip's by 2.00e-06 m"):
+        remote.check_same_robot("placo", "hoap1", info, expect)
+    info["feet"]["right"][2] = 1.0
+    remote.check_same_robot("placo", "hoap1", info, expect)

@@ -15,6 +15,11 @@ import numpy as np
 
 from .setups import CaseSetup, q_of_measurement
 
+#: the posture task's cost (pink and mink): low enough that the COM reaches a target 1 cm
+#: away within the convergence check's tolerance (a posture pulled back at 1e-2 leaves the
+#: COM 0.3 mm short on hoap1); PlaCo's worker regularizes at 1e-5, TSID's at 1e-4
+POSTURE_COST = 1e-3
+
 
 @dataclass
 class IkProblem:
@@ -78,12 +83,14 @@ class PinkStep:
         feet = [FrameTask(robot.foot_frames[s], position_cost=1.0, orientation_cost=1.0) for s in ("left", "right")]
         torso = FrameTask(prob.base_frame, position_cost=0.0, orientation_cost=1.0)
         com = ComTask(cost=1.0)
-        posture = PostureTask(cost=1e-2)
+        posture = PostureTask(cost=POSTURE_COST)
         for t in feet + [torso]:
             t.set_target_from_configuration(self.conf)
         com.set_target_from_configuration(self.conf)
         posture.set_target_from_configuration(self.conf)
         self.tasks = [com, *feet, torso, posture]
+        self.com, self.q0, self.qs = com, q0.copy(), prob.qs
+        self.com0 = np.array(com.target_com, dtype=float)
         self._solve = pink.solve_ik
 
     def step(self, q):
@@ -91,6 +98,22 @@ class PinkStep:
         conf.update(q)
         v = self._solve(conf, self.tasks, self.dt, solver="daqp")
         return conf.integrate(v, self.dt)
+
+    def converge(self, offset, steps: int) -> float:
+        """|COM - target| (m) after ``steps`` steps from the set-up configuration toward
+        its COM moved by ``offset`` (m), each step integrated."""
+        import pinocchio as pin
+        conf = self.conf
+        target = self.com0 + np.asarray(offset, dtype=float)
+        conf.update(self.q0)
+        self.com.set_target(target)
+        try:
+            for _ in range(steps):
+                conf.integrate_inplace(self._solve(conf, self.tasks, self.dt, solver="daqp"), self.dt)
+            return float(np.linalg.norm(pin.centerOfMass(conf.model, conf.data, conf.q) - target))
+        finally:
+            self.com.set_target(self.com0)
+            conf.update(self.q0)
 
 
 class MinkStep:
@@ -118,11 +141,13 @@ class MinkStep:
                 for s in ("left", "right")]
         torso = mink.FrameTask(base, "body", position_cost=0.0, orientation_cost=1.0)
         com = mink.ComTask(cost=1.0)
-        posture = mink.PostureTask(model, cost=1e-2)
+        posture = mink.PostureTask(model, cost=POSTURE_COST)
         for t in feet + [torso, posture]:
             t.set_target_from_configuration(self.conf)
-        com.set_target(self.conf.data.subtree_com[1].copy())
+        self.com0 = self.conf.data.subtree_com[1].copy()
+        com.set_target(self.com0)
         self.tasks = [com, *feet, torso, posture]
+        self.com, self.qs = com, self.qs_mj
         self._solve = mink.solve_ik
 
     def step(self, qpos):
@@ -130,6 +155,21 @@ class MinkStep:
         conf.update(qpos)
         v = self._solve(conf, self.tasks, self.dt, solver="daqp")
         return conf.integrate(v, self.dt)
+
+    def converge(self, offset, steps: int) -> float:
+        """|COM - target| (m) after ``steps`` steps from the set-up configuration toward
+        its COM moved by ``offset`` (m), each step integrated."""
+        conf = self.conf
+        target = self.com0 + np.asarray(offset, dtype=float)
+        conf.update(self.qs_mj[0])
+        self.com.set_target(target)
+        try:
+            for _ in range(steps):
+                conf.integrate_inplace(self._solve(conf, self.tasks, self.dt, solver="daqp"), self.dt)
+            return float(np.linalg.norm(conf.data.subtree_com[1] - target))
+        finally:
+            self.com.set_target(self.com0)
+            conf.update(self.qs_mj[0])
 
 
 #: peer name -> (step class, the PyPI package it needs)

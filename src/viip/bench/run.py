@@ -1,115 +1,188 @@
-"""``viip bench``: ``run_bench(quick)`` sets up every case and peer, times every row and
-returns the numbers (with the report); ``main(args)`` prints the report and writes the JSON."""
+"""``viip bench``: ``run_bench(quick)`` sets up every case and peer, checks that every solver
+converges, times every row and returns the numbers (with the report); ``main(args)``
+prints the report and writes the JSON."""
 
 from __future__ import annotations
 
 import json
+import os
+
+import numpy as np
 
 from ..errors import BadInput
+from .converge import OFFSET, STEPS, TOL, viip_com_error
+from .loop import jump_realtime, period_breakdown
 from .peers import PEERS, ik_problem, peer_available, talos_mujoco_model
 from .progress import progress
+from .remote import REMOTE, RemotePeer, remote_available
 from .report import check_json_path, format_report, machine_info
-from .setups import CASES, TALOS_FEET, CaseSetup, talos_paths
-from .timing import (bench_breakdown, bench_cog_jacobian, bench_jump_realtime, bench_kinematics_pass, check_case,
-                     stats_us, time_interleaved)
+from .setups import CASES, TALOS_FEET, CaseSetup, q_of_measurement, talos_paths
+from .timing import (bench_breakdown, bench_cog_jacobian, bench_core_parts, bench_kinematics_pass, check_case,
+                     local_timer, stats_us, time_interleaved)
 
 #: (warm-up calls, timed calls): full run and --quick
 SIZES = {"full": (500, 5000), "quick": (100, 500)}
 #: the timed calls of every row are taken in this many interleaved rounds (a VM's speed
 #: drifts over seconds: interleaving keeps the rows of one run comparable)
 ROUNDS = {"full": 5, "quick": 1}
+#: closed-loop runs of the default jump per harness path (interleaved; the median is kept)
+JUMP_RUNS = {"full": 3, "quick": 1}
+#: the physics timesteps the closed loop is run at (s; None: the model's own, 0.5 ms)
+PHYSICS_DTS = (None, 0.001)
+
+
+def _setup_cases() -> tuple[dict, dict]:
+    cases: dict[tuple[str, str], CaseSetup] = {}
+    missing = {}
+    for (robot, phase), setup in CASES.items():
+        progress(f"{robot} / {phase}: setting up")
+        case = setup()
+        if case is None:
+            missing[robot] = "not installed (pip install example-robot-data, the [bench] extra)"
+            continue
+        cases[(robot, phase)] = case
+    return cases, missing
+
+
+def _setup_peers(standing: dict, missing: dict) -> tuple[dict, dict]:
+    """The local peers (pink, mink) and the workers (PlaCo, TSID) on every standing case."""
+    local, remote = {}, {}
+    problems = {}
+    for robot, case in standing.items():
+        if robot == "hoap1":
+            problems[robot] = ik_problem(case, case.robot.scene.model, dict(case.robot.foot_frames), "site")
+        elif robot == "talos":
+            problems[robot] = ik_problem(case, talos_mujoco_model(talos_paths()[0]), dict(TALOS_FEET), "body")
+    for peer, (cls, dist) in PEERS.items():
+        if not peer_available(peer):
+            missing[peer] = f"not installed (pip install {dist} qpsolvers daqp, the [bench] extra)"
+            continue
+        for robot, prob in problems.items():
+            progress(f"{peer} on {robot}: setting up")
+            local[(peer, robot)] = cls(prob)
+    for kind in REMOTE:
+        why = remote_available(kind)
+        if why is not None:
+            missing[kind] = why
+            continue
+        for robot, case in standing.items():
+            progress(f"{kind} on {robot}: starting its worker")
+            remote[(kind, robot)] = RemotePeer(kind, case)
+    return local, remote
+
+
+def _converge(standing: dict, local: dict, remote: dict) -> dict:
+    """|COM - target| (m) of every solver on every robot after the convergence check."""
+    err = {}
+    for robot, case in standing.items():
+        progress(f"viip on {robot}: convergence check")
+        err.setdefault("viip", {})[robot] = viip_com_error(case.robot, q_of_measurement(case.robot,
+                                                                                        case.measurements[0]))
+    for (peer, robot), step in {**local, **remote}.items():
+        progress(f"{peer} on {robot}: convergence check")
+        err.setdefault(peer, {})[robot] = float(step.converge(OFFSET, STEPS))
+    return err
 
 
 def run_bench(quick: bool = False) -> dict:
     size = "quick" if quick else "full"
     warm, n = SIZES[size]
-    res: dict = {"viip_tick_us": {}}
-    cases: dict[tuple[str, str], CaseSetup] = {}
-    robots_missing: dict = {}
-    for (robot, phase), setup in CASES.items():
-        progress(f"{robot} / {phase}: setting up")
-        case = setup()
-        if case is None:
-            robots_missing[robot] = "not installed (pip install example-robot-data, the [bench] extra)"
-            continue
-        cases[(robot, phase)] = case
-    # peers, on every robot's standing case (same model, same configurations)
-    problems = {}
-    for (robot, phase), case in cases.items():
-        if phase != "stand":
-            continue
-        if robot == "hoap1":
-            problems[robot] = ik_problem(case, case.robot.scene.model, dict(case.robot.foot_frames), "site")
-        elif robot == "talos":
-            problems[robot] = ik_problem(case, talos_mujoco_model(talos_paths()[0]), dict(TALOS_FEET), "body")
-    peers_missing = {}
-    steps = {}
-    for peer, (cls, dist) in PEERS.items():
-        if not peer_available(peer):
-            peers_missing[peer] = f"not installed (pip install {dist} qpsolvers daqp, the [bench] extra)"
-            continue
-        for robot, prob in problems.items():
-            progress(f"{peer} on {robot}: setting up")
-            steps[(peer, robot)] = cls(prob)
-    # every row timed in the same interleaved rounds
-    items = {("viip", key): (c.ctrl.tick, c.feed) for key, c in cases.items()}
-    for (peer, robot), step in steps.items():
-        qs = step.qs_mj if hasattr(step, "qs_mj") else problems[robot].qs
-        items[(peer, robot)] = (step.step, [(q,) for q in qs])
     rounds = ROUNDS[size]
-    progress(f"timing {len(items)} rows: {n} calls each after {warm} warm-up, in {rounds} interleaved rounds")
-    timed = time_interleaved(items, warm, n, rounds)
+    res: dict = {"viip_tick_us": {}, "loadavg_before": list(os.getloadavg())}
+    cases, robots_missing = _setup_cases()
+    standing = {robot: c for (robot, phase), c in cases.items() if phase == "stand"}
+    peers_missing: dict = {}
+    local, remote = _setup_peers(standing, peers_missing)
+    try:
+        res["com_error_m"] = _converge(standing, local, remote)
+        timers = {("viip", key): local_timer(c.ctrl.tick, c.feed) for key, c in cases.items()}
+        for (peer, robot), step in local.items():
+            timers[(peer, robot)] = local_timer(step.step, [(q,) for q in step.qs])
+        for key, rp in remote.items():
+            timers[key] = rp.timer
+        progress(f"timing {len(timers)} rows: {n} calls each after {warm} warm-up, in {rounds} interleaved rounds")
+        timed = time_interleaved(timers, warm, n, rounds)
+        res["peer_problems"] = {f"{k}/{r}": {f: rp.info[f] for f in ("variables", "equalities", "inequalities",
+                                                                      "versions", "tasks")}
+                                for (k, r), rp in remote.items()}
+    finally:
+        for rp in remote.values():
+            rp.close()
     for key, case in cases.items():
         robot, phase = key
         res["viip_tick_us"].setdefault(robot, {})[phase] = stats_us(timed[("viip", key)])
         check_case(case)
-    for (peer, robot) in steps:
+    peers = (*PEERS, *REMOTE)
+    for peer, robot in (*local, *remote):
         res.setdefault(f"{peer}_step_us", {})[robot] = stats_us(timed[(peer, robot)])
-    for peer in PEERS:
-        by_robot = {r: res[f"{peer}_step_us"][r]["median"] / res["viip_tick_us"][r]["stand"]["median"]
-                    for r in res.get(f"{peer}_step_us", {})}
-        if "hoap1" in by_robot:
-            res[f"ratio_{peer}_over_viip"] = by_robot["hoap1"]
-        if by_robot:
-            res[f"ratio_{peer}_over_viip_by_robot"] = by_robot
+    for peer in peers:
+        ratios = {r: res[f"{peer}_step_us"][r]["median"] / res["viip_tick_us"][r]["stand"]["median"]
+                  for r in res.get(f"{peer}_step_us", {})}
+        if ratios:
+            res[f"ratio_{peer}_over_viip"] = ratios
+    res["converge_check"] = {"offset_m": list(OFFSET), "steps": STEPS, "tol_m": TOL,
+                             "all_converged": all(e <= TOL for by in res["com_error_m"].values() for e in by.values())}
     if peers_missing:
         res["peers_missing"] = peers_missing
     if robots_missing:
         res["robots_missing"] = robots_missing
-    (robot, phase), case = next(iter(cases.items()))
-    progress(f"{robot} / {phase}: tick breakdown over {n} ticks")
-    bd, bd_total, overhead = bench_breakdown(case, warm, n)
-    res["tick_breakdown_us"] = bd
-    res["tick_breakdown_total_us"] = bd_total
-    res["stage_timer_overhead_us"] = overhead
-    res["primary_case"] = f"{robot} / {phase}"
-    progress("pinocchio calls of state.update")
-    res["kinematics_pass_us"] = bench_kinematics_pass(case, warm, n)
-    progress(f"cog_jacobian vs plain pinocchio ({n} calls each)")
-    cj = bench_cog_jacobian(case, warm, n)
-    res["cog_jacobian_us"] = cj["viip"]
-    res["pinocchio_constrained_jcom_us"] = cj["pinocchio"]
-    res["cog_jacobian_ratio"] = cj["ratio"]
-    res["cog_jacobian_max_abs_diff"] = cj["max_abs_diff"]
-    progress("closed-loop default jump (no rendering)")
-    jump = bench_jump_realtime(case.robot)
-    if jump["status"].split()[0] != "ok":
-        progress(f"WARNING: the closed-loop jump did not complete: {jump['status']}")
-    res["realtime_factor_jump"] = jump["realtime_factor"]
-    res["jump_status"] = jump["status"]
-    res["jump_sim_time_s"] = jump["sim_time_s"]
+    _tick_parts(res, cases, warm, n)
+    _closed_loop(res, next(iter(cases.values())).robot, size)
     res["measurement_sources"] = {f"{r} / {p}": c.source for (r, p), c in cases.items()}
-    res["timed_calls"] = n
-    res["warmup_calls"] = warm
-    res["timing_rounds"] = rounds
-    res["quick"] = bool(quick)
-    res["machine"] = machine_info()
+    res.update(timed_calls=n, warmup_calls=warm, timing_rounds=rounds, quick=bool(quick))
+    res["loadavg_after"] = list(os.getloadavg())
+    res["machine"] = machine_info({f"{k}/{r}": rp.info["versions"] for (k, r), rp in remote.items()})
     res["report"] = format_report(res, (warm, n))
     return res
 
 
+def _tick_parts(res: dict, cases: dict, warm: int, n: int):
+    """The primary case's tick in stages, its compiled pieces alone, the COG Jacobian rows."""
+    (robot, phase), case = next(iter(cases.items()))
+    progress(f"{robot} / {phase}: tick breakdown over {n} ticks")
+    bd, bd_total, overhead, split = bench_breakdown(case, warm, n)
+    res.update(tick_breakdown_us=bd, tick_breakdown_total_us=bd_total, stage_timer_overhead_us=overhead,
+               scheme_split_us=split, primary_case=f"{robot} / {phase}")
+    res["core_parts_us"] = bench_core_parts(case, warm, n)
+    progress("pinocchio calls of state.update")
+    res["kinematics_pass_us"] = bench_kinematics_pass(case, warm, n)
+    progress(f"cog_jacobian vs plain pinocchio ({n} calls each)")
+    cj = bench_cog_jacobian(case, warm, n)
+    res.update(cog_jacobian_us=cj["viip"], pinocchio_constrained_jcom_us=cj["pinocchio"],
+               cog_jacobian_ratio=cj["ratio"], cog_jacobian_max_abs_diff=cj["max_abs_diff"])
+
+
+def _closed_loop(res: dict, robot, size: str):
+    """The default jump's real-time factor on both harness paths and at each physics
+    timestep of PHYSICS_DTS (runs interleaved, medians), and the compiled period's parts."""
+    from ..sim.harness import COMPILED
+    paths = (True, False) if COMPILED else (False,)
+    runs = {(c, dt): [] for c in paths for dt in PHYSICS_DTS}
+    for k in range(JUMP_RUNS[size]):
+        for (compiled, dt), out in runs.items():
+            progress(f"closed-loop default jump, {'compiled' if compiled else 'Python'} harness, physics "
+                     f"{'0.5 ms (the model)' if dt is None else f'{dt * 1e3:g} ms'} (run {k + 1})")
+            out.append(jump_realtime(robot, compiled, dt))
+    loop = {}
+    for (compiled, dt), out in runs.items():
+        key = f"{'compiled' if compiled else 'python'}_harness/physics_{'model' if dt is None else f'{dt:g}'}"
+        bad = [r["status"] for r in out if not r["status"].startswith("ok")]
+        if bad:
+            progress(f"WARNING: the closed-loop jump did not complete ({key}): {bad[0]}")
+        loop[key] = {"realtime_factor": float(np.median([r["realtime_factor"] for r in out])),
+                     "status": out[-1]["status"], "sim_time_s": out[-1]["sim_time_s"]}
+    res["closed_loop"] = loop
+    first = loop[next(iter(loop))]
+    res.update(realtime_factor_jump=first["realtime_factor"], jump_status=first["status"],
+               jump_sim_time_s=first["sim_time_s"])
+    progress("closed-loop default jump: the period's parts")
+    res["period_breakdown_us"] = {f"physics_{'model' if dt is None else f'{dt:g}'}": period_breakdown(robot, dt)
+                                  for dt in PHYSICS_DTS} if COMPILED else {}
+
+
 def main(args) -> int:
-    """``viip bench [--quick] [--json FILE]`` (args: an argparse Namespace)."""
+    """``viip bench [--quick] [--json FILE]`` (args: an argparse Namespace). Exit 1 if a
+    solver failed its convergence check (the numbers are written all the same)."""
     quick = bool(getattr(args, "quick", False))
     json_path = getattr(args, "json", None)
     jp = check_json_path(json_path) if json_path is not None else None
@@ -122,4 +195,8 @@ def main(args) -> int:
         except OSError as exc:
             raise BadInput(f"--json: cannot write '{jp}' ({exc.strerror or exc}); give a writable file path") from None
         progress(f"wrote {jp}")
+    if not res["converge_check"]["all_converged"]:
+        progress(f"FAILED: a solver's COM is more than {TOL:g} m from its target after {STEPS} steps "
+                 "(the table's convergence rows)")
+        return 1
     return 0

@@ -1,26 +1,26 @@
 """How the bench times: calls timed one by one with the garbage collector off
-(``time_calls``), the rows interleaved in rounds (``time_interleaved``), statistics in µs
-(``stats_us``); and the timed rows beside the tick table: the tick split into stages
-(``bench_breakdown``), the pinocchio calls of ``state.update``, ``Robot.cog_jacobian``
-beside plain pinocchio, the closed-loop real-time factor of the default jump.
+(``time_calls``), the rows -- local calls and peer workers -- interleaved in rounds
+(``time_interleaved``), statistics in µs (``stats_us``); and the timed rows beside the
+tick table: the tick split into stages (``bench_breakdown``), the pinocchio calls of
+``state.update``, ``Robot.cog_jacobian`` beside plain pinocchio.
 """
 
 from __future__ import annotations
 
 import gc
-import math
 import sys
-import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
 from .progress import progress
 from .setups import CaseSetup, q_of_measurement
 
-#: the tick stages of the breakdown, in the order the tick runs them
-STAGES = ("state.update", "scheme.step", "solve", "rest")
+#: the tick stages of the breakdown, in the order the tick runs them: on the compiled
+#: core, the blocks, the solve and the end of the tick are one call (Controller._run_fused,
+#: Core.run); on the Python path the stage timed is the solve
+STAGES = {"core": ("state.update", "scheme.step", "core.run", "rest"),
+          "python": ("state.update", "scheme.step", "solve", "rest")}
 JAC_TOL = 1e-8
 
 
@@ -57,17 +57,23 @@ def time_calls(fn, args_list, warmup: int, n: int) -> np.ndarray:
     return out
 
 
-def time_interleaved(items: dict, warmup: int, n: int, rounds: int) -> dict:
-    """{key: ns per call} for ``items`` = {key: (fn, args_list)}: each item is warmed up,
-    then timed ``n`` calls in all, in ``rounds`` rounds that visit every item in turn."""
-    for fn, args in items.values():
-        time_calls(fn, args, warmup, 1)
+def local_timer(fn, args_list):
+    """A row timed in this process: ``timer(warmup, n)`` -> ns per ``fn(*args)``."""
+    return lambda warmup, n: time_calls(fn, args_list, warmup, n)
+
+
+def time_interleaved(timers: dict, warmup: int, n: int, rounds: int) -> dict:
+    """{key: ns per call} for ``timers`` = {key: timer(warmup, n) -> ns array} (a
+    :func:`local_timer` or a peer worker's): each row is warmed up, then timed ``n``
+    calls in all, in ``rounds`` rounds that visit every row in turn."""
+    for timer in timers.values():
+        timer(warmup, 1)
     per = max(1, n // rounds)
-    out = {key: [] for key in items}
+    out = {key: [] for key in timers}
     for r in range(rounds):
         m = n - per * (rounds - 1) if r == rounds - 1 else per
-        for key, (fn, args) in items.items():
-            out[key].append(time_calls(fn, args, min(warmup, 50), m))
+        for key, timer in timers.items():
+            out[key].append(np.asarray(timer(min(warmup, 50), m), dtype=float))
     return {key: np.concatenate(v) for key, v in out.items()}
 
 
@@ -147,30 +153,64 @@ def _wrapper_overhead_ns(n=20000) -> float:
     return float(np.median(d))
 
 
-def bench_breakdown(case: CaseSetup, warmup: int, n: int) -> tuple[dict, float, float]:
-    """Median µs of each stage of ``Controller.tick`` (STAGES); 'rest' = whole tick minus the
-    three timed stages (clipping, integration of theta_ref, feed-forward torque, Python glue),
-    less the timing wrappers' own overhead.
+class _TimedTwin:
+    """Stands in for the compiled core where a scheme's law calls it (``horizontal``),
+    timing each call into ``acc[key]``."""
+
+    def __init__(self, core, acc, key):
+        self._core, self._acc, self._key = core, acc, key
+
+    def horizontal(self, *a):
+        perf = time.perf_counter_ns
+        t0 = perf()
+        r = self._core.horizontal(*a)
+        self._acc[self._key] += perf() - t0
+        return r
+
+
+def _scheme_laws(scheme) -> list:
+    """The scheme's horizontal laws (viip.laws.zmp.HorizontalLaw, bound to the core)."""
+    from ..laws.zmp import HorizontalLaw
+    return [v for v in vars(scheme).values() if isinstance(v, HorizontalLaw)]
+
+
+def bench_breakdown(case: CaseSetup, warmup: int, n: int) -> tuple[dict, float, float, dict]:
+    """Median µs of each stage of ``Controller.tick`` (``STAGES``): 'rest' = the whole tick
+    minus the timed stages (the tick's own Python: the plan's settings, the active set,
+    the calls), less the timing wrappers' own overhead. On the compiled core the scheme's
+    calls into it (the horizontal law) are timed as well: ``scheme.step`` is then split
+    into those and the scheme's Python.
 
     The stages are timed by wrapping the bound methods the tick calls (instance attributes,
     removed afterwards), so the breakdown follows ``Controller.tick`` as it is written.
-    Returns (stage medians, median of the whole wrapped tick, wrapper overhead), µs."""
+    Returns (stage medians, median of the whole wrapped tick, wrapper overhead, the
+    split of scheme.step), µs."""
     ctrl = case.ctrl
-    acc = {s: 0 for s in STAGES[:3]}
     from ..wbc import controller as controller_module
-    targets = ((ctrl.state, "update", "state.update"), (ctrl.scheme, "step", "scheme.step"),
-               (controller_module, "damped_solve", "solve"))
+    path = "core" if ctrl.core is not None else "python"
+    stages = STAGES[path]
+    acc = {s: 0 for s in stages[:3]}
+    acc["scheme: core calls"] = 0
+    if path == "core":
+        targets = ((ctrl.state, "update", "state.update"), (ctrl.scheme, "step", "scheme.step"),
+                   (ctrl, "_run_fused", "core.run"))
+    else:
+        targets = ((ctrl.state, "update", "state.update"), (ctrl.scheme, "step", "scheme.step"),
+                   (controller_module, "damped_solve", "solve"))
     overhead = _wrapper_overhead_ns()
+    laws = _scheme_laws(ctrl.scheme) if path == "core" else []
     undo = []
     try:
         for obj, attr, key in targets:
             undo.append(_wrap(obj, attr, acc, key))
+        for law in laws:
+            law.bind(_TimedTwin(ctrl.core, acc, "scheme: core calls"))
         ms = case.feed
         k = len(ms)
         perf = time.perf_counter_ns
         for i in range(warmup):
             ctrl.tick(*ms[i % k])
-        rec = {s: np.empty(n) for s in STAGES}
+        rec = {s: np.empty(n) for s in (*stages, "scheme: core calls")}
         tot = np.empty(n)
         with _NoGC():
             for i in range(n):
@@ -183,13 +223,53 @@ def bench_breakdown(case: CaseSetup, warmup: int, n: int) -> tuple[dict, float, 
                 tot[i] = t
                 for s in acc:
                     rec[s][i] = acc[s]
-                rec["rest"][i] = t - sum(acc.values()) - len(acc) * overhead
+                rec[stages[3]][i] = t - sum(acc[s] for s in stages[:3]) - len(targets) * overhead
     finally:
         for u in reversed(undo):
             u()
-    out = {s: float(np.median(rec[s])) / 1e3 for s in STAGES}
+        for law in laws:
+            law.bind(ctrl.core)
+    out = {s: float(np.median(rec[s])) / 1e3 for s in stages}
     out["rest"] = max(out["rest"], 1e-3)  # a stage that takes no measurable time still shows as > 0
-    return out, float(np.median(tot)) / 1e3, overhead / 1e3
+    split = {}
+    if laws:
+        calls = float(np.median(rec["scheme: core calls"])) / 1e3
+        py = float(np.median(rec["scheme.step"] - rec["scheme: core calls"])) / 1e3 - overhead / 1e3
+        split = {"scheme: its Python (laws, phase logic, plan)": py, "scheme: its calls into the core": calls}
+    return out, float(np.median(tot)) / 1e3, overhead / 1e3, split
+
+
+def bench_core_parts(case: CaseSetup, warmup: int, n: int) -> dict:
+    """The compiled pieces of one tick, each called alone on the case's last state (µs,
+    medians; each includes its own crossing): Core.update, the blocks of the active set,
+    the solve, the end of the tick, Core.run (the three in one call) and a call that does
+    nothing (the crossing alone). {} on the Python path."""
+    ctrl = case.ctrl
+    core = ctrl.core
+    if core is None:
+        return {}
+    ctrl.tick(*case.feed[0])
+    w = ctrl._set_writers(ctrl.plan.active)
+    if w.fused is None:
+        return {}
+    m = case.measurements[0]
+    saved = (ctrl.theta_ref.copy(), ctrl.tau_ff.copy(), ctrl.theta_dot_ref.copy())
+    floor, gain, unit, dt = ctrl.damping_floor, ctrl.damping_gain, w.entry.unit_scale, ctrl.dt
+    solver, theta_dot = w.fused.native, ctrl.theta_dot_ref
+    rows = {"Core.update (state, guard)": (core.update, (m, ctrl.state.floor_z, False)),
+            "Core.write_blocks": (core.write_blocks, (w.native,)),
+            "Solver.solve": (solver.solve, (floor, gain, unit, theta_dot)),
+            "Core.finish": (core.finish, (dt,)),
+            "Core.run (blocks + solve + finish)": (core.run, (w.native, floor, gain, unit, dt)),
+            "a call that does nothing (Core.nq)": (lambda: core.nq, ())}
+    out = {}
+    try:
+        for label, (fn, args) in rows.items():
+            out[label] = stats_us(time_calls(fn, [args], warmup, n))["median"]
+            ctrl.theta_ref[:], ctrl.tau_ff[:], ctrl.theta_dot_ref[:] = saved
+    finally:
+        ctrl.theta_ref[:], ctrl.tau_ff[:], ctrl.theta_dot_ref[:] = saved
+    return out
 
 
 def bench_kinematics_pass(case: CaseSetup, warmup: int, n: int) -> dict:
@@ -239,14 +319,3 @@ def bench_cog_jacobian(case: CaseSetup, warmup: int, n: int) -> dict:
     pin_ns = time_calls(lambda q: plain_pinocchio_constrained_jcom(model, data, q, fid), [(q,) for q in qs], warmup, n)
     a, b = stats_us(viip_ns), stats_us(pin_ns)
     return {"viip": a, "pinocchio": b, "ratio": a["median"] / b["median"], "max_abs_diff": err}
-
-
-def bench_jump_realtime(robot) -> dict:
-    """The default ``viip jump`` (run_jump: controller + MuJoCo + the full log, no plots, no
-    rendering) into a temporary folder: the runner's real-time factor."""
-    from ..sim.scenarios import run_jump
-    with tempfile.TemporaryDirectory(prefix="viip-bench-") as tmp:
-        res = run_jump(robot, Path(tmp) / "jump", plots=False, progress=False)
-    rtf = res.metrics.get("realtime_factor")
-    return {"realtime_factor": float(rtf) if rtf is not None else math.nan,
-            "status": f"{res.status} ({res.reason})", "sim_time_s": res.sim_time_s}

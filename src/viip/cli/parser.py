@@ -185,12 +185,14 @@ def build_parser():
                        help="a run folder written by a viip run (stand, jump, step); it holds log.npz")
         q.set_defaults(func=fn)
     b = sub.add_parser("bench", help="time the controller tick (stand, lift-off, aerial; hoap1, Talos) beside "
-                                       "pink and mink, the COG Jacobian, and the closed-loop jump",
+                                       "pink, mink, PlaCo and TSID, the COG Jacobian, and the closed-loop jump",
                        description="Time one Controller.tick in the standing scheme and the jump's lift-off and "
                                    "aerial phases (hoap1, and Talos when example-robot-data is installed), the "
-                                   "same task stack solved by pink and mink (the [bench] extra), cog_jacobian "
-                                   "(Eq. 42) beside the pinocchio-call version, and the default jump's "
-                                   "simulated seconds per wall second.")
+                                   "same task stack solved by pink and mink (the [bench] extra) and by PlaCo and "
+                                   "TSID (their venvs: make bench-peers), check that every solver converges "
+                                   "(exit 1 if one does not), cog_jacobian (Eq. 42) beside the pinocchio-call "
+                                   "version, and the default jump's simulated seconds per wall second and its "
+                                   "control period in parts.")
     b.add_argument("--quick", action="store_true", help="a short run [default: off]")
     b.add_argument("--json", default=None, metavar="FILE",
                    help="also write the numbers to this JSON file [default: none]")
