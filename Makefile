@@ -27,11 +27,13 @@ test: $(STAMP)
 mutants: $(STAMP)
 	$(BIN)/python tools/mutants.py --jobs 2
 
-bench: $(STAMP)
+# the whole table: pink and mink (the [bench] extra), PlaCo and TSID (their venvs, bench-peers)
+bench: $(STAMP) bench-peers
 	$(BIN)/python -m pip install --quiet -e ".[bench]"
 	$(BIN)/viip bench
 
-# PlaCo and TSID need other pinocchio versions: each gets its own virtual environment
+# PlaCo and TSID need other pinocchio versions: each gets its own virtual environment (the
+# first run builds libtsid, about 10 minutes on 2 cores; later runs skip what is done)
 bench-peers:
 	bash bench/peers/setup.sh
 
