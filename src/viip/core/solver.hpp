@@ -108,8 +108,11 @@ class Solver {
   // ||J_i theta_dot - v_i|| of each active block from the last solve's Ah and y, written
   // at the blocks' indices of `out` (every other entry NaN): Workspace.residual_array.
   void residuals(py::object out_obj) {
-    py::array a = py::reinterpret_borrow<py::array>(out_obj);
-    Buf out = bind(out_obj, "out", a.size());
+    if (out_obj.ptr() != res_.ref.ptr()) {  // bound again only when it changes
+      py::array a = py::reinterpret_borrow<py::array>(out_obj);
+      res_ = bind(out_obj, "out", a.size());
+    }
+    const Buf& out = res_;
     std::fill(out.p, out.p + out.size, std::nan(""));
     SMapRMatX A(Ah_.p, m_, n_ + 1);
     const Eigen::VectorXd r =
@@ -127,7 +130,7 @@ class Solver {
   int n_, m_ = 0;
   double inv_k_;
   double lam_ = std::nan("");
-  Buf out_;
+  Buf out_, res_;
   bool tall_ = false;
   std::vector<long> rows_;
   Buf M_, scale_, Ah_, y_, isw_, ise_;

@@ -172,8 +172,16 @@ class Harness {
     if (nstep < 1) throw std::invalid_argument("step: nstep must be >= 1");
     double* xf = d_->xfrc_applied + 6 * base_body_;
     for (int i = 0; i < 3; ++i) xf[i] = push_.p[i];
+    // the sensors are read after the period only: the substeps before the last skip them
+    // (mjDSBL_SENSOR changes no physics; the last substep computes them as before)
+    const int flags = m_->opt.disableflags;
+    auto substep = [&](int k) {
+      m_->opt.disableflags = k + 1 < nstep ? (flags | mjDSBL_SENSOR) : flags;
+      mj_step(m_, d_);
+      m_->opt.disableflags = flags;
+    };
     if (!imu_) {
-      for (int k = 0; k < nstep; ++k) mj_step(m_, d_);
+      for (int k = 0; k < nstep; ++k) substep(k);
       return;
     }
     // the IMU sample: the mean over the substeps of the base's angular velocity and of its
@@ -187,7 +195,7 @@ class Harness {
       const double v0[3] = {qvel[0], qvel[1], qvel[2]};
       double R[9];
       std::copy(xmat, xmat + 9, R);
-      mj_step(m_, d_);
+      substep(k);
       double a[3];
       for (int j = 0; j < 3; ++j) a[j] = (qvel[j] - v0[j]) / h - g[j];
       for (int i = 0; i < 3; ++i) acc[i] += R[i] * a[0] + R[3 + i] * a[1] + R[6 + i] * a[2];

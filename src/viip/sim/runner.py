@@ -136,11 +136,12 @@ def _log_scheme(B: dict, i: int, ctrl: Controller):
         ctrl.estimator.log(B, i)
 
 
-def _bind_twin(twin, log: RunLog, ctrl: Controller):
-    """Tell the compiled harness the controller's command and log buffers and the log's arrays."""
+def _bind_twin(twin, log: RunLog, ctrl: Controller) -> int:
+    """Tell the compiled harness the controller's command and log buffers and the log's
+    arrays; returns the rows they hold."""
     twin.bind_command(ctrl.command)
-    twin.bind_log(log.buf, {"zmp": ctrl.state.zmp, "zmp_ref": ctrl.plan.zmp_ref, "com_ref": ctrl.plan.com_ref},
-                  FALL_TILT)
+    return twin.bind_log(log.buf, {"zmp": ctrl.state.zmp, "zmp_ref": ctrl.plan.zmp_ref,
+                                   "com_ref": ctrl.plan.com_ref}, FALL_TILT)
 
 
 def _compiled_stop(code: int, twin, sim: MujocoSim, B: dict, i: int, t: float) -> tuple[str, str]:
@@ -257,7 +258,7 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
             ctrl.reset(meas)
             t_cal = _calibrate(ctrl, sim, est, dt)
             if twin is not None:
-                _bind_twin(twin, log, ctrl)
+                cap = _bind_twin(twin, log, ctrl)
             for k in range(n_ticks):
                 t = sim.time - t_cal
                 if events is not None:
@@ -274,10 +275,11 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
                             push_force += p.force(t)
                         sim.push_force[:] = push_force
                     i = log.next()
-                    if i >= twin.capacity:  # the log grew: its arrays are new
-                        _bind_twin(twin, log, ctrl)
+                    if i >= cap:  # the log grew: its arrays are new
+                        cap = _bind_twin(twin, log, ctrl)
                     plan = ctrl.plan
-                    _log_scheme(log.buf, i, ctrl)
+                    if plan.log or ctrl.estimator is not None:
+                        _log_scheme(log.buf, i, ctrl)
                     code = twin.record_step(i, t, plan.phase, plan.fz_ref, ctrl.fault is not None,
                                             ctrl.residual_array, nstep)
                     if code:
@@ -285,7 +287,8 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
                         break
                     if viewer is not None:
                         viewer.sync()
-                    prog.update(t)
+                    if prog.enabled:
+                        prog.update(t)
                     continue
                 if not (_all_finite(cmd.theta_ref) and _all_finite(cmd.tau_ff)):
                     status, reason = "diverged", f"non-finite joint command at t = {t:.4f} s"
