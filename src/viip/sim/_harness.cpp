@@ -10,9 +10,11 @@
 //                           than the soles on the floor)
 //   Harness.record_step   = record, then step when the checks passed (one call a period)
 //
-// Nothing is retyped: MujocoSim gives every index (actuators, sensors, sites, bodies, the
-// floor's geoms, the gathers of the configuration), the force/torque sign, the torque clip
-// and the Measurement class; the runner gives the fall tilt and the log's buffers by name.
+// No index or constant is retyped: MujocoSim gives every index (actuators, sensors, sites,
+// bodies, the floor's geoms, the gathers of the configuration), the force/torque sign, the
+// torque clip and the Measurement class; the runner gives the fall tilt and the log's
+// buffers, which bind_log takes by the log schema's field names (viip.log.SCHEMA), as
+// MujocoSim.truth and the runner write them.
 // The arithmetic is the reference's, operation by operation and in its order; the file is
 // compiled without floating-point contraction (-ffp-contract=off), so the harness's numbers
 // are the Python reference's to the bit (tests/test_harness_compiled.py).
