@@ -226,3 +226,19 @@ def test_a_worker_on_another_robot_is_refused():
         remote.check_same_robot("placo", "hoap1", info, expect)
     info["feet"]["right"][2] = 1.0
     remote.check_same_robot("placo", "hoap1", info, expect)
+
+
+def test_a_worker_that_fails_its_set_up_is_a_row_not_a_crash(monkeypatch):
+    """viip bench goes on without a peer whose worker cannot be set up, and says why."""
+    from viip.bench import remote, run
+
+    def broken(kind, case, **kw):
+        raise PeerError(f"{kind} worker has exited (code 1): ImportError: no placo")
+    monkeypatch.setattr(remote, "find_peer_python", lambda kind, root=None: sys.executable)
+    monkeypatch.setattr(run, "RemotePeer", broken)
+    monkeypatch.setattr(run, "PEERS", {})
+    missing = {}
+    local, rem = run._setup_peers({"hoap1": object()}, missing)
+    assert local == {} and rem == {}
+    assert missing["placo (hoap1)"] == "failed to set up: placo worker has exited (code 1): ImportError: no placo"
+    assert "tsid (hoap1)" in missing

@@ -9,6 +9,7 @@ import os
 
 import numpy as np
 
+from ..bench_peers.client import PeerError
 from ..errors import BadInput
 from .converge import OFFSET, STEPS, TOL, viip_com_error
 from .loop import jump_realtime, period_breakdown
@@ -44,19 +45,26 @@ def _setup_cases() -> tuple[dict, dict]:
     return cases, missing
 
 
-def _setup_peers(standing: dict, missing: dict) -> tuple[dict, dict]:
-    """The local peers (pink, mink) and the workers (PlaCo, TSID) on every standing case."""
-    local, remote = {}, {}
+def _ik_problems(standing: dict) -> dict:
+    """The in-process peers' problem on every standing case (their MuJoCo models for mink)."""
     problems = {}
     for robot, case in standing.items():
         if robot == "hoap1":
             problems[robot] = ik_problem(case, case.robot.scene.model, dict(case.robot.foot_frames), "site")
         elif robot == "talos":
             problems[robot] = ik_problem(case, talos_mujoco_model(talos_paths()[0]), dict(TALOS_FEET), "body")
+    return problems
+
+
+def _setup_peers(standing: dict, missing: dict) -> tuple[dict, dict]:
+    """The local peers (pink, mink) and the workers (PlaCo, TSID) on every standing case."""
+    local, remote = {}, {}
+    problems = None
     for peer, (cls, dist) in PEERS.items():
         if not peer_available(peer):
             missing[peer] = f"not installed (pip install {dist} qpsolvers daqp, the [bench] extra)"
             continue
+        problems = _ik_problems(standing) if problems is None else problems
         for robot, prob in problems.items():
             progress(f"{peer} on {robot}: setting up")
             local[(peer, robot)] = cls(prob)
@@ -67,7 +75,10 @@ def _setup_peers(standing: dict, missing: dict) -> tuple[dict, dict]:
             continue
         for robot, case in standing.items():
             progress(f"{kind} on {robot}: starting its worker")
-            remote[(kind, robot)] = RemotePeer(kind, case)
+            try:
+                remote[(kind, robot)] = RemotePeer(kind, case)
+            except PeerError as exc:  # a broken venv or worker: the row says why, the rest runs
+                missing[f"{kind} ({robot})"] = f"failed to set up: {exc}"
     return local, remote
 
 
@@ -186,7 +197,11 @@ def main(args) -> int:
     quick = bool(getattr(args, "quick", False))
     json_path = getattr(args, "json", None)
     jp = check_json_path(json_path) if json_path is not None else None
-    res = run_bench(quick)
+    try:
+        res = run_bench(quick)
+    except PeerError as exc:  # a worker died or refused a command after its set-up
+        progress(f"FAILED: {exc}")
+        return 1
     print(res.pop("report"))
     if jp is not None:
         from ..files import atomic_write
