@@ -1,11 +1,15 @@
-"""Build of viip's compiled tick core, ``viip.core._core`` (src/viip/core/_core.cpp), and of
-the compiled base estimator, ``viip.estimation._estimator`` (src/viip/estimation/_estimator.cpp).
+"""Build of viip's compiled extensions: the tick core, ``viip.core._core``
+(src/viip/core/_core.cpp), the base estimator, ``viip.estimation._estimator``
+(src/viip/estimation/_estimator.cpp), and the closed-loop harness, ``viip.sim._harness``
+(src/viip/sim/_harness.cpp).
 
 Everything else is in pyproject.toml. The core uses pinocchio's C++ algorithms
 header-only; the headers come with the ``pin`` wheel (under ``cmeel.prefix``), Eigen's
-with ``cmeel-eigen``, both build requirements. The extension is optional: where it does
-not compile, viip installs and runs on its Python path (``viip.core.AVAILABLE`` tells,
-``viip bench`` prints it).
+with ``cmeel-eigen``, both build requirements. The harness uses MuJoCo's C API: its
+headers and ``libmujoco`` come with the ``mujoco`` wheel (a build requirement too). Each
+extension is optional: where it does not compile, viip installs and runs that part on its
+Python path (``viip.core.AVAILABLE`` and ``viip.sim.harness.COMPILED`` tell, ``viip bench``
+prints both).
 """
 
 import os
@@ -24,6 +28,16 @@ def _cmeel_include() -> list[str]:
     return []
 
 
+def _mujoco_dir() -> str | None:
+    """The build environment's ``mujoco`` package folder (headers and libmujoco), found
+    without importing it."""
+    for entry in sys.path:
+        pkg = os.path.join(entry, "mujoco")
+        if os.path.isfile(os.path.join(pkg, "include", "mujoco", "mujoco.h")):
+            return pkg
+    return None
+
+
 # pinocchio's joint variant needs these (its CMake targets set them)
 _DEFINES = [("BOOST_MPL_LIMIT_LIST_SIZE", "30"), ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
             ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None), ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"),
@@ -35,6 +49,7 @@ _FLAGS = ["-O3"] + ([] if os.environ.get("VIIP_PORTABLE", "") not in ("", "0") e
 core = Pybind11Extension(
     "viip.core._core",
     ["src/viip/core/_core.cpp"],
+    depends=["src/viip/core/buffers.hpp", "src/viip/core/solver.hpp"],
     include_dirs=_cmeel_include(),
     cxx_std=17,
     define_macros=_DEFINES,
@@ -53,4 +68,23 @@ estimator = Pybind11Extension(
 )
 estimator.optional = True
 
-setup(ext_modules=[core, estimator])
+extensions = [core, estimator]
+_mj = _mujoco_dir()
+_libmujoco = sorted(f for f in os.listdir(_mj) if f.startswith("libmujoco.so")) if _mj else []
+if _libmujoco:
+    harness = Pybind11Extension(
+        "viip.sim._harness",
+        ["src/viip/sim/_harness.cpp"],
+        depends=["src/viip/core/buffers.hpp"],
+        include_dirs=[os.path.join(_mj, "include")],
+        cxx_std=17,
+        # linked against the wheel's libmujoco by its soname: `import mujoco` has loaded it
+        # when viip.sim.harness imports this module
+        extra_link_args=[os.path.join(_mj, _libmujoco[-1])],
+        # the reference's arithmetic, operation by operation: no fused multiply-add
+        extra_compile_args=["-O2", "-ffp-contract=off"],
+    )
+    harness.optional = True
+    extensions.append(harness)
+
+setup(ext_modules=extensions)

@@ -27,10 +27,11 @@ def robot():
     return load_robot("hoap1")
 
 
-def test_imu_of_the_harness_at_rest_and_in_free_fall(robot):
+@pytest.mark.parametrize("compiled", [False, None], ids=["python harness", "compiled where built"])
+def test_imu_of_the_harness_at_rest_and_in_free_fall(robot, compiled):
     """The IMU sample is the mean specific force over the period: +g along the base's
     vertical standing still, zero in free fall; the gyro the base's angular velocity."""
-    sim = MujocoSim(robot, imu=True)
+    sim = MujocoSim(robot, imu=True, compiled=compiled)
     sim.set_state(standing_posture(robot, 0.22))
     m = sim.measure()
     R = sim.data.xmat[sim.base_body].reshape(3, 3)
