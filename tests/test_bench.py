@@ -66,6 +66,13 @@ def test_bench_quick_writes_every_number(quick):
             assert set(parts) >= {"measure", "tick", "apply", "log row + truth + checks", "physics steps", "rest"}
             assert parts["physics steps"] > 0 and parts["tick"] > 0
     assert _positive_finite(r["cog_jacobian_ratio"])
+    # the base estimator's update: the Python reference, and its compiled twin where built
+    est = r["estimator_update_us"]
+    _timed(est["python"])
+    if "compiled" in est:
+        _timed(est["compiled"])
+        assert est["compiled"]["median"] < est["python"]["median"]
+    assert "base estimator update" in text
     assert _positive_finite(r["realtime_factor_jump"])
     assert r["jump_status"].startswith("ok"), r["jump_status"]
     m = r["machine"]

@@ -23,37 +23,11 @@ import time
 import numpy as np
 
 
-def readings(robot, run, seed: int):
-    """Per tick: (t, q, v, gyro, acc, contact, fz), sampled once (arrays owned per tick)."""
-    from viip.sim.sensors import SensorModel, SensorSuite, SensorTruth
-
-    suite = SensorSuite(SensorModel.realistic(), robot, run.dt, seed)
-    tr = SensorTruth.zeros(robot.n_joints)
-    out = []
-    for i in range(len(run.t)):
-        tr.gyro[:], tr.acc[:] = run.gyro[i], run.acc[i]
-        tr.q[:], tr.v[:] = run.q_joints[i], run.v_joints[i]
-        tr.wrench[:] = 0.0
-        tr.wrench[:, 2] = run.fz[i]
-        r = suite.sample(tr)
-        out.append((float(run.t[i]), r.q.copy(), r.v.copy(), r.gyro.copy(), r.acc.copy(), (True, True),
-                    r.wrench[:, 2].copy()))
-    return out
-
-
 def time_updates(est, ticks, repeats: int) -> np.ndarray:
-    """Microseconds per update, every update of ``repeats`` runs (reset before each)."""
-    pc = time.perf_counter_ns
-    out = []
-    for _ in range(repeats):
-        t, q, _, g, a, _, _ = ticks[0]
-        est.reset(q, a, g, t)
-        upd = est.update
-        for tick in ticks[1:]:
-            t0 = pc()
-            upd(*tick)
-            out.append(pc() - t0)
-    return np.array(out, dtype=float) / 1e3
+    """Microseconds per update (viip.bench.estimator's timer)."""
+    from viip.bench.estimator import time_updates as ns
+
+    return ns(est, ticks, repeats) / 1e3
 
 
 def timer_overhead() -> float:
@@ -81,6 +55,8 @@ def main(argv=None) -> int:
 
     robot = load_robot(args.robot)
     run = make_run(robot.model, robot.foot_frame_ids, standing_posture(robot, 0.20))
+    from viip.bench.estimator import readings
+
     ticks = readings(robot, run, args.seed)
     par = EstimatorParams.from_sensor_model(SensorModel.realistic(), calib_time=0.0)
     print(f"robot {args.robot}: {robot.n_joints} joints; synthetic run {len(ticks) - 1} updates; "

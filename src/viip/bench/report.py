@@ -115,6 +115,13 @@ def format_report(res: dict, sizes: tuple[int, int]) -> str:
     L.append(_row("plain pinocchio constrained COM Jacobian", res["pinocchio_constrained_jcom_us"]))
     L.append(_line("cog_jacobian / plain pinocchio (median)", res["cog_jacobian_ratio"],
                    extra=f"   (max |diff| {res['cog_jacobian_max_abs_diff']:.1e})"))
+    est = res.get("estimator_update_us")
+    if est:
+        for name in ("compiled", "python"):
+            if name in est:
+                L.append(_row(f"base estimator update ({name})", est[name]))
+        if "compiled" not in est:
+            L.append(f"  {'base estimator update (compiled)':50s} {est['compiled_status']}")
     L.append("")
     L += _breakdown_lines(res)
     L.append("")

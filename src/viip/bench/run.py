@@ -12,6 +12,7 @@ import numpy as np
 from ..bench_peers.client import PeerError
 from ..errors import BadInput
 from .converge import OFFSET, STEPS, TOL, viip_com_error
+from .estimator import bench_estimator
 from .loop import jump_realtime, period_breakdown
 from .peers import PEERS, ik_problem, peer_available, talos_mujoco_model
 from .progress import progress
@@ -138,6 +139,8 @@ def run_bench(quick: bool = False) -> dict:
     if robots_missing:
         res["robots_missing"] = robots_missing
     _tick_parts(res, cases, warm, n)
+    progress("the base estimator's update: Python and compiled")
+    res["estimator_update_us"] = bench_estimator(next(iter(cases.values())).robot, 1 if quick else 3)
     _closed_loop(res, next(iter(cases.values())).robot, size)
     res["measurement_sources"] = {f"{r} / {p}": c.source for (r, p), c in cases.items()}
     res.update(timed_calls=n, warmup_calls=warm, timing_rounds=rounds, quick=bool(quick))
