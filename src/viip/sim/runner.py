@@ -36,13 +36,30 @@ from .sensing import NoisyTruth
 
 PUSH_DIRECTIONS = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0), "-y": (0.0, -1.0, 0.0)}
 
+
+def push_vector(direction) -> tuple[float, float, float]:
+    """The unit vector of a push direction: "+x", "-x", "+y", "-y", or an angle in degrees
+    (a number or its text; world frame, counter-clockwise from +x: 90 is +y, the robot's left)."""
+    if isinstance(direction, str) and direction in PUSH_DIRECTIONS:
+        return PUSH_DIRECTIONS[direction]
+    try:
+        deg = float(direction)
+    except (TypeError, ValueError):
+        deg = math.nan
+    if isinstance(direction, bool) or not math.isfinite(deg):
+        raise ParameterError(f"push direction: got {direction!r}; must be one of {', '.join(PUSH_DIRECTIONS)} "
+                             "or an angle in degrees (counter-clockwise from +x)")
+    a = math.radians(deg)
+    return (math.cos(a), math.sin(a), 0.0)
+
 #: torso tilt beyond which a run counts as a fall (rad)
 FALL_TILT = math.radians(45.0)
 
 
 @dataclass
 class Push:
-    """An impulse (N s) at the torso: a constant force over ``duration`` starting at ``time``."""
+    """An impulse (N s) at the torso: a constant force over ``duration`` starting at ``time``,
+    along ``direction`` (:func:`push_vector`: "+x", "-x", "+y", "-y" or degrees)."""
 
     impulse: float
     time: float
@@ -54,14 +71,13 @@ class Push:
             raise ParameterError(f"push: got {self.impulse} N s; must be finite and >= 0")
         if not (math.isfinite(self.time) and self.time >= 0):
             raise ParameterError(f"push time: got {self.time} s; must be finite and >= 0")
-        if self.direction not in PUSH_DIRECTIONS:
-            raise ParameterError(f"push direction: got {self.direction!r}; must be one of {', '.join(PUSH_DIRECTIONS)}")
+        self._unit = np.asarray(push_vector(self.direction))
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise ParameterError(f"push duration: got {self.duration} s; must be finite and > 0")
 
     def force(self, t: float) -> np.ndarray:
         if self.impulse > 0 and self.time <= t < self.time + self.duration - 1e-12:
-            return np.asarray(PUSH_DIRECTIONS[self.direction]) * (self.impulse / self.duration)
+            return self._unit * (self.impulse / self.duration)
         return np.zeros(3)
 
 
