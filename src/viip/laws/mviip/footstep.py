@@ -1,0 +1,243 @@
+"""Where a reactive MVIIP step puts its foot, and with which leg.
+
+A step is decided when the capture point (:mod:`.capture`) has left what standing can
+stop. During the swing the supporting sole S holds the ZMP at the point of its sole
+nearest the capture point (the most the ankle can brake), so the capture point at the
+touchdown, ``T`` s later, is ``p_Z + (xi - p_Z) e^(omega T)`` (:func:`predict_capture_point`).
+The foot of leg K is put ``offset`` beyond it (the capture point then lies inside the new
+sole, between its centre and S) -- if the leg can reach it:
+
+* **reach**: the landing centre, in S's frame (x along S's heading, y' across it towards
+  K's side), must lie in ``x in [-back, forward]``, ``y' in [narrow, wide]``
+  (:class:`StepReach`). ``narrow`` keeps the soles apart (their width plus ``gap``); a
+  landing point nearer S's line is moved out to it. No crossover: K never lands on the
+  far side of S, the swing leg's hip roll range does not reach past the other leg with
+  the body over it (docs/step.md measures what that costs sideways).
+* **the leg**: each leg is tried as K with the other as S; the one whose landing, after
+  the reach clip, leaves the capture point deepest inside the new support polygon wins
+  (a loaded leg first pays the kick's time; a leg towards which the capture point runs
+  would need S's ZMP on the far side, so its capture point runs away fast and it loses by
+  itself).
+
+Frames: world xy (m), yaw about z (rad). Plain floats; nothing here allocates an array.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from ...errors import ParameterError
+from ..checks import nonnegative, positive
+from .capture import CaptureRegion, predict_capture_point
+
+
+@dataclass
+class StepReach:
+    """Where leg K's sole centre may land, in the supporting sole's frame (m), and the
+    swing's timing used to predict the capture point at touchdown (s).
+
+    forward, back   the landing centre at most this far ahead of / behind S's centre
+    narrow, wide    its distance across S's heading, towards K's side (narrow: the soles'
+                    width plus a gap, so they never overlap)
+    offset          the sole centre is put this far beyond the predicted capture point
+    margin          the ZMP margin (m) of the polygons the capture point is tested in
+    depth           how deep in the new polygon the capture point should end up; a
+                    landing point the reach moved that holds it less deep is searched for
+    """
+
+    forward: float = 0.16
+    back: float = 0.15
+    narrow: float = 0.070
+    wide: float = 0.15
+    offset: float = 0.010
+    margin: float = 0.004
+    depth: float = 0.010
+
+    def __post_init__(self):
+        for k in ("forward", "back", "narrow", "wide"):
+            setattr(self, k, positive(f"step reach {k}", getattr(self, k), "m"))
+        self.offset = nonnegative("step reach offset", self.offset, "m")
+        self.depth = nonnegative("step reach depth", self.depth, "m")
+        self.margin = nonnegative("step reach margin", self.margin, "m")
+        if not self.wide > self.narrow:
+            raise ParameterError(f"step reach wide: got {self.wide!r} m; must be > narrow = {self.narrow!r} m")
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    def scaled(self, s: float) -> "StepReach":
+        """The same reach for a robot ``s`` times hoap1's size (every length times s)."""
+        return StepReach(**{k: v * s for k, v in self.as_dict().items()})
+
+
+def sole_rectangle(cx: float, cy: float, yaw: float, half) -> list:
+    """The corners (CCW, m) of a sole of half extents ``half`` centred at (cx, cy)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    a, b = float(half[0]), float(half[1])
+    return [(cx + c * la - s * lb, cy + s * la + c * lb) for la, lb in ((a, -b), (a, b), (-a, b), (-a, -b))]
+
+
+def _hull(points: list) -> list:
+    pts = sorted(set(points))
+    if len(pts) <= 2:
+        return pts
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower, upper = [], []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 1e-15:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 1e-15:
+            upper.pop()
+        upper.append(p)
+    return lower[:-1] + upper[:-1]
+
+
+def nearest_in_region(region: CaptureRegion, x: float, y: float) -> tuple[float, float]:
+    """The point of a convex region nearest (x, y) (itself when inside): the projection on
+    the violated edge lines, repeated (two passes reach a corner of a convex polygon)."""
+    for _ in range(3):
+        worst = None
+        for nx, ny, c in region.edges:
+            s = nx * x + ny * y - c
+            if s < 0.0 and (worst is None or s < worst[0]):
+                worst = (s, nx, ny)
+        if worst is None:
+            return x, y
+        s, nx, ny = worst
+        x, y = x - s * nx, y - s * ny
+    return x, y
+
+
+@dataclass
+class StepChoice:
+    """A planned step: the swing leg K, the landing sole centre and yaw (world), the
+    capture point predicted at the touchdown, and how deep it lies in the new polygon
+    (m, negative: outside, the step cannot stop the COG by itself)."""
+
+    kick: str
+    support: str
+    landing: tuple
+    yaw: float
+    xi_touchdown: tuple
+    depth: float
+    clipped: bool
+
+
+def landing_point(xi, omega: float, T: float, support_xy, support_yaw: float, side: float, half,
+                  reach: StepReach, nominal=None, yaw_K: float | None = None) -> tuple[float, float, tuple, bool]:
+    """The landing centre (x, y) for leg K on the ``side`` (+1: K left of S, -1: right)
+    of the supporting sole at ``support_xy`` / ``support_yaw``, the capture point predicted
+    at the touchdown ``T`` s from now, and whether the reach changed it.
+
+    S holds the ZMP at the point of its sole (shrunk by ``reach.margin``) nearest the
+    capture point. The sole goes ``reach.offset`` beyond the predicted capture point, in the
+    reach; when that leaves the capture point less than ``reach.depth`` inside the new
+    polygon (a capture point across S's line, which K cannot reach), the reachable point
+    holding it deepest is taken instead (a grid over the reach, the nearer one on a tie).
+    ``nominal`` (x, y): a planned landing point kept when the step from it still holds the
+    capture point (a walk's footstep), else moved towards the capture point."""
+    sx, sy = float(support_xy[0]), float(support_xy[1])
+    yaw_K = support_yaw if yaw_K is None else yaw_K
+    sole_S = CaptureRegion(sole_rectangle(sx, sy, support_yaw, half), reach.margin)
+    zx, zy = nearest_in_region(sole_S, float(xi[0]), float(xi[1]))
+    xt = predict_capture_point(xi, (zx, zy), omega, T)
+    dx, dy = xt[0] - zx, xt[1] - zy
+    n = math.hypot(dx, dy)
+    ox, oy = (reach.offset * dx / n, reach.offset * dy / n) if n > 1e-9 else (0.0, 0.0)
+    cx, cy = xt[0] + ox, xt[1] + oy
+    if nominal is not None:
+        cx, cy = _towards_capture(nominal, (cx, cy), xt, sx, sy, support_yaw, half, reach)
+    c, s = math.cos(support_yaw), math.sin(support_yaw)
+    # into S's frame: a along the heading, b across it towards K's side
+    a = c * (cx - sx) + s * (cy - sy)
+    b = side * (-s * (cx - sx) + c * (cy - sy))
+    a2 = min(max(a, -reach.back), reach.forward)
+    b2 = min(max(b, reach.narrow), reach.wide)
+    clipped = (a2 != a) or (b2 != b)
+
+    def world(aa, bb):
+        bx = side * bb
+        return sx + c * aa - s * bx, sy + s * aa + c * bx
+
+    px, py = world(a2, b2)
+    if clipped and nominal is None:
+        S_rect = sole_rectangle(sx, sy, support_yaw, half)
+
+        def depth(qx, qy):
+            return CaptureRegion(_hull(S_rect + sole_rectangle(qx, qy, yaw_K, half)), reach.margin).depth(*xt)
+
+        best = depth(px, py)
+        if best < reach.depth:
+            best, cand = best - 1e-9, None
+            for i in range(GRID[0]):
+                aa = -reach.back + (reach.forward + reach.back) * i / (GRID[0] - 1)
+                for j in range(GRID[1]):
+                    bb = reach.narrow + (reach.wide - reach.narrow) * j / (GRID[1] - 1)
+                    qx, qy = world(aa, bb)
+                    dq = min(depth(qx, qy), reach.depth) - 1e-3 * math.hypot(qx - px, qy - py)
+                    if dq > best:
+                        best, cand = dq, (qx, qy)
+            if cand is not None:
+                px, py = cand
+    return px, py, xt, clipped
+
+
+#: the grid (along S's heading x across it) searched for a landing point that holds the
+#: capture point when the point beyond it is out of reach
+GRID = (9, 5)
+
+
+def _towards_capture(nominal, capture, xt, sx, sy, yaw, half, reach):
+    """The nominal landing point if the polygon it makes with S holds the predicted capture
+    point ``xt`` (with the margin), else the point on the way to ``capture`` where it first
+    does (bisection on the segment)."""
+    def holds(px, py):
+        poly = _hull(sole_rectangle(sx, sy, yaw, half) + sole_rectangle(px, py, yaw, half))
+        return len(poly) >= 3 and CaptureRegion(poly, reach.margin).depth(xt[0], xt[1]) >= 0.0
+
+    nx, ny = float(nominal[0]), float(nominal[1])
+    if holds(nx, ny):
+        return nx, ny
+    lo, hi = 0.0, 1.0
+    for _ in range(12):
+        mid = 0.5 * (lo + hi)
+        if holds(nx + mid * (capture[0] - nx), ny + mid * (capture[1] - ny)):
+            hi = mid
+        else:
+            lo = mid
+    return nx + hi * (capture[0] - nx), ny + hi * (capture[1] - ny)
+
+
+def capture_depth(xt, support_xy, support_yaw: float, landing_xy, landing_yaw: float, half,
+                  margin: float) -> float:
+    """How deep (m) the capture point ``xt`` lies inside the double-support polygon of the
+    two soles (negative: outside)."""
+    poly = _hull(sole_rectangle(support_xy[0], support_xy[1], support_yaw, half)
+                 + sole_rectangle(landing_xy[0], landing_xy[1], landing_yaw, half))
+    return CaptureRegion(poly, margin).depth(xt[0], xt[1])
+
+
+def choose_step(xi, omega: float, feet: dict, yaws: dict, half, reach: StepReach, T_swing: float,
+                T_kick: dict, heading: float | None = None) -> StepChoice:
+    """The step that stops the COG best: each leg tried as K (:func:`landing_point`, the
+    touchdown ``T_kick[K] + T_swing`` s from now), the deepest capture wins.
+
+    ``feet``, ``yaws``: {"left", "right"} -> sole centre (x, y) and yaw (world). The landing
+    yaw is ``heading`` (default: K's own yaw)."""
+    best = None
+    for kick, support, side in (("left", "right", 1.0), ("right", "left", -1.0)):
+        T = T_kick[kick] + T_swing
+        yaw_K = yaws[kick] if heading is None else heading
+        lx, ly, xt, clipped = landing_point(xi, omega, T, feet[support], yaws[support], side, half, reach,
+                                            yaw_K=yaw_K)
+        depth = capture_depth(xt, feet[support], yaws[support], (lx, ly), yaw_K, half, reach.margin)
+        choice = StepChoice(kick, support, (lx, ly), yaw_K, xt, depth, clipped)
+        if best is None or depth > best.depth:
+            best = choice
+    return best
