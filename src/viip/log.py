@@ -124,6 +124,13 @@ SCHEMA: dict[str, FieldSpec] = {
     "leg_force": _f((2,), "N", "MVIIP leg forces [K, S] (step)", required=False),
     "leg_length": _f((2,), "m", "MVIIP leg lengths [K, S] (step)", required=False),
     "leg_ref_length": _f((2,), "m", "MVIIP leg reference lengths [K, S] (step)", required=False),
+    "capture_point": _f((2,), "m", "the controller's capture point p + p'/omega, world xy (stepping stand, walk)",
+                        required=False),
+    "step_decision": _f((), "-", "the controller's decision: 0 standing, 1 stepping (stepping stand, walk)",
+                        required=False),
+    "swing_leg": _f((), "-", "the swing leg of the step in progress: 0 left, 1 right, NaN none", required=False),
+    "landing_target": _f((2,), "m", "the swing foot's landing point, world xy; NaN when not stepping",
+                         required=False),
     # --- static -----------------------------------------------------------------
     "schema_version": FieldSpec((), "i", False, True, "-", "log format version"),
     "phase_names": FieldSpec(("P",), "U", False, True, "-", "phase names; index = phase id"),

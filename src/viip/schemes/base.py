@@ -129,6 +129,16 @@ class Scheme:
         self._sole.R[:] = Rs.T @ st.foot_rot[other]
         self._sole.p[:] = Rs.T @ (st.foot_pos[other] - st.foot_pos[support])
 
+    @property
+    def sole_target(self):
+        """The ``foot_rel`` block's target (the other sole relative to the support sole)."""
+        return self._sole
+
+    @property
+    def attitude_target(self):
+        """The ``attitude`` block's target (the torso's wanted attitude)."""
+        return self._attitude
+
     def support_polygon(self, st, feet=SIDES):
         half = st.robot.sole_half_extents
         soles = []

@@ -1,4 +1,6 @@
-"""Standing: VIIP standing impedance (III, Eq. 13-15) and ZMP manipulation, both feet planted."""
+"""Standing: VIIP standing impedance (III, Eq. 13-15) and ZMP manipulation, both feet planted;
+with ``max_steps > 0``, reactive MVIIP steps when the capture point says standing cannot
+stop the COG (:mod:`.reactive`)."""
 
 from __future__ import annotations
 
@@ -6,7 +8,9 @@ import math
 
 from ..errors import ParameterError
 from ..laws.vertical import standing_impedance
+from ..laws.zmp import HorizontalLaw
 from .base import Scheme, TaskGains
+from .reactive import LOG_FIELDS, STEP_PHASES, ReactiveStepping
 
 
 class StandScheme(Scheme):
@@ -21,22 +25,49 @@ class StandScheme(Scheme):
         (zeta > 1, Eq. 14).
     fz_min_ratio : float
         ref f_z >= fz_min_ratio m g (Eq. 15).
+    max_steps : int
+        Reactive steps the stand may take (0: never steps; the scheme is then exactly the
+        one without stepping).
+    stepping : ReactiveStepping, optional
+        Its decision, step design and reach (default: ``ReactiveStepping(max_steps)``).
+    step_horizontal : HorizontalLaw, optional
+        The ZMP manipulation while stepping is possible (default q1 = 0.3, q2 = 1: a
+        gentler return, so that a small push keeps both soles loaded; docs/step.md).
     """
 
     phase_names = ("stand",)
 
     def __init__(self, height=0.22, omega=12.0, zeta=1.2, fz_min_ratio=0.1,
-                 tasks: TaskGains | None = None, use_ang_mom=False, **kw):
+                 tasks: TaskGains | None = None, use_ang_mom=False, max_steps: int = 0,
+                 stepping: ReactiveStepping | None = None, step_horizontal: HorizontalLaw | None = None, **kw):
+        if max_steps and isinstance(max_steps, int) and not isinstance(max_steps, bool):
+            kw.setdefault("srv_tau", 0.05)  # the braking a step needs is realized (docs/step.md)
         super().__init__(tasks, **kw)
         if not (math.isfinite(height) and height > 0):
             raise ParameterError(f"height: got {height} m; must be finite and > 0")
+        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 0:
+            raise ParameterError(f"max_steps: got {max_steps!r}; must be an integer >= 0")
         self.height = float(height)
         self.omega, self.zeta, self.fz_min_ratio = float(omega), float(zeta), float(fz_min_ratio)
         self.use_ang_mom = use_ang_mom
+        self.max_steps = max_steps
+        self.stepping = None
+        if max_steps > 0:
+            self.stepping = stepping or ReactiveStepping(max_steps)
+            self.stepping.max_steps = max_steps
+            self.phase_names = ("stand",) + STEP_PHASES
+            self.log_fields = dict(LOG_FIELDS)
+            self.horizontal = step_horizontal or HorizontalLaw(q1=0.3, q2=1.0)
 
     def params(self):
-        return {"height": self.height, "omega": self.omega, "zeta": self.zeta,
-                "fz_min_ratio": self.fz_min_ratio, "use_ang_mom": self.use_ang_mom}
+        out = {"height": self.height, "omega": self.omega, "zeta": self.zeta,
+               "fz_min_ratio": self.fz_min_ratio, "use_ang_mom": self.use_ang_mom}
+        if self.stepping is not None:
+            out["stepping"] = self.stepping.params()
+        return out
+
+    def results(self):
+        return {"steps": list(self.stepping.steps)} if self.stepping is not None else {}
 
     def reset(self, st, plan, dt):
         self._reset_common(st, plan, dt)
@@ -45,13 +76,26 @@ class StandScheme(Scheme):
         self.polygon = self.support_polygon(st)
         self.xy_ref = 0.5 * (st.foot_pos["left"][:2] + st.foot_pos["right"][:2])
         self.phase = plan.phase = 0
+        if self.stepping is not None:
+            plan.log = {}
+            self.stepping.reset(self, st, plan)
 
     def step(self, st):
         m, g = st.robot.mass, st.robot.gravity
         # the floor under the robot may move: the referential height follows the soles
         self.impedance.z_ref = st.floor_z + self.height
+        r = self.stepping
+        if r is not None:
+            r.observe(st)
+            if (r.active or r.decide(st)) and r.plan_step(st):
+                return self.plan
+            self.polygon, self.xy_ref = r.polygon, r.xy_ref
+            self.phase = self.plan.phase = 0
+            support = r.standing_support(st)
+        else:
+            support = "left"
         fz = self.impedance.fz_ref(st.com[2], st.com_vel[2], m, g)       # Eq. (8), (15)
         a = self.horizontal.step(st, fz, self.polygon, self.xy_ref)      # Eq. (16)-(19)
-        self.plan_contact(st, a, "left", use_ang_mom=self.use_ang_mom)
+        self.plan_contact(st, a, support, use_ang_mom=self.use_ang_mom)
         self.contact_feedforward(a, m, g, fz, self.impedance.z_ref)
         return self.plan

@@ -52,8 +52,11 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
               push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0, delay=0.0, seed=0,
               tasks: TaskGains | None = None, gains: Gains | None = None, plots=True,
               progress=None, viewer_factory=None, config_extra=None, estimator="ideal", sensor_model=None,
-              sensor_faults=(), fault_policy="raise") -> RunResult:
-    """Stand ``robot`` at ``height`` (m above the floor) for ``duration`` s, optionally pushed.
+              sensor_faults=(), fault_policy="raise", max_steps=0, stepping=None) -> RunResult:
+    """Stand ``robot`` at ``height`` (m above the floor) for ``duration`` s, optionally pushed
+    (``push_dir``: "+x", "-x", "+y", "-y" or degrees counter-clockwise from +x); with
+    ``max_steps`` > 0 it steps when the capture point leaves what standing can stop
+    (``stepping``: a :class:`viip.schemes.reactive.ReactiveStepping` to use; docs/step.md).
 
     Writes log.npz, config.json, metrics.json (and loci.png with ``plots``) into ``out_dir``.
     """
@@ -61,12 +64,12 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
     q0 = standing_posture(robot, height)
     sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
     sim.set_state(q0)
-    scheme = StandScheme(height=height, tasks=tasks)
+    scheme = StandScheme(height=height, tasks=tasks, max_steps=max_steps, stepping=stepping)
     ctrl = Controller(robot, scheme, dt=dt, gains=gains, estimator=est, fault_policy=fault_policy)
     pushes = [Push(push, push_time, push_dir)] if push > 0 else []
     config = {
         "motion": "stand", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source,
-        "height": height,
+        "height": height, "max_steps": max_steps,
         "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
         "push_time": push_time, "push_dir": push_dir, "push_duration": pushes[0].duration if pushes else None,
         "base_vel_noise": base_vel_noise, "delay": delay, "seed": seed,
