@@ -78,7 +78,8 @@ def _get(log: Mapping, name: str):
 def plot_loci(log: Mapping, path: str | os.PathLike, title: str | None = None) -> Path:
     """CoG and ZMP loci against time (Sugihara & Nakamura, Fig. 7); writes a PNG.
 
-    Panels x, y, z. x/y: CoG (truth) solid, CoG reference dashed, measured ZMP, ZMP
+    A run that stepped (``footprints.stepped``) also gets its footprints seen from above
+    (``footprints.draw_footprints``). Panels x, y, z. x/y: CoG (truth) solid, CoG reference dashed, measured ZMP, ZMP
     reference, and the support polygon's extent along the axis as a grey band. z: CoG
     height above the floor (truth solid, reference dashed) and floor_z. Phases shaded.
     """
@@ -93,8 +94,17 @@ def plot_loci(log: Mapping, path: str | os.PathLike, title: str | None = None) -
     if n and all(k in log for k in ("sole_pos", "contact", "sole_half_extents")):
         ext = _m.support_extents(log)
 
-    fig = Figure(figsize=(10, 8), layout="constrained")
-    axes = fig.subplots(3, 1, sharex=True)
+    from .footprints import draw_footprints, stepped
+    top = n > 0 and "sole_pos" in log and stepped(log)
+    fig = Figure(figsize=(16, 8) if top else (10, 8), layout="constrained")
+    if top:  # a run that stepped: its footprints seen from above, beside the time panels
+        gs = fig.add_gridspec(3, 2, width_ratios=(1.6, 1.0))
+        axes = [fig.add_subplot(gs[0, 0])]
+        axes += [fig.add_subplot(gs[k, 0], sharex=axes[0]) for k in (1, 2)]
+        axes = np.array(axes)
+        draw_footprints(fig.add_subplot(gs[:, 1]), log)
+    else:
+        axes = fig.subplots(3, 1, sharex=True)
     handles = shade_phases(axes, log, t)
     for k, (ax, axis) in enumerate(zip(axes[:2], "xy")):
         if ext is not None:

@@ -86,4 +86,12 @@ def stand_metrics(log: Mapping, config: Mapping | None = None, *, tol: float = 1
             j = np.array([n - 1])
         out["com_error_2s_after_push_m"] = num(err[j[0]]) if j.size else None
         out["com_height_error_2s_after_push_m"] = num(vert[j[0]]) if j.size else None
+    if int(config.get("max_steps") or 0) > 0:  # a stand that may step: its steps, and standing again after
+        from .stepping import final_error, stepping_metrics
+        out.update(stepping_metrics(log, config))
+        t_from = out["last_touchdown_s"]
+        if t_from is None:
+            t_from = float(config.get("push_time") or t[0]) if push > 0 else float(t[0])
+        e, exy, t_read = final_error(log, float(config_value(config, "height", "stand")), t_from)
+        out["final_com_error_m"], out["final_com_xy_error_m"], out["final_error_time_s"] = e, exy, t_read
     return out

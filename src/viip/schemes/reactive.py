@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from ..laws.mviip.capture import CaptureRegion, pendulum_rate
+from ..laws.mviip.capture import CaptureRegion, box_zmp_law, pendulum_rate, rollout_capture_point
 from ..laws.mviip.footstep import StepReach, choose_step, landing_point
 from ..laws.mviip.placed_step import DOWN, KICK, SWING, PlacedStep, PlacedStepDesign
 from ..laws.zmp import HorizontalLaw
@@ -111,6 +111,7 @@ class ReactiveStepping:
         self.kick = self.support = None
         self.t_touchdown = -math.inf
         self._acc = np.zeros(3)
+        self.step_xy_ref = np.zeros(2)
         self._hold = np.zeros(3)
         self._R_land = np.eye(3)
         plan.log.update({name: np.full(shape, np.nan) for name, shape in LOG_FIELDS.items()})
@@ -179,26 +180,55 @@ class ReactiveStepping:
         return True
 
     def _start(self, st) -> None:
+        """The reactive step: the leg and landing point that stop the COG best."""
         feet = {s: st.foot_pos[s][:2].tolist() for s in SIDES}
         yaws = {s: _yaw(st.foot_rot[s]) for s in SIDES}
         mg = self.m * self.g
-        T_kick = {s: (self.kick_time if st.fz[k] > 0.2 * mg else 0.0) for k, s in enumerate(SIDES)}
-        ch = choose_step(self.xi, self.omega, feet, yaws, self.half, self.reach, self.design.swing_time, T_kick)
-        self.kick, self.support = ch.kick, ch.support
-        self._k_idx = SIDES.index(ch.kick)
-        self._side = 1.0 if ch.kick == "left" else -1.0
-        self._yaw_land = ch.yaw
-        c, s = math.cos(ch.yaw), math.sin(ch.yaw)
-        self._R_land[:] = ((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0))
-        self._hold[:] = st.foot_pos[self.kick]
-        pK, pS = st.foot_pos[self.kick], st.foot_pos[self.support]
-        self.stepper.start(st.t, st.com, st.com_vel, pK, pS, ch.landing, st.floor_z)
+        loaded = {s: st.fz[k] > 0.2 * mg for k, s in enumerate(SIDES)}
+
+        def predict(kick, support):
+            T = self.design.swing_time + (self.kick_time if loaded[kick] else 0.0)
+            return self.predict(st, feet[support], yaws[support], self.xy_ref, T)
+
+        ch = choose_step(predict, feet, yaws, self.half, self.reach)
+        self.start_step(st, ch.kick, ch.landing, ch.yaw, self.xy_ref)
+        self.steps[-1].update(xi_touchdown=[float(x) for x in ch.xi_touchdown], depth=float(ch.depth),
+                              clipped=bool(ch.clipped))
+
+    def predict(self, st, support_xy, support_yaw: float, xy_ref, T: float):
+        """The capture point at a touchdown ``T`` s from now, the COG braked meanwhile by the
+        swing's law on the sole at ``support_xy`` (:func:`rollout_capture_point`), and the
+        ZMP that law puts down now."""
+        law = self.single.manipulator
+        zmp_law = box_zmp_law(law.k1, law.qsum / self.omega, xy_ref, support_xy, support_yaw, self.half,
+                              self.single_support_margin)
+        c, v = st.com.tolist(), st.com_vel.tolist()
+        xt = rollout_capture_point(c, v, self.omega, T, zmp_law)
+        return xt, zmp_law(c[0], c[1], v[0], v[1])
+
+    def start_step(self, st, kick: str, landing, yaw: float, xy_ref, nominal: bool = False, placement=None) -> None:
+        """Start an MVIIP step of leg ``kick`` to the sole centre ``landing`` (x, y) at
+        ``yaw``, the COG steered towards ``xy_ref`` meanwhile. ``nominal``: the landing point
+        is a plan (a walk's footprint), kept while it still holds the capture point;
+        ``placement(xt) -> (x, y)`` moves that plan with the capture point ``xt`` predicted at
+        the touchdown (a walk's foot placement)."""
+        self.kick, self.support = kick, ("right" if kick == "left" else "left")
+        self._k_idx = SIDES.index(kick)
+        self._side = 1.0 if kick == "left" else -1.0
+        self._yaw_land = float(yaw)
+        self._R_land[:] = _yaw_matrix(self._yaw_land)
+        self._nominal = (float(landing[0]), float(landing[1])) if nominal else None
+        self._placement = placement
+        self.step_xy_ref[:] = (float(xy_ref[0]), float(xy_ref[1]))
+        self._hold[:] = st.foot_pos[kick]
+        self._R_hold = st.foot_rot[kick].copy()
+        pK, pS = st.foot_pos[kick], st.foot_pos[self.support]
+        self.stepper.start(st.t, st.com, st.com_vel, pK, pS, landing, st.floor_z, getattr(self.host, "height", None))
         self._next_replan = st.t + self.replan - 1e-9
         self.active = True
-        self.steps.append({"kick": ch.kick, "support": ch.support, "decided": float(st.t),
-                           "xi": [float(self.xi[0]), float(self.xi[1])], "planned": [float(x) for x in ch.landing],
-                           "xi_touchdown": [float(x) for x in ch.xi_touchdown], "depth": float(ch.depth),
-                           "clipped": bool(ch.clipped), "liftoff": None, "touchdown": None, "target": None,
+        self.steps.append({"kick": kick, "support": self.support, "decided": float(st.t),
+                           "xi": [float(self.xi[0]), float(self.xi[1])], "planned": [float(x) for x in landing],
+                           "nominal": bool(nominal), "liftoff": None, "touchdown": None, "target": None,
                            "abandoned": False, "design_values": dict(self.stepper.values)})
 
     def plan_step(self, st) -> bool:
@@ -232,14 +262,14 @@ class ReactiveStepping:
             ux, uy = float(pK[0] - pS[0]), float(pK[1] - pS[1])
             n = math.hypot(ux, uy)
             nx, ny = -uy / n, ux / n
-            az = host.horizontal.step(st, fz, self.polygon, self.xy_ref)
+            az = host.horizontal.step(st, fz, self.polygon, self.step_xy_ref)
             d = (az[0] - a[0]) * nx + (az[1] - a[1]) * ny
             a[0] += d * nx
             a[1] += d * ny
             feet = SIDES
         else:  # single support: the sole of S brakes the COG towards the stance it left
             poly = host.support_polygon(st, (S,))
-            az = self.single.step(st, fz, poly, self.xy_ref)
+            az = self.single.step(st, fz, poly, self.step_xy_ref)
             a[0], a[1] = az[0], az[1]
             feet = (S,)
         host.plan_contact(st, a, S, use_ang_mom=self.use_ang_mom, w_ang_mom=self.w_ang_mom)
@@ -253,7 +283,7 @@ class ReactiveStepping:
             sole.v_ff[:] = 0.0
             target = self._hold
         sole.p[:] = Rs.T @ (target - pS)
-        sole.R[:] = Rs.T @ self._R_land if ph == SWING else Rs.T @ st.foot_rot[K]
+        sole.R[:] = Rs.T @ (self._R_land if ph == SWING else self._R_hold)
         # feed-forward: the commanded ground force at the ZMP the step's forces imply
         F = self.m * a
         F[2] += mg
@@ -286,9 +316,11 @@ class ReactiveStepping:
             T = ps.t_land - st.t
             if T < ps.design.freeze:
                 return
-        Rs = st.foot_rot[self.support]
-        lx, ly, _, _ = landing_point(self.xi, self.omega, T, pS[:2].tolist(), _yaw(Rs), self._side, self.half,
-                                     self.reach, yaw_K=self._yaw_land)
+        sxy, syaw = pS[:2].tolist(), _yaw(st.foot_rot[self.support])
+        xt, zmp = self.predict(st, sxy, syaw, self.step_xy_ref, T)
+        nominal = self._nominal if self._placement is None else self._placement(xt)
+        lx, ly, _ = landing_point(xt, zmp, sxy, syaw, self._side, self.half, self.reach, nominal=nominal,
+                                  yaw_K=self._yaw_land)
         ps.retarget(st.t, (lx, ly))
 
     def _end_step(self, st, abandoned: bool) -> None:

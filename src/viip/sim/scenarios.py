@@ -89,6 +89,70 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
             viewer.close()
 
 
+def run_walk(robot: Robot, out_dir, *, steps=10, step_length=0.03, step_width=None, turn=0.0, height=0.22,
+             duration=None, dt=0.001, physics_dt=None, push=0.0, push_time=1.0, push_dir="+y", seed=0,
+             tasks: TaskGains | None = None, gains: Gains | None = None, plots=True, snapshots=False, video=False,
+             progress=None, viewer_factory=None, config_extra=None, estimator="ideal", sensor_model=None,
+             sensor_faults=(), fault_policy="raise", max_steps=4, stepping=None, scheme_kwargs=None) -> RunResult:
+    """Walk ``steps`` MVIIP steps of ``step_length`` m, ``step_width`` m apart (default: as
+    the robot stands), turning ``turn`` degrees over the walk, then stand with the feet side
+    by side (:class:`viip.schemes.walk.WalkScheme`). Writes log.npz, config.json,
+    metrics.json (:func:`viip.analysis.walk.walk_metrics`), with ``plots`` loci.png, with
+    ``snapshots`` snapshots.png, with ``video`` walk.mp4."""
+    from ..analysis.walk import walk_metrics
+    from ..schemes.walk import WalkScheme
+    sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, sensor_faults=sensor_faults)
+    q0 = standing_posture(robot, height)
+    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
+    sim.set_state(q0)
+    scheme = WalkScheme(steps, step_length, step_width, turn, height=height, max_steps=max_steps, stepping=stepping,
+                        tasks=tasks, **(scheme_kwargs or {}))
+    ctrl = Controller(robot, scheme, dt=dt, gains=gains, estimator=est, fault_policy=fault_policy)
+    if duration is None:  # the start, (N + 1) steps of at most 0.6 s, 2.5 s to stand
+        duration = scheme.start_delay + 0.6 * (steps + 1) + 2.5
+    pushes = [Push(push, push_time, push_dir)] if push > 0 else []
+    config = {
+        "motion": "walk", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source,
+        "steps": steps, "step_length": step_length, "step_width": step_width, "turn": turn, "height": height,
+        "max_steps": max_steps, "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
+        "push_time": push_time, "push_dir": push_dir, "push_duration": pushes[0].duration if pushes else None,
+        "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg, **(config_extra or {}),
+    }
+    plots_fn = _stepping_plots(robot, "walk", plots, snapshots, video)
+    viewer = viewer_factory(sim) if viewer_factory is not None else None
+    try:
+        res = run(ctrl, sim, duration, out_dir, config, pushes=pushes, sensing=sensing, metrics_fn=walk_metrics,
+                  plots_fn=plots_fn, progress=progress, viewer=viewer)
+    finally:
+        if viewer is not None:
+            viewer.close()
+    res.scheme = scheme
+    return res
+
+
+def _stepping_plots(robot, motion, plots, snapshots, video):
+    """The pictures of a run that steps: loci.png with the footprints, snapshots.png at the
+    steps' events, the video."""
+    if not (plots or snapshots or video):
+        return None
+
+    def plots_fn(log, d):
+        d = Path(d)
+        if plots:
+            from ..analysis.plots import plot_loci
+            plot_loci(log, d / "loci.png", title=f"viip {motion}")
+        if snapshots:
+            from ..analysis.footprints import stepping_snapshot_times
+            from ..analysis.snapshots import render_snapshots
+            render_snapshots(log, d / "snapshots.png", robot=robot, times=stepping_snapshot_times(log),
+                             title=f"viip {motion}")
+        if video:
+            from ..analysis.snapshots import render_video
+            render_video(log, d / f"{motion}.mp4", robot=robot)
+
+    return plots_fn
+
+
 class GroundOffset:
     """Moves the floor by ``offset`` m at the apex of the flight (simulator truth: the first
     tick with no sole in contact and a falling COG). The controller is not told."""

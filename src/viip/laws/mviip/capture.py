@@ -97,3 +97,45 @@ class CaptureRegion:
 
     def contains(self, x: float, y: float) -> bool:
         return self.depth(x, y) >= 0.0
+
+
+def rollout_capture_point(com, vel, omega: float, T: float, zmp_law, n: int = 12) -> tuple[float, float]:
+    """The capture point after ``T`` s of the pendulum ``p'' = omega^2 (p - p_Z)`` with the
+    ZMP given by ``zmp_law(x, y, vx, vy) -> (zx, zy)`` (a ZMP manipulation clamped into a
+    sole, say), integrated in ``n`` semi-implicit Euler steps from the COG ``com`` (x, y) m
+    moving at ``vel`` (m/s). With the ZMP held at one point this is
+    :func:`predict_capture_point` (to the integration error)."""
+    x, y = float(com[0]), float(com[1])
+    vx, vy = float(vel[0]), float(vel[1])
+    if T > 0.0:
+        h = T / n
+        w2 = omega * omega
+        for _ in range(n):
+            zx, zy = zmp_law(x, y, vx, vy)
+            vx += h * w2 * (x - zx)
+            vy += h * w2 * (y - zy)
+            x += h * vx
+            y += h * vy
+    return x + vx / omega, y + vy / omega
+
+
+def box_zmp_law(k1: float, k2: float, ref, centre, yaw: float, half, margin: float):
+    """The ZMP manipulation ``p_Z = ref + k1 (p - ref) + k2 p'`` (ref. [7], Eq. (16)-(19)'s
+    law) clamped into the rectangle of half extents ``half`` (shrunk by ``margin``) centred
+    at ``centre`` with heading ``yaw``: the law the swing's single support uses, for
+    :func:`rollout_capture_point`."""
+    rx, ry = float(ref[0]), float(ref[1])
+    cx, cy = float(centre[0]), float(centre[1])
+    c, s = math.cos(yaw), math.sin(yaw)
+    ha, hb = max(float(half[0]) - margin, 0.0), max(float(half[1]) - margin, 0.0)
+
+    def law(x, y, vx, vy):
+        zx = rx + k1 * (x - rx) + k2 * vx
+        zy = ry + k1 * (y - ry) + k2 * vy
+        a = c * (zx - cx) + s * (zy - cy)
+        b = -s * (zx - cx) + c * (zy - cy)
+        a = min(max(a, -ha), ha)
+        b = min(max(b, -hb), hb)
+        return cx + c * a - s * b, cy + s * a + c * b
+
+    return law

@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass
 
 from ...errors import ParameterError
 from ..checks import nonnegative, positive
-from .capture import CaptureRegion, predict_capture_point
+from .capture import CaptureRegion
 
 
 @dataclass
@@ -129,24 +129,21 @@ class StepChoice:
     clipped: bool
 
 
-def landing_point(xi, omega: float, T: float, support_xy, support_yaw: float, side: float, half,
-                  reach: StepReach, nominal=None, yaw_K: float | None = None) -> tuple[float, float, tuple, bool]:
+def landing_point(xt, zmp, support_xy, support_yaw: float, side: float, half, reach: StepReach,
+                  nominal=None, yaw_K: float | None = None) -> tuple[float, float, bool]:
     """The landing centre (x, y) for leg K on the ``side`` (+1: K left of S, -1: right)
-    of the supporting sole at ``support_xy`` / ``support_yaw``, the capture point predicted
-    at the touchdown ``T`` s from now, and whether the reach changed it.
+    of the supporting sole at ``support_xy`` / ``support_yaw`` for the capture point ``xt``
+    predicted at the touchdown (with the ZMP near ``zmp`` meanwhile), and whether the
+    reach changed it.
 
-    S holds the ZMP at the point of its sole (shrunk by ``reach.margin``) nearest the
-    capture point. The sole goes ``reach.offset`` beyond the predicted capture point, in the
-    reach; when that leaves the capture point less than ``reach.depth`` inside the new
+    The sole goes ``reach.offset`` beyond ``xt`` (away from ``zmp``), in the reach; when that leaves the capture point less than ``reach.depth`` inside the new
     polygon (a capture point across S's line, which K cannot reach), the reachable point
     holding it deepest is taken instead (a grid over the reach, the nearer one on a tie).
     ``nominal`` (x, y): a planned landing point kept when the step from it still holds the
     capture point (a walk's footstep), else moved towards the capture point."""
     sx, sy = float(support_xy[0]), float(support_xy[1])
     yaw_K = support_yaw if yaw_K is None else yaw_K
-    sole_S = CaptureRegion(sole_rectangle(sx, sy, support_yaw, half), reach.margin)
-    zx, zy = nearest_in_region(sole_S, float(xi[0]), float(xi[1]))
-    xt = predict_capture_point(xi, (zx, zy), omega, T)
+    zx, zy = float(zmp[0]), float(zmp[1])
     dx, dy = xt[0] - zx, xt[1] - zy
     n = math.hypot(dx, dy)
     ox, oy = (reach.offset * dx / n, reach.offset * dy / n) if n > 1e-9 else (0.0, 0.0)
@@ -185,7 +182,7 @@ def landing_point(xi, omega: float, T: float, support_xy, support_yaw: float, si
                         best, cand = dq, (qx, qy)
             if cand is not None:
                 px, py = cand
-    return px, py, xt, clipped
+    return px, py, clipped
 
 
 #: the grid (along S's heading x across it) searched for a landing point that holds the
@@ -223,19 +220,17 @@ def capture_depth(xt, support_xy, support_yaw: float, landing_xy, landing_yaw: f
     return CaptureRegion(poly, margin).depth(xt[0], xt[1])
 
 
-def choose_step(xi, omega: float, feet: dict, yaws: dict, half, reach: StepReach, T_swing: float,
-                T_kick: dict, heading: float | None = None) -> StepChoice:
-    """The step that stops the COG best: each leg tried as K (:func:`landing_point`, the
-    touchdown ``T_kick[K] + T_swing`` s from now), the deepest capture wins.
+def choose_step(predict, feet: dict, yaws: dict, half, reach: StepReach, heading: float | None = None) -> StepChoice:
+    """The step that stops the COG best: each leg tried as K, the deepest capture wins.
 
-    ``feet``, ``yaws``: {"left", "right"} -> sole centre (x, y) and yaw (world). The landing
-    yaw is ``heading`` (default: K's own yaw)."""
+    ``predict(kick, support) -> (xt, zmp)``: the capture point predicted at that step's
+    touchdown and where S holds the ZMP meanwhile. ``feet``, ``yaws``: {"left", "right"} ->
+    sole centre (x, y) and yaw (world). The landing yaw is ``heading`` (default: K's own)."""
     best = None
     for kick, support, side in (("left", "right", 1.0), ("right", "left", -1.0)):
-        T = T_kick[kick] + T_swing
         yaw_K = yaws[kick] if heading is None else heading
-        lx, ly, xt, clipped = landing_point(xi, omega, T, feet[support], yaws[support], side, half, reach,
-                                            yaw_K=yaw_K)
+        xt, zmp = predict(kick, support)
+        lx, ly, clipped = landing_point(xt, zmp, feet[support], yaws[support], side, half, reach, yaw_K=yaw_K)
         depth = capture_depth(xt, feet[support], yaws[support], (lx, ly), yaw_K, half, reach.margin)
         choice = StepChoice(kick, support, (lx, ly), yaw_K, xt, depth, clipped)
         if best is None or depth > best.depth:

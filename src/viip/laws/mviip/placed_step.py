@@ -50,6 +50,14 @@ class PlacedStepDesign:
 
     increment, h_fraction  the kick (design I, Eq. (30)): neutral length raise and where
                            in the rise window (0 = its bottom, 1 = the top of S) h is
+    max_rise               the rise h at most (m): a COG far from S's foot (a walk, a push)
+                           has a tall window, whose middle would throw it up
+    support_share          the kick is softened so that Eq. (26) leaves leg S at least this
+                           share of the weight when it starts (its foot stays down)
+    support_increment      leg S's neutral length is raised by this over the stance's
+                           (the paper's "incrementing the virtual neutral length of the
+                           supporting leg"): the COG rises as it steps, which lowers omega
+                           and leaves the swing hip more flexion (hoap1's binding limit)
     kick_timeout           the kick gives up (the step is abandoned) if the foot has not
                            lifted by then
     s_omega, s_zeta, s_ki  PID of leg S's length, as ``StepDesign``
@@ -62,6 +70,8 @@ class PlacedStepDesign:
 
     increment: float = 0.002
     h_fraction: float = 0.65
+    max_rise: float = 0.002
+    support_share: float = 0.0
     support_increment: float = 0.01
     kick_timeout: float = 0.15
     s_omega: float = 20.0
@@ -74,10 +84,11 @@ class PlacedStepDesign:
     freeze: float = 0.04
 
     def __post_init__(self):
-        for k in ("increment", "kick_timeout", "s_omega", "s_zeta", "clearance", "swing_time", "touchdown_speed"):
+        for k in ("increment", "max_rise", "kick_timeout", "s_omega", "s_zeta", "clearance", "swing_time", "touchdown_speed"):
             setattr(self, k, positive(k, getattr(self, k), ""))
         self.s_ki = nonnegative("s_ki", self.s_ki, "1/s^3")
         self.freeze = nonnegative("freeze", self.freeze, "s")
+        self.support_share = nonnegative("support_share", self.support_share, "")
         for k in ("h_fraction", "rise_fraction"):
             v = float(getattr(self, k))
             if not 0.0 < v < 1.0:
@@ -93,7 +104,7 @@ class PlacedStepDesign:
         """hoap1's design for a robot ``s`` times its size: lengths x s, times x sqrt(s)."""
         r = math.sqrt(s)
         d = self.as_dict()
-        for k in ("increment", "clearance"):
+        for k in ("increment", "max_rise", "clearance", "support_increment"):
             d[k] *= s
         for k in ("kick_timeout", "swing_time", "freeze"):
             d[k] *= r
@@ -123,19 +134,34 @@ class PlacedStep:
         self._kp, self._kd = d.s_omega ** 2, 2.0 * d.s_zeta * d.s_omega
         self.events: dict = {}
 
-    def start(self, t: float, p_G, v_G, p_K, p_S, landing, floor_z: float) -> None:
-        """Start the kick at time ``t``; ``landing`` is the landing sole centre (x, y)."""
+    def start(self, t: float, p_G, v_G, p_K, p_S, landing, floor_z: float, height: float | None = None) -> None:
+        """Start the kick at time ``t``; ``landing`` is the landing sole centre (x, y).
+
+        Leg S's neutral length is its length with the COG ``support_increment`` above
+        ``height`` (m above the floor; default: the COG's height now) where it is now."""
         d, m, g = self.design, self.m, self.g
         pG = np.asarray(p_G, dtype=float)
+        pS = np.asarray(p_S, dtype=float)
         self.l_K = l_K = float(np.linalg.norm(pG - np.asarray(p_K, dtype=float)))
-        self.l_ref_S = float(np.linalg.norm(pG - np.asarray(p_S, dtype=float))) + d.support_increment
+        z = (float(pG[2]) if height is None else float(floor_z) + height) + d.support_increment
+        self.l_ref_S = math.hypot(math.hypot(pG[0] - pS[0], pG[1] - pS[1]), z - float(pS[2]))
         try:
             h_lo, h_top = kick_rise_window(pG, p_S, p_K, d.increment)
-            h = max(h_lo + d.h_fraction * (h_top - h_lo), 1e-6)
-        except ValueError:  # the stance has no window (K beyond the top of S): a mild kick
+            h = h_lo + d.h_fraction * (h_top - h_lo)
+        except ValueError:  # the stance has no window (K beyond the top of S)
             h_lo = h_top = None
-            h = 0.5 * d.increment
-        self.k = kick_stiffness(m, g, h, l_K + d.increment, l_K)  # Eq. (30), c = 0
+            h = d.max_rise
+        h = min(max(h, 1e-6), d.max_rise)  # a COG far from S has a tall window: the kick stays short
+        k = kick_stiffness(m, g, h, l_K + d.increment, l_K)  # Eq. (30), c = 0
+        # leg S keeps f_S >= support_share m g at the start (Eq. (26) with f_K = k increment):
+        # a kick that would lift S's foot is softened, its rise h follows from Eq. (30)
+        rK, rS = pG - np.asarray(p_K, dtype=float), pG - pS
+        dK, dS = rK / np.linalg.norm(rK), rS / np.linalg.norm(rS)
+        f_max = (m * g * float(dS[2]) - d.support_share * m * g) / max(float(dK @ dS), 1e-6)
+        if k * d.increment > f_max:
+            k = max(f_max, 0.0) / d.increment
+            h = 0.5 * k * d.increment ** 2 / (m * g)
+        self.k = k
         self.l_ref_K = l_K + d.increment                             # Eq. (25)'s neutral length
         self.s_int = 0.0
         self.floor_z = float(floor_z)

@@ -1,0 +1,71 @@
+"""Metrics of a walk (``viip walk``), from the log (the simulator's truth) and the
+controller's logged decisions.
+
+On top of :func:`viip.analysis.stepping.stepping_metrics`:
+
+* ``step_times_s``: the time each step took, touchdown to touchdown (the first from its
+  lift-off); ``max_step_time_s`` their largest;
+* ``relift_or_scuff``: a sole off the floor for 5 ms or more outside the controller's
+  steps of that leg, or twice within one of them (it touched and left again);
+* ``end_error_m``: the COG's horizontal distance at the last tick from the planned end
+  point (``config["planned_end"]``: the midpoint of the last two footprints, N L along
+  the turned path); ``final_com_error_m``: its distance from its reference over the final
+  soles (their midpoint at the walk's height) 2 s after the last touchdown.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from . import series as _m
+from .stepping import final_error, stepping_metrics
+
+
+def relift_or_scuff(log: Mapping, rows: list) -> bool:
+    """A swing of a leg the controller was not stepping, or two swings in one of its steps."""
+    if "swing_leg" not in log:
+        return False
+    t = np.asarray(log["t"], dtype=float)
+    leg = np.asarray(log["swing_leg"], dtype=float)
+    for k, side in enumerate(("left", "right")):
+        stepping = leg == k
+        runs = _m.intervals(stepping)
+        swings = [r for r in rows if r["leg"] == side]
+        count = [0] * len(runs)
+        for r in swings:
+            i = int(np.searchsorted(t, r["liftoff_s"] - _m.T_EPS))
+            inside = [j for j, (a, b) in enumerate(runs) if a <= i < b]
+            if not inside:
+                return True
+            count[inside[0]] += 1
+        if any(c > 1 for c in count):
+            return True
+    return False
+
+
+def walk_metrics(log: Mapping, config: Mapping | None = None) -> dict[str, Any]:
+    if config is None:
+        config = getattr(log, "config", None) or {}
+    t = np.asarray(log["t"], dtype=float)
+    if t.size == 0:
+        raise ValueError("walk_metrics: the log has no ticks")
+    out = stepping_metrics(log, config)
+    rows = [r for r in out["steps"] if r["touchdown_s"] is not None]
+    times, prev = [], None
+    for r in rows:
+        times.append(r["touchdown_s"] - (r["liftoff_s"] if prev is None else prev))
+        prev = r["touchdown_s"]
+    out["step_times_s"] = times
+    out["max_step_time_s"] = max(times) if times else None
+    out["relift_or_scuff"] = relift_or_scuff(log, out["steps"])
+    com = np.asarray(log["com"], dtype=float)
+    end = config.get("planned_end")
+    out["end_error_m"] = _m.num(np.linalg.norm(com[-1, :2] - np.asarray(end[:2], dtype=float))) if end else None
+    t_last = out["last_touchdown_s"] if out["last_touchdown_s"] is not None else float(t[0])
+    e, exy, t_read = final_error(log, float(config.get("height") or 0.22), t_last)
+    out["final_com_error_m"], out["final_com_xy_error_m"], out["final_error_time_s"] = e, exy, t_read
+    out["com_travel_m"] = _m.num(np.linalg.norm(com[-1, :2] - com[0, :2]))
+    return out
