@@ -29,11 +29,15 @@ from .base import Scheme, TaskGains
 from .reactive import LOG_FIELDS, STEP_PHASES, ReactiveStepping
 
 _OTHER = {"left": "right", "right": "left"}
+#: the default step width over how far apart the feet stand: hoap1 walks with its soles
+#: 0.11 m apart (1.4 x its 0.078 m); at 0.10 m and less the lateral sway of its short
+#: steps outgrows the sole (docs/step.md, "walking")
+WIDTH_RATIO = 1.4
 
 
 class WalkScheme(Scheme):
     """Walk ``steps`` steps of ``step_length`` m (m, >= 0 forward), feet ``step_width`` m
-    apart across the path (default: as they stand), turning by ``turn`` degrees
+    apart across the path (default: ``WIDTH_RATIO`` times as far as they stand), turning by ``turn`` degrees
     (counter-clockwise positive) over the walk; the COG ``height`` m above the floor.
 
     ``start_delay`` (s) of standing before the first kick; ``max_steps`` reactive steps
@@ -47,7 +51,7 @@ class WalkScheme(Scheme):
                  height: float = 0.22, start_delay: float = 0.2, max_steps: int = 4,
                  stepping: ReactiveStepping | None = None, omega=12.0, zeta=1.2, fz_min_ratio=0.1,
                  tasks: TaskGains | None = None, horizontal: HorizontalLaw | None = None, kick_time: float = 0.05,
-                 placement_gain=(0.3, 1.0),
+                 placement_gain=(0.6, 0.7), retry_delay: float = 0.2,
                  **kw):
         kw.setdefault("srv_tau", 0.05)
         super().__init__(tasks, **kw)
@@ -67,10 +71,13 @@ class WalkScheme(Scheme):
         self.omega, self.zeta, self.fz_min_ratio = float(omega), float(zeta), float(fz_min_ratio)
         # a walk's kick starts at the touchdown: softened so that the foot just down stays down
         self.stepping = stepping or ReactiveStepping(max_steps, design=PlacedStepDesign(support_share=0.2))
-        self.stepping.max_steps = max_steps
+        self.max_steps = int(max_steps)  # reactive steps the final stand may take
         self.kick_time = float(kick_time)
+        self.retry_delay = float(retry_delay)
         self.placement_gain = tuple(float(k) for k in placement_gain)
         self.horizontal = horizontal or HorizontalLaw()
+        #: the stand after the walk: the gentler ZMP manipulation of a stand that may step
+        self.standing = HorizontalLaw(q1=0.3, q2=1.0)
 
     def params(self):
         return {"steps": self.steps, "step_length": self.step_length, "step_width": self.step_width,
@@ -84,6 +91,7 @@ class WalkScheme(Scheme):
 
     def reset(self, st, plan, dt):
         self._reset_common(st, plan, dt)
+        self.standing.bind(st.core)
         self.impedance = standing_impedance(st.floor_z + self.height, omega=self.omega, zeta=self.zeta,
                                             fz_min_ratio=self.fz_min_ratio, m=st.robot.mass)
         plan.log = {}
@@ -93,12 +101,13 @@ class WalkScheme(Scheme):
         pl, pr = st.foot_pos["left"][:2], st.foot_pos["right"][:2]
         Rl, Rr = st.foot_rot["left"], st.foot_rot["right"]
         yaw0 = math.atan2(math.sin(_yaw(Rl)) + math.sin(_yaw(Rr)), math.cos(_yaw(Rl)) + math.cos(_yaw(Rr)))
-        width = float(np.linalg.norm(pl - pr)) if self.step_width is None else self.step_width
+        width = WIDTH_RATIO * float(np.linalg.norm(pl - pr)) if self.step_width is None else self.step_width
         self.width = width
         self.prints, self.planned_end = plan_walk(pl, pr, yaw0, self.steps, self.step_length, width,
                                                   math.radians(self.turn))
         self.next = 0
         self._walk_steps = 0
+        self._resume = -math.inf
         self._end = np.array(self.planned_end[:2], dtype=float)
         self.t0 = st.t
         self.yaw0 = yaw0
@@ -119,9 +128,10 @@ class WalkScheme(Scheme):
         if r.active:
             if r.plan_step(st):
                 return self.plan
-            if r.steps[-1]["abandoned"]:  # the kick did not lift the foot: try that footprint again
+            if r.steps[-1]["abandoned"]:  # the kick did not lift the foot: stand, then try it again
                 self.next -= 1
-        if self.next < len(self.prints) and st.t - self.t0 >= self.start_delay:
+                self._resume = st.t + self.retry_delay
+        if self.next < len(self.prints) and st.t - self.t0 >= self.start_delay and st.t >= self._resume:
             self._start_next(st)
             if r.plan_step(st):
                 return self.plan
@@ -133,10 +143,13 @@ class WalkScheme(Scheme):
             self.xy_ref = self._end  # the walk's own end point, while the final soles hold it
         self.phase = self.plan.phase = 0
         fz = self.impedance.fz_ref(st.com[2], st.com_vel[2], m, g)       # Eq. (8), (15)
-        a = self.horizontal.step(st, fz, self.polygon, self.xy_ref)      # Eq. (16)-(19)
+        law = self.horizontal if self.next < len(self.prints) else self.standing
+        a = law.step(st, fz, self.polygon, self.xy_ref)                  # Eq. (16)-(19)
         self.plan_contact(st, a, r.standing_support(st))
+        plan = self.plan
         self.contact_feedforward(a, m, g, fz, self.impedance.z_ref)
-        return self.plan
+        plan.zmp_ref[:] = law.zmp_ref
+        return plan
 
     def _reference(self, st) -> tuple[float, float]:
         """The COG reference of the walking steps, on the path: during step ``i`` it runs
@@ -165,6 +178,7 @@ class WalkScheme(Scheme):
         fp = self.prints[self.next]
         self.next += 1
         self._walk_steps = self.stepping.steps_taken + 1
+        self.stepping.max_steps = self._walk_steps + self.max_steps
         support = _OTHER[fp.side]
         yS = _yaw(st.foot_rot[support])
         heading = math.atan2(math.sin(yS) + math.sin(fp.yaw), math.cos(yS) + math.cos(fp.yaw))
@@ -172,29 +186,42 @@ class WalkScheme(Scheme):
         self.attitude_target.R[:] = ((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0))
         self._t_step = st.t
         self.stepping.start_step(st, fp.side, (fp.x, fp.y), fp.yaw, self._reference(st), nominal=True,
-                                 placement=self._placement(fp))
+                                 placement=self._placement(fp, st))
 
-    def _placement(self, fp):
-        """The foot placement of a walking step: the footprint moved by ``placement_gain``
-        times the capture point's error at the touchdown from where the plan has it (the
-        midpoint of the stance after the step, ahead by the pace over omega), along and
-        across the path: a COG that runs ahead or aside gets the step that catches it."""
+    def _placement(self, fp, st):
+        """The foot placement of a walking step (``placement_gain`` = (along, across)):
+
+        * along the path, the footprint moved by ``along`` times the capture point's error
+          at the touchdown from where the plan has it (the midpoint of the stance after the
+          step, ahead by the pace over omega): a COG that runs ahead gets a longer step;
+        * across it, the foot put ``width / 2 - lat`` beyond the capture point (``across`` =
+          1), where ``lat = y_Z tanh(omega T / 2)`` is how far towards the landing foot the
+          capture point is at a touchdown of the periodic gait (the lateral pendulum on S's
+          inner ZMP ``y_Z``): the step width holds relative to the capture point, not to a
+          path the COG may have drifted from (the COG reference pulls it back)."""
         N, L = self.steps, self.step_length
         i = self.next
         s_mid = (i - 0.5) * L if i <= N else N * L
         x, y, psi = path_point(self.c0, self.yaw0, N * L, math.radians(self.turn), s_mid)
         c, s = math.cos(psi), math.sin(psi)
         kx, ky = self.placement_gain
+        r = self.stepping
+        side = 1.0 if fp.side == "left" else -1.0
+        y_Z = max(0.5 * self.width - r.half[1] + r.single_support_margin, 0.0)
+        lat = y_Z * math.tanh(0.5 * r.omega * r.design.swing_time) if i <= N else 0.0
+        # the planned footprint across the path, from its line
+        off = -s * (fp.x - x) + c * (fp.y - y)
 
         def place(xt):
+            w = r.omega
             v = L / self.T_step if i <= N else 0.0
-            ex = xt[0] - (x + c * v / self.stepping.omega)
-            ey = xt[1] - (y + s * v / self.stepping.omega)
-            along, across = c * ex + s * ey, -s * ex + c * ey
-            return fp.x + kx * along * c - ky * across * s, fp.y + kx * along * s + ky * across * c
+            along = c * (xt[0] - x) + s * (xt[1] - y) - v / w
+            across_xt = -s * (xt[0] - x) + c * (xt[1] - y)
+            across = off + ky * (across_xt + side * (0.5 * self.width - lat) - off)
+            a = (c * (fp.x - x) + s * (fp.y - y)) + kx * along
+            return x + c * a - s * across, y + s * a + c * across
 
         return place
-
 
 def _yaw(R) -> float:
     return math.atan2(R[1, 0], R[0, 0])

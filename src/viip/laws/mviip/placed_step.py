@@ -52,8 +52,9 @@ class PlacedStepDesign:
                            in the rise window (0 = its bottom, 1 = the top of S) h is
     max_rise               the rise h at most (m): a COG far from S's foot (a walk, a push)
                            has a tall window, whose middle would throw it up
-    support_share          the kick is softened so that Eq. (26) leaves leg S at least this
-                           share of the weight when it starts (its foot stays down)
+    support_share          if given, the kick is softened so that Eq. (26) leaves leg S at
+                           least this share of the weight when it starts (its foot stays
+                           down); None: Eq. (30) as it comes (the fastest lift-off)
     support_increment      leg S's neutral length is raised by this over the stance's
                            (the paper's "incrementing the virtual neutral length of the
                            supporting leg"): the COG rises as it steps, which lowers omega
@@ -71,7 +72,7 @@ class PlacedStepDesign:
     increment: float = 0.002
     h_fraction: float = 0.65
     max_rise: float = 0.002
-    support_share: float = 0.0
+    support_share: float | None = None
     support_increment: float = 0.01
     kick_timeout: float = 0.15
     s_omega: float = 20.0
@@ -88,7 +89,8 @@ class PlacedStepDesign:
             setattr(self, k, positive(k, getattr(self, k), ""))
         self.s_ki = nonnegative("s_ki", self.s_ki, "1/s^3")
         self.freeze = nonnegative("freeze", self.freeze, "s")
-        self.support_share = nonnegative("support_share", self.support_share, "")
+        if self.support_share is not None:
+            self.support_share = nonnegative("support_share", self.support_share, "")
         for k in ("h_fraction", "rise_fraction"):
             v = float(getattr(self, k))
             if not 0.0 < v < 1.0:
@@ -157,8 +159,8 @@ class PlacedStep:
         # a kick that would lift S's foot is softened, its rise h follows from Eq. (30)
         rK, rS = pG - np.asarray(p_K, dtype=float), pG - pS
         dK, dS = rK / np.linalg.norm(rK), rS / np.linalg.norm(rS)
-        f_max = (m * g * float(dS[2]) - d.support_share * m * g) / max(float(dK @ dS), 1e-6)
-        if k * d.increment > f_max:
+        f_max = (m * g * float(dS[2]) - (d.support_share or 0.0) * m * g) / max(float(dK @ dS), 1e-6)
+        if d.support_share is not None and k * d.increment > f_max:
             k = max(f_max, 0.0) / d.increment
             h = 0.5 * k * d.increment ** 2 / (m * g)
         self.k = k
