@@ -318,7 +318,21 @@ def jump_metrics(log: Mapping, config: Mapping | None = None) -> dict[str, Any]:
     out["limits_used"] = used or None
     out["tau_clip_ticks"] = int(np.sum(log["tau_clipped"])) if "tau_clipped" in log else None
     out["final_com_height_m"] = _m.num(com[-1, 2] - floor[-1])
+    if int(config.get("max_steps") or 0) > 0:  # a jump that may step after its landing
+        from .stepping import final_error, stepping_metrics
+        # the flight is no step: only the swings that start after the touchdown count
+        after = float(t[ev.touchdown]) if ev.touchdown is not None else math.inf
+        steps = stepping_metrics(log, config, after=after)
+        out.update(steps)
+        t_from = steps["last_touchdown_s"] if steps["last_touchdown_s"] is not None else float(t[-1]) - 2.0
+        e, exy, t_read = final_error(log, float(config_value_or(config, "landing_height", z_lo)), t_from)
+        out["final_com_error_m"], out["final_com_xy_error_m"], out["final_error_time_s"] = e, exy, t_read
     return out
+
+
+def config_value_or(config, key, default):
+    v = config.get(key)
+    return default if v is None else v
 
 
 # ---------------------------------------------------------------------------------------

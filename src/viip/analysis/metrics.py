@@ -17,9 +17,10 @@ from ..errors import ParameterError
 from .jump import jump_metrics
 from .stand import stand_metrics
 from .step import step_metrics
+from .walk import walk_metrics
 
 #: motion name -> metrics function; the runner and `viip metrics` pick by config["motion"]
-MOTION_METRICS = {"stand": stand_metrics, "jump": jump_metrics, "step": step_metrics}
+MOTION_METRICS = {"stand": stand_metrics, "jump": jump_metrics, "step": step_metrics, "walk": walk_metrics}
 
 
 def compute_metrics(log: Mapping, config: Mapping | None = None) -> dict[str, Any]:

@@ -1,8 +1,8 @@
 """Metrics of runs that step (a stand with reactive steps, a walk), from the log.
 
 The steps are found in the simulator's truth: a *swing* is a run of 5 ms or more with a
-sole off the floor (``series.sole_on``: not pressed, under 1 % of the weight, or more than
-1 mm up); it ends at the *touchdown*, the first tick the sole is down again. The
+sole not touching the floor (``contact`` false; a sole that rolls onto an edge still
+touches); it ends at the *touchdown*, the first tick it touches again. The
 controller's side of each step -- which leg it swung, where it chose to land -- is in its
 logged decision (``swing_leg``, ``landing_target``), read at the last tick of the swing.
 
@@ -42,8 +42,8 @@ def capture_points(log: Mapping) -> np.ndarray:
     return com[:, :2] + vel[:, :2] / w[:, None]
 
 
-def step_table(log: Mapping) -> list[dict[str, Any]]:
-    """One row per swing (module docstring), in time order."""
+def step_table(log: Mapping, after: float = -np.inf) -> list[dict[str, Any]]:
+    """One row per swing (module docstring) that lifts off after ``after`` (s), in time order."""
     t = np.asarray(log["t"], dtype=float)
     n = t.size
     sole = np.asarray(log["sole_pos"], dtype=float)
@@ -51,12 +51,13 @@ def step_table(log: Mapping) -> list[dict[str, Any]]:
     target = np.asarray(log["landing_target"], dtype=float) if "landing_target" in log else None
     leg = np.asarray(log["swing_leg"], dtype=float) if "swing_leg" in log else None
     rows = []
+    pressed = np.asarray(log["contact"], dtype=bool)
     for k, side in enumerate(("left", "right")):
-        on = _m.sole_on(log, k)
+        on = pressed[:, k]
         runs = _m.intervals(~on)
         durs = _m.interval_durations(~on, t)
         for (a, b), d in zip(runs, durs):
-            if d < SWING_MIN_S - _m.T_EPS or a == 0:
+            if d < SWING_MIN_S - _m.T_EPS or a == 0 or t[a] <= after:
                 continue
             td = int(b) if b < n else None
             z = sole[a:b, k, 2] - floor[a:b]
@@ -124,12 +125,12 @@ def final_error(log: Mapping, height: float, t_from: float) -> tuple[float | Non
     return _m.num(np.hypot(dxy, dz)), _m.num(dxy), float(t[i])
 
 
-def stepping_metrics(log: Mapping, config: Mapping) -> dict[str, Any]:
+def stepping_metrics(log: Mapping, config: Mapping, after: float = -np.inf) -> dict[str, Any]:
     """The keys every stepping run has: ``steps_taken``, ``steps`` (the table),
     ``max_swing_time_s``, ``min_clearance_m``, ``landing_error_max_m``,
     ``capture_point_excursion_m``, ``capture_point_outside_max_m``, ``sole_slip_max_m``,
-    ``last_touchdown_s``."""
-    rows = step_table(log)
+    ``last_touchdown_s``; the swings that lift off after ``after`` (s)."""
+    rows = step_table(log, after)
     done = [r for r in rows if r["touchdown_s"] is not None]
     err = [r["landing_error_m"] for r in done if r["landing_error_m"] is not None]
     exc, out = capture_excursion(log)

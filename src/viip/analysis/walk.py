@@ -24,8 +24,10 @@ from . import series as _m
 from .stepping import final_error, stepping_metrics
 
 
-def relift_or_scuff(log: Mapping, rows: list) -> bool:
-    """A swing of a leg the controller was not stepping, or two swings in one of its steps."""
+def relift_or_scuff(log: Mapping, rows: list | None = None) -> bool:
+    """A sole lifted (``series.sole_on``: not pressed, under 1 % of the weight or more than
+    1 mm up, for 5 ms or more) outside the controller's steps of that leg, or twice within
+    one of them (it touched down and left again)."""
     if "swing_leg" not in log:
         return False
     t = np.asarray(log["t"], dtype=float)
@@ -33,10 +35,11 @@ def relift_or_scuff(log: Mapping, rows: list) -> bool:
     for k, side in enumerate(("left", "right")):
         stepping = leg == k
         runs = _m.intervals(stepping)
-        swings = [r for r in rows if r["leg"] == side]
+        off = ~_m.sole_on(log, k)
+        lifts = [a for (a, b), d in zip(_m.intervals(off), _m.interval_durations(off, t))
+                 if d >= 0.005 - _m.T_EPS and a > 0]
         count = [0] * len(runs)
-        for r in swings:
-            i = int(np.searchsorted(t, r["liftoff_s"] - _m.T_EPS))
+        for i in lifts:
             inside = [j for j, (a, b) in enumerate(runs) if a <= i < b]
             if not inside:
                 return True

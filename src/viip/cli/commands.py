@@ -98,14 +98,15 @@ def cmd_stand(args):
     extra = _extra_config(robot, "viip stand")
     return execute(args, out, "stand", ("com_height_error_final_m", "com_xy_error_final_m", "zmp_margin_min_m",
                                          "max_com_horizontal_excursion_m", "recovered_time_after_push_s",
-                                         "realtime_factor"),
+                                         "steps_taken", "landing_error_max_m", "final_com_error_m",
+                                         "capture_point_outside_max_m", "realtime_factor"),
                    lambda out: run_stand(robot, out, height=height, duration=args.duration, dt=args.dt,
                                          physics_dt=args.physics_dt, push=args.push, push_time=args.push_time,
                                          push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
                                          delay=args.delay, gains=prof.joint_gains("contact"), **sensing,
                                          tasks=prof.task_gains(), progress=False if args.quiet else None,
                                          viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
-                                         fault_policy=args.fault_policy))
+                                         fault_policy=args.fault_policy, max_steps=args.max_steps))
 
 
 def _jump_design(args, robot):
@@ -181,7 +182,8 @@ def cmd_jump(args):
                        aerial_gains=prof.joint_gains("aerial"), tasks=prof.task_gains(), scheme_kwargs=timing,
                        progress=False if args.quiet else None,
                        viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
-                       snapshots=True, video=args.video, fault_policy=args.fault_policy)
+                       snapshots=True, video=args.video, fault_policy=args.fault_policy, max_steps=args.max_steps,
+                       push_after_touchdown=args.push_after_touchdown)
         return res
 
     return execute(args, out, "jump", ("apex_error_m", "liftoff_velocity_mps", "landing_depth_error_m", "reflight",

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from .commands import cmd_bench, cmd_jump, cmd_metrics, cmd_plot, cmd_stand, cmd_step
 from .robot import cmd_robot
-from .types import Parser, finite, frame_pair, nonneg_int, size_pair
+from .walk import add_walk_parser
+from .types import NUMBER, Parser, finite, frame_pair, nonneg_int, push_direction, size_pair
 
 
 def _add_robot(p):
@@ -47,8 +48,12 @@ def _add_common(p):
                    help="impulse at the torso, N s; 0 = no push [default: 0]")
     p.add_argument("--push-time", type=finite("s", 0), default=1.0, metavar="S",
                    help="when the push starts, s after the start; the push lasts 10 ms [default: 1]")
-    p.add_argument("--push-dir", choices=["+y", "-y", "+x", "-x"], default="+y",
-                   help="push direction in the world frame, +x = forward, +y = to the robot's left [default: +y]")
+    p.add_argument("--push-dir", type=push_direction, default="+y", metavar="+x|-x|+y|-y|DEG",
+                   help="push direction in the world frame, +x = forward, +y = to the robot's left, or an angle in "
+                        "degrees counter-clockwise from +x (90 = +y) [default: +y]")
+    p.add_argument("--max-steps", type=nonneg_int, default=4, metavar="N",
+                   help="reactive MVIIP steps the robot may take when the capture point leaves what standing can "
+                        "stop (docs/step.md); 0 = never step [default: 4]")
     p.add_argument("--base-vel-noise", type=finite("m/s", 0), default=0.0, metavar="MPS",
                    help="standard deviation of the noise on the base linear velocity estimate, m/s [default: 0]")
     p.add_argument("--delay", type=finite("s", 0, hi=0.1), default=0.0, metavar="S",
@@ -121,6 +126,8 @@ def build_parser():
     j.add_argument("--duration", type=finite("s", 0, True), default=None, metavar="S",
                    help="simulated time, s [default: stoop + flight + 1.5 s to settle]")
     j.add_argument("--video", action="store_true", help="also write jump.mp4 (headless rendering) [default: off]")
+    j.add_argument("--push-after-touchdown", type=finite("s", 0), default=None, metavar="S",
+                   help="the push (--push) comes S s after the touchdown instead of at --push-time [default: off]")
     j.set_defaults(func=cmd_jump, push_time=1.5)
     st = sub.add_parser("step", help="MVIIP stepping (Section 5): a kick emerges from the leg impedance",
                         description="MVIIP stepping, the paper's Section 5: each leg applies a telescopic "
@@ -163,6 +170,7 @@ def build_parser():
     st.add_argument("--viewer", action="store_true",
                     help="MuJoCo's passive viewer (--model robot only) [default: off]")
     st.set_defaults(func=cmd_step)
+    add_walk_parser(sub, _add_robot, _add_sensing, _add_out, _add_run_options, EXITS)
     r = sub.add_parser("robot", help="what viip sees of a robot; 'viip robot init FILE' writes its profile",
                        description="viip robot FILE: print what viip sees of a robot model (mass, joints, legs, feet, "
                                    "sole boxes, seed posture, standing COG height, limits, the scaled paper cases). "
@@ -199,11 +207,12 @@ def build_parser():
 
 
 def join_push_dir(argv):
-    """`--push-dir -x` would read -x as an option: join it to `--push-dir=-x`."""
+    """`--push-dir -x` (or `-45`) would read -x as an option: join it to `--push-dir=-x`."""
     out, i = [], 0
     while i < len(argv):
         a = argv[i]
-        if a == "--push-dir" and i + 1 < len(argv) and argv[i + 1] in ("-x", "-y", "+x", "+y"):
+        if a == "--push-dir" and i + 1 < len(argv) and (argv[i + 1] in ("-x", "-y", "+x", "+y")
+                                                         or NUMBER.fullmatch(argv[i + 1])):
             out.append(f"--push-dir={argv[i + 1]}")
             i += 2
             continue

@@ -84,3 +84,18 @@ def size_pair(text):
     if len(vals) != 2 or not all(math.isfinite(v) and v > 0 for v in vals):
         raise argparse.ArgumentTypeError(f"got {text!r}; must be two numbers > 0, LENGTH,WIDTH in m")
     return vals
+
+
+#: the named push directions (world frame) and what an angle means
+PUSH_AXES = ("+x", "-x", "+y", "-y")
+
+
+def push_direction(text):
+    """argparse type: "+x", "-x", "+y", "-y", or an angle in degrees (world frame,
+    counter-clockwise from +x: 90 is +y, the robot's left), returned as given (text)."""
+    if text in PUSH_AXES:
+        return text
+    if NUMBER.fullmatch(text) and math.isfinite(float(text)):
+        return text
+    raise argparse.ArgumentTypeError(f"got {text!r}; must be one of {', '.join(PUSH_AXES)} or an angle in degrees "
+                                     "(counter-clockwise from +x, 90 = +y), a finite number")

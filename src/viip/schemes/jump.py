@@ -66,8 +66,19 @@ class JumpScheme(Scheme):
                  airborne_force_ratio=0.05, touchdown_ticks=1,
                  aerial_gains: Gains | None = None, tasks: TaskGains | None = None,
                  use_ang_mom=True, stand_omega=12.0, stand_zeta=1.2, landing_omega=20.0, landing_zeta=1.1,
-                 momentum_priority=("stoop", "liftoff", "landing"), momentum_weights=(1e-4, 1.0), **kw):
+                 momentum_priority=("stoop", "liftoff", "landing"), momentum_weights=(1e-4, 1.0),
+                 max_steps: int = 0, stepping=None, **kw):
         super().__init__(tasks, **kw)
+        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 0:
+            raise ParameterError(f"max_steps: got {max_steps!r}; must be an integer >= 0")
+        self.max_steps = max_steps
+        self.stepping = None
+        if max_steps > 0:  # reactive steps after the landing (schemes/reactive.py)
+            from .reactive import LOG_FIELDS, STEP_PHASES, ReactiveStepping
+            self.stepping = stepping or ReactiveStepping(max_steps)
+            self.stepping.max_steps = max_steps
+            self.phase_names = type(self).phase_names + STEP_PHASES
+            self.log_fields = dict(LOG_FIELDS)
         self.z_lo = _pos("liftoff height z_lo", liftoff_height)
         self.z_d = _pos("stoop depth z_d", stoop_depth)
         self.z_H = float(jump_height)
@@ -102,8 +113,16 @@ class JumpScheme(Scheme):
         self.touchdown_velocity = math.nan
         self.touchdown_height = math.nan
 
+    @property
+    def height(self) -> float:
+        """The standing COG height after the landing (m): a reactive step's reference."""
+        return self.landing_height
+
+    def results(self):
+        return {"step_log": list(self.stepping.steps)} if self.stepping is not None else {}
+
     def params(self):
-        return {"liftoff_height": self.z_lo, "stoop_depth": self.z_d, "jump_height": self.z_H,
+        return {"max_steps": self.max_steps, "liftoff_height": self.z_lo, "stoop_depth": self.z_d, "jump_height": self.z_H,
                 "landing_depth": self.landing_depth, "landing_height": self.landing_height,
                 "stoop_time": self.stoop_time, "online_gain": self.online_gain,
                 "touchdown_force_ratio": self.touchdown_force_ratio,
@@ -134,11 +153,26 @@ class JumpScheme(Scheme):
         self.airborne = False
         self._unloaded_ticks = 0
         self._loaded_ticks = 0
+        self._support = "left"
         self._set_priorities()
         plan.phase = self.phase
+        if self.stepping is not None:
+            plan.log = {}
+            self.stepping.reset(self, st, plan)
 
     # -- the phase machine ----------------------------------------------------------------------
     def step(self, st):
+        r = self.stepping
+        if r is not None and (self.phase == STAND or r.active):  # after the landing: it may step
+            # (not in the landing's compression: its spring brakes the COG with f_z of 2-3 m g,
+            # the standing pendulum's capture point overstates where it goes)
+            r.observe(st)
+            if (r.active or r.decide(st)) and r.plan_step(st):
+                return self.plan
+            self.phase = STAND
+            if r.steps_taken:
+                self.polygon, self.xy_ref = r.polygon, r.xy_ref
+                self._support = r.standing_support(st)
         h = st.com[2] - st.floor_z
         zd = st.com_vel[2]
         t = st.t - self.t0
@@ -213,6 +247,9 @@ class JumpScheme(Scheme):
             self.impedance = standing_impedance(st.floor_z + self.landing_height, omega=self.landing_omega,
                                                 zeta=self.landing_zeta, fz_min_ratio=0.1, m=self.m)
             self.plan.gains = self.contact_gains
+            if self.stepping is not None:  # the stance it stands on, as the landing left it
+                self.stepping.new_stance(st, "left")
+                self.hold_feet(st)
 
     def _write(self, st):
         m, g = self.m, self.g
@@ -226,7 +263,7 @@ class JumpScheme(Scheme):
                                            z_d=self.z_d)
         fz = imp.fz_ref(st.com[2], st.com_vel[2], m, g)          # Eq. (8) with Eq. (7)/(15)
         a = self.horizontal.step(st, fz, self.polygon, self.xy_ref)
-        self.plan_contact(st, a, "left", use_ang_mom=self.use_ang_mom, w_ang_mom=self._w_ang_mom)
+        self.plan_contact(st, a, self._support, use_ang_mom=self.use_ang_mom, w_ang_mom=self._w_ang_mom)
         self.contact_feedforward(a, m, g, fz, imp.z_ref)
 
 

@@ -67,7 +67,7 @@ class StandScheme(Scheme):
         return out
 
     def results(self):
-        return {"steps": list(self.stepping.steps)} if self.stepping is not None else {}
+        return {"step_log": list(self.stepping.steps)} if self.stepping is not None else {}
 
     def reset(self, st, plan, dt):
         self._reset_common(st, plan, dt)

@@ -86,7 +86,7 @@ class WalkScheme(Scheme):
                 "stepping": self.stepping.params()}
 
     def results(self):
-        return {"steps": list(self.stepping.steps), "footprints": [fp._asdict() for fp in self.prints],
+        return {"step_log": list(self.stepping.steps), "footprints": [fp._asdict() for fp in self.prints],
                 "planned_end": list(self.planned_end)}
 
     def reset(self, st, plan, dt):

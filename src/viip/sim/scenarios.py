@@ -71,7 +71,7 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
         "motion": "stand", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source,
         "height": height, "max_steps": max_steps,
         "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
-        "push_time": push_time, "push_dir": push_dir, "push_duration": pushes[0].duration if pushes else None,
+        "push_time": push_time, "push_dir": str(push_dir), "push_duration": pushes[0].duration if pushes else None,
         "base_vel_noise": base_vel_noise, "delay": delay, "seed": seed,
         "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg,
         **(config_extra or {}),
@@ -115,7 +115,7 @@ def run_walk(robot: Robot, out_dir, *, steps=10, step_length=0.03, step_width=No
         "motion": "walk", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source,
         "steps": steps, "step_length": step_length, "step_width": step_width, "turn": turn, "height": height,
         "max_steps": max_steps, "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
-        "push_time": push_time, "push_dir": push_dir, "push_duration": pushes[0].duration if pushes else None,
+        "push_time": push_time, "push_dir": str(push_dir), "push_duration": pushes[0].duration if pushes else None,
         "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg, **(config_extra or {}),
     }
     plots_fn = _stepping_plots(robot, "walk", plots, snapshots, video)
@@ -178,15 +178,49 @@ class GroundOffset:
             self.time = float(d.time)
 
 
+class PushAtTouchdown:
+    """Starts ``push`` ``delay`` s after the first touchdown that follows a flight (simulator
+    truth: a sole pressed on the floor after a tick with none). The controller is not told."""
+
+    def __init__(self, push, delay: float):
+        self.push, self.delay = push, float(delay)
+        self.flying = False
+        self.touchdown = None
+
+    def __call__(self, sim, ctrl, t):
+        if self.touchdown is not None:
+            return
+        d = sim.data
+        geoms = set(d.contact.geom1[:d.ncon].tolist() + d.contact.geom2[:d.ncon].tolist())
+        down = any(g in geoms for g in sim.sole_geom.values())
+        if not down and t > 0.05:
+            self.flying = True
+        elif down and self.flying:
+            self.touchdown = t
+            self.push.time = t + self.delay
+
+
+class _Both:
+    def __init__(self, *calls):
+        self.calls = calls
+
+    def __call__(self, sim, ctrl, t):
+        for c in self.calls:
+            c(sim, ctrl, t)
+
+
 def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, jump_height=0.05,
              landing_depth=None, landing_height=0.22, ground_offset=0.0, duration=None, dt=0.001,
              physics_dt=None, push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0, delay=0.0, seed=0,
              tasks: TaskGains | None = None, gains: Gains | None = None, aerial_gains: Gains | None = None,
              scheme_kwargs=None, plots=True, snapshots=False, video=False, progress=None, viewer_factory=None,
              config_extra=None, estimator="ideal", sensor_model=None, sensor_faults=(),
-             fault_policy="raise") -> RunResult:
+             fault_policy="raise", max_steps=0, push_after_touchdown=None) -> RunResult:
     """The paper's Section 4 jump: stand at rest at z_lo, stoop, lift off, fly, land, stand.
 
+    With ``max_steps`` > 0 the landing and the stand after it step when the capture point
+    leaves what standing can stop; ``push_after_touchdown`` (s): the push comes that long
+    after the touchdown (simulator truth) instead of at ``push_time``.
     Writes log.npz, config.json, metrics.json, with ``plots`` loci.png and grf.png, with
     ``snapshots`` snapshots.png (rendered headless), with ``video`` jump.mp4."""
     landing_depth = stoop_depth if landing_depth is None else landing_depth
@@ -195,18 +229,25 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
     sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
     sim.set_state(q0)
     scheme = JumpScheme(liftoff_height, stoop_depth, jump_height, landing_depth, landing_height,
-                        aerial_gains=aerial_gains, tasks=tasks, **(scheme_kwargs or {}))
+                        aerial_gains=aerial_gains, tasks=tasks, max_steps=max_steps, **(scheme_kwargs or {}))
     ctrl = Controller(robot, scheme, dt=dt, gains=gains, estimator=est, fault_policy=fault_policy)
-    if duration is None:  # stoop + lift-off + flight + 1.5 s to settle
+    if duration is None:  # stoop + lift-off + flight + 1.5 s to settle (+ 1.5 s for a step after the landing)
         duration = scheme.stoop_time + 0.6 + 2 * (2 * jump_height / robot.gravity) ** 0.5 + 1.5
+        if max_steps > 0 and push > 0:
+            duration += 1.5
     pushes = [Push(push, push_time, push_dir)] if push > 0 else []
     offset = GroundOffset(ground_offset)
+    events = offset
+    if pushes and push_after_touchdown is not None:
+        pushes[0].time = float("inf")  # set at the touchdown
+        events = _Both(offset, PushAtTouchdown(pushes[0], push_after_touchdown))
     config = {
         "motion": "jump", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source,
         "liftoff_height": liftoff_height, "stoop_depth": stoop_depth, "jump_height": jump_height,
         "landing_depth": landing_depth, "landing_height": landing_height, "ground_offset": ground_offset,
         "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
-        "push_time": push_time, "push_dir": push_dir, "base_vel_noise": base_vel_noise, "delay": delay,
+        "push_time": push_time, "push_dir": str(push_dir), "push_after_touchdown": push_after_touchdown,
+        "max_steps": max_steps, "base_vel_noise": base_vel_noise, "delay": delay,
         "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg, **(config_extra or {}),
     }
     from ..analysis.metrics import compute_metrics
@@ -225,7 +266,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
 
     viewer = viewer_factory(sim) if viewer_factory is not None else None
     try:
-        res = run(ctrl, sim, duration, out_dir, config, pushes=pushes, sensing=sensing, events=offset,
+        res = run(ctrl, sim, duration, out_dir, config, pushes=pushes, sensing=sensing, events=events,
                   metrics_fn=compute_metrics, plots_fn=plots_fn if (plots or snapshots or video) else None,
                   progress=progress, viewer=viewer)
     finally:
