@@ -23,7 +23,7 @@ def _git_commit():
         return None
 
 
-def _extra_config(robot, command):
+def extra_config(robot, command):
     from .. import __version__
     return {"viip_version": __version__, "git_commit": _git_commit(),
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "command": command,
@@ -95,7 +95,7 @@ def cmd_stand(args):
     except ValueError as exc:
         raise BadInput(f"--robot: cannot control '{robot.name}' ({one_line(exc)})") from None
     from ..sim.scenarios import run_stand
-    extra = _extra_config(robot, "viip stand")
+    extra = extra_config(robot, "viip stand")
     return execute(args, out, "stand", ("com_height_error_final_m", "com_xy_error_final_m", "zmp_margin_min_m",
                                          "max_com_horizontal_excursion_m", "recovered_time_after_push_s",
                                          "steps_taken", "landing_error_max_m", "final_com_error_m",
@@ -168,7 +168,7 @@ def cmd_jump(args):
     if note:
         print(note)
     from ..sim.scenarios import run_jump
-    extra = _extra_config(robot, "viip jump")
+    extra = extra_config(robot, "viip jump")
     extra["plan"] = plan
     prof = robot.profile
     timing = {k: prof.jump[k] for k in ("stoop_time", "stand_omega", "landing_omega")}
@@ -274,7 +274,7 @@ def _cmd_step_robot(args):
         raise BadInput(f"--height: no standing posture of {robot.name} at {height:g} m with the feet "
                        f"{stance:g} m apart ({one_line(exc)})") from None
     from ..sim.scenarios import run_step
-    extra = _extra_config(robot, "viip step")
+    extra = extra_config(robot, "viip step")
     return execute(args, out, f"step ({robot.name})",
                    STEP_SUMMARY + ("zmp_margin_min_m", "com_final_offset_m", "realtime_factor"),
                    lambda out: run_step(robot, out, increment=increment, increment_leg=args.increment_leg,

@@ -67,7 +67,7 @@ WALK_SUMMARY = ("steps_taken", "max_step_time_s", "relift_or_scuff", "landing_er
 
 def cmd_walk(args):
     from .checks import check_posture, check_video, open_viewer, prepare
-    from .commands import _extra_config, execute, sensing_options
+    from .commands import execute, extra_config, sensing_options
     if args.video:
         check_video()
     sensing = sensing_options(args)
@@ -76,7 +76,7 @@ def cmd_walk(args):
     height = prof.standing_height if args.height is None else args.height
     check_posture(robot, height)
     from ..sim.scenarios import run_walk
-    extra = _extra_config(robot, "viip walk")
+    extra = extra_config(robot, "viip walk")
     return execute(args, out, f"walk ({robot.name})", WALK_SUMMARY,
                    lambda out: run_walk(robot, out, steps=args.steps, step_length=args.step_length,
                                         step_width=args.step_width, turn=args.turn, height=height,
