@@ -132,5 +132,7 @@ def test_jump_runs_on_the_estimator(capsys, tmp_path):
 
 @pytest.mark.parametrize("model", ["robot", "pointmass"])
 def test_step_runs(capsys, tmp_path, model):
-    m, text = _ran(capsys, tmp_path, ["step", "--model", model, "--duration", "1.2"], ("log.npz", "legs.png"))
+    # hoap1 steps the paper's 0.02 m: its kick, like the point mass's, lifts off 0.7 s after the increment
+    duration = "2.0" if model == "robot" else "1.2"
+    m, text = _ran(capsys, tmp_path, ["step", "--model", model, "--duration", duration], ("log.npz", "legs.png"))
     assert m["kick_liftoff"] and m["touchdown_time_s"] is not None and "step" in text

@@ -11,7 +11,7 @@ from viip.laws.mviip.step_design import StepDesign
 from viip.model.loading import load_robot
 from viip.model.profile import (HOAP1_STEP, HOAP1_STEP_DESIGN, HOAP1_TASKS, derive_profile, load_profile,
                                 load_with_profile, scaled_step_design, scaled_tasks, stance_omega, stand_stiffness,
-                                step_increment, to_toml)
+                                step_increment, to_toml, SCALED_INCREMENT)
 from viip.schemes.base import TaskGains
 
 G = 9.81
@@ -44,8 +44,9 @@ def test_the_rules_give_hoap1_back_at_its_own_size():
     assert d["k_stand"] == pytest.approx(HOAP1_STEP_DESIGN["k_stand"], rel=1e-9)
     assert {k: v for k, v in d.items() if k != "k_stand"} == {k: v for k, v in HOAP1_STEP_DESIGN.items()
                                                               if k != "k_stand"}
-    frac = HOAP1_STEP["increment"] / step_increment(HOAP1_STEP["height"], HOAP1_STEP["stance"], 1.0)
-    assert frac == pytest.approx(0.522, abs=1e-3)
+    # the other robots keep the share hoap1's 0.012 m had; hoap1 itself steps the paper's 0.02 m
+    frac = SCALED_INCREMENT / step_increment(HOAP1_STEP["height"], HOAP1_STEP["stance"], 1.0)
+    assert frac == pytest.approx(0.522, abs=1e-3) and HOAP1_STEP["increment"] == 0.02
 
 
 def test_scaling_rules():

@@ -192,8 +192,8 @@ def cmd_jump(args):
                                         "realtime_factor"), go)
 
 
-#: default --increment per --model (m): the paper's 0.02 on the point mass; 0.012 on hoap1,
-#: where 0.02 m does not lift the foot within 2 s (docs/step.md, "hoap1")
+#: default --increment per --model (m): the paper's 0.02 on the point mass; the robot's
+#: from its profile (the paper's 0.02 on hoap1, docs/step.md, "hoap1")
 STEP_INCREMENT = {"pointmass": 0.02}
 
 
@@ -278,6 +278,7 @@ def _cmd_step_robot(args):
     return execute(args, out, f"step ({robot.name})",
                    STEP_SUMMARY + ("zmp_margin_min_m", "com_final_offset_m", "realtime_factor"),
                    lambda out: run_step(robot, out, increment=increment, increment_leg=args.increment_leg,
+                                        srv_tau=P.get("srv_tau", 0.02),
                                         stance=stance, height=height, step_length=args.step_length,
                                         duration=args.duration, dt=args.dt, physics_dt=args.physics_dt,
                                         gains=robot.profile.joint_gains("step"), tasks=robot.profile.task_gains(),

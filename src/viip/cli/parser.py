@@ -150,8 +150,8 @@ def build_parser():
     st.add_argument("--seed", type=nonneg_int, default=0, metavar="N",
                     help="random seed of the sensor noise, integer >= 0 [default: 0]")
     st.add_argument("--increment", type=finite("m", 0, True), default=None, metavar="M",
-                    help="increment of the virtual neutral length, m [default: 0.02 for pointmass; for the robot "
-                         "0.012, hoap1's (docs/step.md), scaled]")
+                    help="increment of the virtual neutral length, m [default: the paper's 0.02; for another robot "
+                         "than hoap1 the share of its longest kick hoap1's 0.012 m had (docs/robots.md)]")
     st.add_argument("--increment-leg", choices=["K", "S"], default="K",
                     help="K: the kicking leg's neutral length (Eq. 25); S: the paper's literal text, the "
                          "supporting leg's (docs/step.md) [default: K]")

@@ -49,12 +49,17 @@ HOAP1_GAINS = {"contact": {"leg": (60.0, 1.0), "ankle": (60.0, 1.0), "arm": (20.
 #: the paper's jump (Section 4) and viip's timing for hoap1; lengths m, times s, rates rad/s
 HOAP1_JUMP = {"liftoff_height": 0.22, "stoop_depth": 0.05, "jump_height": 0.05, "landing_height": 0.22,
               "stoop_time": 0.6, "stand_omega": 12.0, "landing_omega": 20.0}
-#: the paper's step (Section 5) on hoap1: heights m, increment m (docs/step.md)
-HOAP1_STEP = {"height": 0.20, "stance": 0.10, "increment": 0.012}
+#: the paper's step (Section 5) on hoap1: heights m, increment m, the SRV blend's time
+#: constant s (docs/step.md: the paper's 0.02 m kick keeps its energy with a 50 ms blend)
+HOAP1_STEP = {"height": 0.20, "stance": 0.10, "increment": 0.02, "srv_tau": 0.05}
+#: the other robots' steps keep the share of the longest kick that hoap1's 0.012 m had (of
+#: its 0.0230 m) and the 20 ms blend, with which they were tuned (docs/robots.md, step 8)
+SCALED_INCREMENT = 0.012
+SCALED_SRV_TAU = 0.02
 #: how each entry scales with s: the power of s it goes with
 JUMP_POWERS = {"liftoff_height": 1.0, "stoop_depth": 1.0, "jump_height": 1.0, "landing_height": 1.0,
                "stoop_time": 0.5, "stand_omega": -0.5, "landing_omega": -0.5}
-STEP_POWERS = {"height": 1.0, "stance": 0.0, "increment": 1.0}
+STEP_POWERS = {"height": 1.0, "stance": 0.0, "increment": 1.0, "srv_tau": 0.5}
 #: the step's stance scales with how far apart the robot's feet stand, not with its height;
 #: its increment with the stance geometry (``step_increment``)
 
@@ -106,7 +111,7 @@ def _stance(height: float, stance: float):
 def step_increment(height: float, stance: float, fraction: float) -> float:
     """The kick increment (m) as ``fraction`` of the longest one that still ends in a step
     in place: leg K reaching ``l_K + increment`` at the top of leg S (``kick_rise_window``),
-    ``hypot(D, l_S) - l_K``. hoap1's 0.012 m is 0.522 of its 0.0230 m."""
+    ``hypot(D, l_S) - l_K``. hoap1's 0.012 m is 0.522 of its 0.0230 m (the paper's 0.02 m, 0.87)."""
     p_G, p_S, p_K = _stance(height, stance)
     l_S, l_K = float(np.linalg.norm(p_G - p_S)), float(np.linalg.norm(p_G - p_K))
     return float(fraction * (math.hypot(stance, l_S) - l_K))
@@ -267,8 +272,9 @@ def derive_profile(robot, *, feet=None, sole_size=None, seed_posture=None, srdf=
     else:
         tasks = scaled_tasks(s, robot.mass / HOAP1_MASS)
         # the increment keeps hoap1's share of the longest kick that ends in a step in place
-        fraction = HOAP1_STEP["increment"] / step_increment(HOAP1_STEP["height"], HOAP1_STEP["stance"], 1.0)
+        fraction = SCALED_INCREMENT / step_increment(HOAP1_STEP["height"], HOAP1_STEP["stance"], 1.0)
         step["increment"] = step_increment(step["height"], step["stance"], fraction)
+        step["srv_tau"] = SCALED_SRV_TAU
         design = scaled_step_design(robot.mass, robot.gravity, s, step["height"], step["stance"])
     limits = {n: {"effort": float(robot.torque_limit[k]), "velocity": float(robot.velocity_limit[k])}
               for k, n in enumerate(robot.joint_names)}

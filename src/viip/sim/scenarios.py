@@ -276,7 +276,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
     return res
 
 
-def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stance=0.10, height=0.20,
+def run_step(robot: Robot, out_dir, *, increment=0.02, increment_leg="K", stance=0.10, height=0.20, srv_tau=0.05,
              step_length=0.0, duration=2.0, dt=0.001, physics_dt=None, tasks: TaskGains | None = None,
              gains: Gains | None = None, design_kwargs=None, scheme_kwargs=None, plots=True, snapshots=False,
              video=False, progress=None, viewer_factory=None, config_extra=None, estimator="ideal",
@@ -285,7 +285,9 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
 
     Stands at rest with the COG ``height`` m above the floor, centred between the feet
     ``stance`` m apart; at ``increment_time`` the kick spring's neutral length is raised by
-    ``increment`` m (default 0.012 m, not the paper's 0.02 m: docs/step.md, "hoap1").
+    ``increment`` m (default the paper's 0.02 m), the COG SRV blended towards the measured
+    velocity with ``srv_tau`` (default 50 ms, not the other motions' 20 ms: the kick keeps
+    its energy, docs/step.md, "hoap1").
     ``design_kwargs`` pass through to :class:`viip.laws.mviip.step_design.StepDesign` (default support law
     ``centripetal+pid``), ``scheme_kwargs`` to :class:`viip.schemes.step.StepScheme`;
     ``gains`` default to kp_leg 60, kd_leg 2.0 (the other motions' kd_leg is 1.0).
@@ -307,7 +309,8 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
     sim.set_state(q0)
     dkw = {"support_law": "centripetal+pid", **(design_kwargs or {})}
     design = StepDesign(increment=increment, increment_leg=increment_leg, **dkw)
-    scheme = StepScheme(design, support="right", step_length=step_length, tasks=tasks, **(scheme_kwargs or {}))
+    scheme = StepScheme(design, support="right", step_length=step_length, tasks=tasks,
+                        **{"srv_tau": srv_tau, **(scheme_kwargs or {})})
     if gains is None:  # joint damping 2 (not 1): docs/step.md, "hoap1" (swing-foot overshoot)
         gains = Gains(kp_leg=60.0, kd_leg=2.0)
     ctrl = Controller(robot, scheme, dt=dt, gains=gains, estimator=est, fault_policy=fault_policy)
