@@ -111,6 +111,7 @@ class ReactiveStepping:
         self.kick = self.support = None
         self.t_touchdown = -math.inf
         self._acc = np.zeros(3)
+        self._F = np.zeros(3)
         self.step_xy_ref = np.zeros(2)
         self._hold = np.zeros(3)
         self._R_land = np.eye(3)
@@ -225,6 +226,7 @@ class ReactiveStepping:
         pK, pS = st.foot_pos[kick], st.foot_pos[self.support]
         self.stepper.start(st.t, st.com, st.com_vel, pK, pS, landing, st.floor_z, getattr(self.host, "height", None))
         self._next_replan = st.t + self.replan - 1e-9
+        self._poly_S = None
         self.active = True
         self.steps.append({"kick": kick, "support": self.support, "decided": float(st.t),
                            "xi": [float(self.xi[0]), float(self.xi[1])], "planned": [float(x) for x in landing],
@@ -268,8 +270,9 @@ class ReactiveStepping:
             a[1] += d * ny
             feet = SIDES
         else:  # single support: the sole of S brakes the COG towards the stance it left
-            poly = host.support_polygon(st, (S,))
-            az = self.single.step(st, fz, poly, self.step_xy_ref)
+            if self._poly_S is None:  # S's sole stays where it is for the step
+                self._poly_S = host.support_polygon(st, (S,))
+            az = self.single.step(st, fz, self._poly_S, self.step_xy_ref)
             a[0], a[1] = az[0], az[1]
             feet = (S,)
         host.plan_contact(st, a, S, use_ang_mom=self.use_ang_mom, w_ang_mom=self.w_ang_mom)
@@ -282,10 +285,14 @@ class ReactiveStepping:
         else:
             sole.v_ff[:] = 0.0
             target = self._hold
-        sole.p[:] = Rs.T @ (target - pS)
-        sole.R[:] = Rs.T @ (self._R_land if ph == SWING else self._R_hold)
+        # the sole's target in S's frame: Rs^T (target - p_S), Rs^T R (plain floats, no allocation)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = Rs.tolist()
+        dx, dy, dz = (target[0] - pS[0]), (target[1] - pS[1]), (target[2] - pS[2])
+        sole.p[:] = (r00 * dx + r10 * dy + r20 * dz, r01 * dx + r11 * dy + r21 * dz, r02 * dx + r12 * dy + r22 * dz)
+        np.matmul(Rs.T, self._R_land if ph == SWING else self._R_hold, out=sole.R)
         # feed-forward: the commanded ground force at the ZMP the step's forces imply
-        F = self.m * a
+        F = self._F
+        np.multiply(a, self.m, out=F)
         F[2] += mg
         zmp = host.horizontal.zmp_ref if ph == KICK else self.single.zmp_ref
         if ph == KICK:
