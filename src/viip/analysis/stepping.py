@@ -6,7 +6,9 @@ touches); it ends at the *touchdown*, the first tick it touches again. The
 controller's side of each step -- which leg it swung, where it chose to land -- is in its
 logged decision (``swing_leg``, ``landing_target``), read at the last tick of the swing.
 
-Per step (``step_table``): the swing leg, lift-off and touchdown times, the swing time,
+Per swing (``step_table``): whether it is a step (the controller had decided a step of
+that leg within 50 ticks before it left; else a sole that lifted), the leg, lift-off and
+touchdown times, the swing time,
 the clearance (the sole's highest point above the floor), where the sole landed, the
 landing point chosen at the touchdown and their distance. Over the run: the capture
 point's peak excursion (its largest distance outside the soles in contact, and from where
@@ -61,7 +63,10 @@ def step_table(log: Mapping, after: float = -np.inf) -> list[dict[str, Any]]:
                 continue
             td = int(b) if b < n else None
             z = sole[a:b, k, 2] - floor[a:b]
-            row = {"leg": side, "liftoff_s": float(t[a]), "touchdown_s": None if td is None else float(t[td]),
+            # a step when the controller was stepping that leg as it left the floor (else a lift)
+            stepped = leg is not None and bool(np.any(leg[max(a - 50, 0):a + 1] == k))
+            row = {"leg": side, "step": stepped, "liftoff_s": float(t[a]),
+                   "touchdown_s": None if td is None else float(t[td]),
                    "swing_time_s": None if td is None else float(t[td] - t[a]),
                    "clearance_m": _m.nanmax(z), "landed": None, "target": None, "landing_error_m": None}
             if td is not None:
@@ -126,16 +131,19 @@ def final_error(log: Mapping, height: float, t_from: float) -> tuple[float | Non
 
 
 def stepping_metrics(log: Mapping, config: Mapping, after: float = -np.inf) -> dict[str, Any]:
-    """The keys every stepping run has: ``steps_taken``, ``steps`` (the table),
+    """The keys every stepping run has: ``steps_taken`` (the swings the controller stepped:
+    it had decided a step of that leg when the sole left), ``steps`` (their table),
+    ``sole_lifts`` (the other swings: a sole that lifted while standing),
     ``max_swing_time_s``, ``min_clearance_m``, ``landing_error_max_m``,
     ``capture_point_excursion_m``, ``capture_point_outside_max_m``, ``sole_slip_max_m``,
     ``last_touchdown_s``; the swings that lift off after ``after`` (s)."""
-    rows = step_table(log, after)
+    table = step_table(log, after)
+    rows = [r for r in table if r["step"]]
     done = [r for r in rows if r["touchdown_s"] is not None]
     err = [r["landing_error_m"] for r in done if r["landing_error_m"] is not None]
     exc, out = capture_excursion(log)
     return {
-        "steps_taken": len(rows), "steps": rows,
+        "steps_taken": len(rows), "steps": rows, "sole_lifts": len(table) - len(rows),
         "max_swing_time_s": max((r["swing_time_s"] for r in done), default=None),
         "min_clearance_m": min((r["clearance_m"] for r in rows if r["clearance_m"] is not None), default=None),
         "landing_error_max_m": max(err) if err else None,

@@ -102,20 +102,19 @@ class CaptureRegion:
 def rollout_capture_point(com, vel, omega: float, T: float, zmp_law, n: int = 12) -> tuple[float, float]:
     """The capture point after ``T`` s of the pendulum ``p'' = omega^2 (p - p_Z)`` with the
     ZMP given by ``zmp_law(x, y, vx, vy) -> (zx, zy)`` (a ZMP manipulation clamped into a
-    sole, say), integrated in ``n`` semi-implicit Euler steps from the COG ``com`` (x, y) m
-    moving at ``vel`` (m/s). With the ZMP held at one point this is
-    :func:`predict_capture_point` (to the integration error)."""
+    sole, say), from the COG ``com`` (x, y) m moving at ``vel`` (m/s): ``n`` steps, each the
+    pendulum's exact motion with the ZMP the law gives at its start (so with the ZMP held
+    at one point this is :func:`predict_capture_point` to rounding)."""
     x, y = float(com[0]), float(com[1])
     vx, vy = float(vel[0]), float(vel[1])
     if T > 0.0:
         h = T / n
-        w2 = omega * omega
+        ch, sh = math.cosh(omega * h), math.sinh(omega * h)
         for _ in range(n):
             zx, zy = zmp_law(x, y, vx, vy)
-            vx += h * w2 * (x - zx)
-            vy += h * w2 * (y - zy)
-            x += h * vx
-            y += h * vy
+            ex, ey = x - zx, y - zy
+            x, vx = zx + ex * ch + vx * sh / omega, ex * omega * sh + vx * ch
+            y, vy = zy + ey * ch + vy * sh / omega, ey * omega * sh + vy * ch
     return x + vx / omega, y + vy / omega
 
 
