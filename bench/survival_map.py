@@ -56,9 +56,8 @@ def draw(results, directions, impulses, path):
         ax.set_rlim(0, max(impulses) + 0.3)
         ax.set_title(title, fontsize=10)
         ax.set_thetagrids(list(range(0, 360, 30)))
-    fig.suptitle("hoap1 stand, a 10 ms push at the torso 1 s in: green survived (squares stepped, the number "
-                 "of steps), red fell; radius = impulse (N s), angle = push direction (90 = +y, the robot's left)",
-                 fontsize=9)
+    fig.suptitle("hoap1 stand, a 10 ms push at the torso 1 s in. Green survived, red fell; squares stepped (the\n"
+                 "number of steps). Radius: impulse (N s); angle: push direction (90 = +y, the robot's left)", fontsize=9)
     fig.savefig(path, dpi=110)
 
 
