@@ -23,7 +23,7 @@ def _git_commit():
         return None
 
 
-def _extra_config(robot, command):
+def extra_config(robot, command):
     from .. import __version__
     return {"viip_version": __version__, "git_commit": _git_commit(),
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "command": command,
@@ -95,17 +95,18 @@ def cmd_stand(args):
     except ValueError as exc:
         raise BadInput(f"--robot: cannot control '{robot.name}' ({one_line(exc)})") from None
     from ..sim.scenarios import run_stand
-    extra = _extra_config(robot, "viip stand")
+    extra = extra_config(robot, "viip stand")
     return execute(args, out, "stand", ("com_height_error_final_m", "com_xy_error_final_m", "zmp_margin_min_m",
                                          "max_com_horizontal_excursion_m", "recovered_time_after_push_s",
-                                         "realtime_factor"),
+                                         "steps_taken", "landing_error_max_m", "final_com_error_m",
+                                         "capture_point_outside_max_m", "realtime_factor"),
                    lambda out: run_stand(robot, out, height=height, duration=args.duration, dt=args.dt,
                                          physics_dt=args.physics_dt, push=args.push, push_time=args.push_time,
                                          push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
                                          delay=args.delay, gains=prof.joint_gains("contact"), **sensing,
                                          tasks=prof.task_gains(), progress=False if args.quiet else None,
                                          viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
-                                         fault_policy=args.fault_policy))
+                                         fault_policy=args.fault_policy, max_steps=args.max_steps))
 
 
 def _jump_design(args, robot):
@@ -167,7 +168,7 @@ def cmd_jump(args):
     if note:
         print(note)
     from ..sim.scenarios import run_jump
-    extra = _extra_config(robot, "viip jump")
+    extra = extra_config(robot, "viip jump")
     extra["plan"] = plan
     prof = robot.profile
     timing = {k: prof.jump[k] for k in ("stoop_time", "stand_omega", "landing_omega")}
@@ -181,7 +182,8 @@ def cmd_jump(args):
                        aerial_gains=prof.joint_gains("aerial"), tasks=prof.task_gains(), scheme_kwargs=timing,
                        progress=False if args.quiet else None,
                        viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
-                       snapshots=True, video=args.video, fault_policy=args.fault_policy)
+                       snapshots=True, video=args.video, fault_policy=args.fault_policy, max_steps=args.max_steps,
+                       push_after_touchdown=args.push_after_touchdown)
         return res
 
     return execute(args, out, "jump", ("apex_error_m", "liftoff_velocity_mps", "landing_depth_error_m", "reflight",
@@ -190,8 +192,8 @@ def cmd_jump(args):
                                         "realtime_factor"), go)
 
 
-#: default --increment per --model (m): the paper's 0.02 on the point mass; 0.012 on hoap1,
-#: where 0.02 m does not lift the foot within 2 s (docs/step.md, "hoap1")
+#: default --increment per --model (m): the paper's 0.02 on the point mass; the robot's
+#: from its profile (the paper's 0.02 on hoap1, docs/step.md, "hoap1")
 STEP_INCREMENT = {"pointmass": 0.02}
 
 
@@ -272,10 +274,11 @@ def _cmd_step_robot(args):
         raise BadInput(f"--height: no standing posture of {robot.name} at {height:g} m with the feet "
                        f"{stance:g} m apart ({one_line(exc)})") from None
     from ..sim.scenarios import run_step
-    extra = _extra_config(robot, "viip step")
+    extra = extra_config(robot, "viip step")
     return execute(args, out, f"step ({robot.name})",
                    STEP_SUMMARY + ("zmp_margin_min_m", "com_final_offset_m", "realtime_factor"),
                    lambda out: run_step(robot, out, increment=increment, increment_leg=args.increment_leg,
+                                        srv_tau=P.get("srv_tau", 0.02),
                                         stance=stance, height=height, step_length=args.step_length,
                                         duration=args.duration, dt=args.dt, physics_dt=args.physics_dt,
                                         gains=robot.profile.joint_gains("step"), tasks=robot.profile.task_gains(),

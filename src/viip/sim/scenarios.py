@@ -52,8 +52,11 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
               push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0, delay=0.0, seed=0,
               tasks: TaskGains | None = None, gains: Gains | None = None, plots=True,
               progress=None, viewer_factory=None, config_extra=None, estimator="ideal", sensor_model=None,
-              sensor_faults=(), fault_policy="raise") -> RunResult:
-    """Stand ``robot`` at ``height`` (m above the floor) for ``duration`` s, optionally pushed.
+              sensor_faults=(), fault_policy="raise", max_steps=0, stepping=None) -> RunResult:
+    """Stand ``robot`` at ``height`` (m above the floor) for ``duration`` s, optionally pushed
+    (``push_dir``: "+x", "-x", "+y", "-y" or degrees counter-clockwise from +x); with
+    ``max_steps`` > 0 it steps when the capture point leaves what standing can stop
+    (``stepping``: a :class:`viip.schemes.reactive.ReactiveStepping` to use; docs/step.md).
 
     Writes log.npz, config.json, metrics.json (and loci.png with ``plots``) into ``out_dir``.
     """
@@ -61,14 +64,14 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
     q0 = standing_posture(robot, height)
     sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
     sim.set_state(q0)
-    scheme = StandScheme(height=height, tasks=tasks)
+    scheme = StandScheme(height=height, tasks=tasks, max_steps=max_steps, stepping=stepping)
     ctrl = Controller(robot, scheme, dt=dt, gains=gains, estimator=est, fault_policy=fault_policy)
     pushes = [Push(push, push_time, push_dir)] if push > 0 else []
     config = {
         "motion": "stand", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source,
-        "height": height,
+        "height": height, "max_steps": max_steps,
         "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
-        "push_time": push_time, "push_dir": push_dir, "push_duration": pushes[0].duration if pushes else None,
+        "push_time": push_time, "push_dir": str(push_dir), "push_duration": pushes[0].duration if pushes else None,
         "base_vel_noise": base_vel_noise, "delay": delay, "seed": seed,
         "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg,
         **(config_extra or {}),
@@ -84,6 +87,70 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
     finally:
         if viewer is not None:
             viewer.close()
+
+
+def run_walk(robot: Robot, out_dir, *, steps=10, step_length=0.03, step_width=None, turn=0.0, height=0.22,
+             duration=None, dt=0.001, physics_dt=None, push=0.0, push_time=1.0, push_dir="+y", seed=0,
+             tasks: TaskGains | None = None, gains: Gains | None = None, plots=True, snapshots=False, video=False,
+             progress=None, viewer_factory=None, config_extra=None, estimator="ideal", sensor_model=None,
+             sensor_faults=(), fault_policy="raise", max_steps=4, stepping=None, scheme_kwargs=None) -> RunResult:
+    """Walk ``steps`` MVIIP steps of ``step_length`` m, ``step_width`` m apart (default: as
+    the robot stands), turning ``turn`` degrees over the walk, then stand with the feet side
+    by side (:class:`viip.schemes.walk.WalkScheme`). Writes log.npz, config.json,
+    metrics.json (:func:`viip.analysis.walk.walk_metrics`), with ``plots`` loci.png, with
+    ``snapshots`` snapshots.png, with ``video`` walk.mp4."""
+    from ..analysis.walk import walk_metrics
+    from ..schemes.walk import WalkScheme
+    sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, sensor_faults=sensor_faults)
+    q0 = standing_posture(robot, height)
+    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
+    sim.set_state(q0)
+    scheme = WalkScheme(steps, step_length, step_width, turn, height=height, max_steps=max_steps, stepping=stepping,
+                        tasks=tasks, **(scheme_kwargs or {}))
+    ctrl = Controller(robot, scheme, dt=dt, gains=gains, estimator=est, fault_policy=fault_policy)
+    if duration is None:  # the start, (N + 1) steps of at most 0.6 s, 2.5 s to stand
+        duration = scheme.start_delay + 0.6 * (steps + 1) + 2.5
+    pushes = [Push(push, push_time, push_dir)] if push > 0 else []
+    config = {
+        "motion": "walk", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source,
+        "steps": steps, "step_length": step_length, "step_width": step_width, "turn": turn, "height": height,
+        "max_steps": max_steps, "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
+        "push_time": push_time, "push_dir": str(push_dir), "push_duration": pushes[0].duration if pushes else None,
+        "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg, **(config_extra or {}),
+    }
+    plots_fn = _stepping_plots(robot, "walk", plots, snapshots, video)
+    viewer = viewer_factory(sim) if viewer_factory is not None else None
+    try:
+        res = run(ctrl, sim, duration, out_dir, config, pushes=pushes, sensing=sensing, metrics_fn=walk_metrics,
+                  plots_fn=plots_fn, progress=progress, viewer=viewer)
+    finally:
+        if viewer is not None:
+            viewer.close()
+    res.scheme = scheme
+    return res
+
+
+def _stepping_plots(robot, motion, plots, snapshots, video):
+    """The pictures of a run that steps: loci.png with the footprints, snapshots.png at the
+    steps' events, the video."""
+    if not (plots or snapshots or video):
+        return None
+
+    def plots_fn(log, d):
+        d = Path(d)
+        if plots:
+            from ..analysis.plots import plot_loci
+            plot_loci(log, d / "loci.png", title=f"viip {motion}")
+        if snapshots:
+            from ..analysis.footprints import stepping_snapshot_times
+            from ..analysis.snapshots import render_snapshots
+            render_snapshots(log, d / "snapshots.png", robot=robot, times=stepping_snapshot_times(log),
+                             title=f"viip {motion}")
+        if video:
+            from ..analysis.snapshots import render_video
+            render_video(log, d / f"{motion}.mp4", robot=robot)
+
+    return plots_fn
 
 
 class GroundOffset:
@@ -111,15 +178,49 @@ class GroundOffset:
             self.time = float(d.time)
 
 
+class PushAtTouchdown:
+    """Starts ``push`` ``delay`` s after the first touchdown that follows a flight (simulator
+    truth: a sole pressed on the floor after a tick with none). The controller is not told."""
+
+    def __init__(self, push, delay: float):
+        self.push, self.delay = push, float(delay)
+        self.flying = False
+        self.touchdown = None
+
+    def __call__(self, sim, ctrl, t):
+        if self.touchdown is not None:
+            return
+        d = sim.data
+        geoms = set(d.contact.geom1[:d.ncon].tolist() + d.contact.geom2[:d.ncon].tolist())
+        down = any(g in geoms for g in sim.sole_geom.values())
+        if not down and t > 0.05:
+            self.flying = True
+        elif down and self.flying:
+            self.touchdown = t
+            self.push.time = t + self.delay
+
+
+class _Both:
+    def __init__(self, *calls):
+        self.calls = calls
+
+    def __call__(self, sim, ctrl, t):
+        for c in self.calls:
+            c(sim, ctrl, t)
+
+
 def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, jump_height=0.05,
              landing_depth=None, landing_height=0.22, ground_offset=0.0, duration=None, dt=0.001,
              physics_dt=None, push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0, delay=0.0, seed=0,
              tasks: TaskGains | None = None, gains: Gains | None = None, aerial_gains: Gains | None = None,
              scheme_kwargs=None, plots=True, snapshots=False, video=False, progress=None, viewer_factory=None,
              config_extra=None, estimator="ideal", sensor_model=None, sensor_faults=(),
-             fault_policy="raise") -> RunResult:
+             fault_policy="raise", max_steps=0, push_after_touchdown=None) -> RunResult:
     """The paper's Section 4 jump: stand at rest at z_lo, stoop, lift off, fly, land, stand.
 
+    With ``max_steps`` > 0 the landing and the stand after it step when the capture point
+    leaves what standing can stop; ``push_after_touchdown`` (s): the push comes that long
+    after the touchdown (simulator truth) instead of at ``push_time``.
     Writes log.npz, config.json, metrics.json, with ``plots`` loci.png and grf.png, with
     ``snapshots`` snapshots.png (rendered headless), with ``video`` jump.mp4."""
     landing_depth = stoop_depth if landing_depth is None else landing_depth
@@ -128,18 +229,25 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
     sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
     sim.set_state(q0)
     scheme = JumpScheme(liftoff_height, stoop_depth, jump_height, landing_depth, landing_height,
-                        aerial_gains=aerial_gains, tasks=tasks, **(scheme_kwargs or {}))
+                        aerial_gains=aerial_gains, tasks=tasks, max_steps=max_steps, **(scheme_kwargs or {}))
     ctrl = Controller(robot, scheme, dt=dt, gains=gains, estimator=est, fault_policy=fault_policy)
-    if duration is None:  # stoop + lift-off + flight + 1.5 s to settle
+    if duration is None:  # stoop + lift-off + flight + 1.5 s to settle (+ 1.5 s for a step after the landing)
         duration = scheme.stoop_time + 0.6 + 2 * (2 * jump_height / robot.gravity) ** 0.5 + 1.5
+        if max_steps > 0 and push > 0:
+            duration += 1.5
     pushes = [Push(push, push_time, push_dir)] if push > 0 else []
     offset = GroundOffset(ground_offset)
+    events = offset
+    if pushes and push_after_touchdown is not None:
+        pushes[0].time = float("inf")  # set at the touchdown
+        events = _Both(offset, PushAtTouchdown(pushes[0], push_after_touchdown))
     config = {
         "motion": "jump", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source,
         "liftoff_height": liftoff_height, "stoop_depth": stoop_depth, "jump_height": jump_height,
         "landing_depth": landing_depth, "landing_height": landing_height, "ground_offset": ground_offset,
         "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
-        "push_time": push_time, "push_dir": push_dir, "base_vel_noise": base_vel_noise, "delay": delay,
+        "push_time": push_time, "push_dir": str(push_dir), "push_after_touchdown": push_after_touchdown,
+        "max_steps": max_steps, "base_vel_noise": base_vel_noise, "delay": delay,
         "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg, **(config_extra or {}),
     }
     from ..analysis.metrics import compute_metrics
@@ -158,7 +266,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
 
     viewer = viewer_factory(sim) if viewer_factory is not None else None
     try:
-        res = run(ctrl, sim, duration, out_dir, config, pushes=pushes, sensing=sensing, events=offset,
+        res = run(ctrl, sim, duration, out_dir, config, pushes=pushes, sensing=sensing, events=events,
                   metrics_fn=compute_metrics, plots_fn=plots_fn if (plots or snapshots or video) else None,
                   progress=progress, viewer=viewer)
     finally:
@@ -168,7 +276,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
     return res
 
 
-def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stance=0.10, height=0.20,
+def run_step(robot: Robot, out_dir, *, increment=0.02, increment_leg="K", stance=0.10, height=0.20, srv_tau=0.05,
              step_length=0.0, duration=2.0, dt=0.001, physics_dt=None, tasks: TaskGains | None = None,
              gains: Gains | None = None, design_kwargs=None, scheme_kwargs=None, plots=True, snapshots=False,
              video=False, progress=None, viewer_factory=None, config_extra=None, estimator="ideal",
@@ -177,7 +285,9 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
 
     Stands at rest with the COG ``height`` m above the floor, centred between the feet
     ``stance`` m apart; at ``increment_time`` the kick spring's neutral length is raised by
-    ``increment`` m (default 0.012 m, not the paper's 0.02 m: docs/step.md, "hoap1").
+    ``increment`` m (default the paper's 0.02 m), the COG SRV blended towards the measured
+    velocity with ``srv_tau`` (default 50 ms, not the other motions' 20 ms: the kick keeps
+    its energy, docs/step.md, "hoap1").
     ``design_kwargs`` pass through to :class:`viip.laws.mviip.step_design.StepDesign` (default support law
     ``centripetal+pid``), ``scheme_kwargs`` to :class:`viip.schemes.step.StepScheme`;
     ``gains`` default to kp_leg 60, kd_leg 2.0 (the other motions' kd_leg is 1.0).
@@ -199,7 +309,8 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
     sim.set_state(q0)
     dkw = {"support_law": "centripetal+pid", **(design_kwargs or {})}
     design = StepDesign(increment=increment, increment_leg=increment_leg, **dkw)
-    scheme = StepScheme(design, support="right", step_length=step_length, tasks=tasks, **(scheme_kwargs or {}))
+    scheme = StepScheme(design, support="right", step_length=step_length, tasks=tasks,
+                        **{"srv_tau": srv_tau, **(scheme_kwargs or {})})
     if gains is None:  # joint damping 2 (not 1): docs/step.md, "hoap1" (swing-foot overshoot)
         gains = Gains(kp_leg=60.0, kd_leg=2.0)
     ctrl = Controller(robot, scheme, dt=dt, gains=gains, estimator=est, fault_policy=fault_policy)
