@@ -48,18 +48,32 @@ def _sensing(robot: Robot, dt: float, estimator: str, sensor_model, seed: int, b
     return RobotSensors(model, robot, dt, seed, sensor_faults), est, cfg
 
 
+def _sim(robot: Robot, physics_dt, est, sim_model) -> MujocoSim:
+    """The simulator of a run; with ``sim_model`` (``viip.model.mismatch.SimModelError``) its
+    robot differs from the controller's (model error)."""
+    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
+    if sim_model is not None:
+        sim_model.apply(sim.model, sim.data, sim.base_body)
+    return sim
+
+
+def _model_error(sim_model) -> dict:
+    """The config entry of a model error (none without one)."""
+    return {} if sim_model is None or sim_model.identity else {"sim_model": sim_model.as_dict()}
+
+
 def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, physics_dt=None,
               push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0, delay=0.0, seed=0,
               tasks: TaskGains | None = None, gains: Gains | None = None, plots=True,
               progress=None, viewer_factory=None, config_extra=None, estimator="ideal", sensor_model=None,
-              sensor_faults=(), fault_policy="raise") -> RunResult:
+              sensor_faults=(), fault_policy="raise", sim_model=None) -> RunResult:
     """Stand ``robot`` at ``height`` (m above the floor) for ``duration`` s, optionally pushed.
 
     Writes log.npz, config.json, metrics.json (and loci.png with ``plots``) into ``out_dir``.
     """
     sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, base_vel_noise, delay, sensor_faults)
     q0 = standing_posture(robot, height)
-    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
+    sim = _sim(robot, physics_dt, est, sim_model)
     sim.set_state(q0)
     scheme = StandScheme(height=height, tasks=tasks)
     ctrl = Controller(robot, scheme, dt=dt, gains=gains, estimator=est, fault_policy=fault_policy)
@@ -71,7 +85,7 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
         "push_time": push_time, "push_dir": push_dir, "push_duration": pushes[0].duration if pushes else None,
         "base_vel_noise": base_vel_noise, "delay": delay, "seed": seed,
         "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg,
-        **(config_extra or {}),
+        **_model_error(sim_model), **(config_extra or {}),
     }
     plots_fn = None
     if plots:
@@ -117,7 +131,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
              tasks: TaskGains | None = None, gains: Gains | None = None, aerial_gains: Gains | None = None,
              scheme_kwargs=None, plots=True, snapshots=False, video=False, progress=None, viewer_factory=None,
              config_extra=None, estimator="ideal", sensor_model=None, sensor_faults=(),
-             fault_policy="raise") -> RunResult:
+             fault_policy="raise", sim_model=None) -> RunResult:
     """The paper's Section 4 jump: stand at rest at z_lo, stoop, lift off, fly, land, stand.
 
     Writes log.npz, config.json, metrics.json, with ``plots`` loci.png and grf.png, with
@@ -125,7 +139,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
     landing_depth = stoop_depth if landing_depth is None else landing_depth
     sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, base_vel_noise, delay, sensor_faults)
     q0 = standing_posture(robot, liftoff_height)
-    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
+    sim = _sim(robot, physics_dt, est, sim_model)
     sim.set_state(q0)
     scheme = JumpScheme(liftoff_height, stoop_depth, jump_height, landing_depth, landing_height,
                         aerial_gains=aerial_gains, tasks=tasks, **(scheme_kwargs or {}))
@@ -140,7 +154,8 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
         "landing_depth": landing_depth, "landing_height": landing_height, "ground_offset": ground_offset,
         "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
         "push_time": push_time, "push_dir": push_dir, "base_vel_noise": base_vel_noise, "delay": delay,
-        "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg, **(config_extra or {}),
+        "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg, **_model_error(sim_model),
+        **(config_extra or {}),
     }
     from ..analysis.metrics import compute_metrics
 
@@ -172,7 +187,7 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
              step_length=0.0, duration=2.0, dt=0.001, physics_dt=None, tasks: TaskGains | None = None,
              gains: Gains | None = None, design_kwargs=None, scheme_kwargs=None, plots=True, snapshots=False,
              video=False, progress=None, viewer_factory=None, config_extra=None, estimator="ideal",
-             sensor_model=None, sensor_faults=(), seed=0, fault_policy="raise") -> RunResult:
+             sensor_model=None, sensor_faults=(), seed=0, fault_policy="raise", sim_model=None) -> RunResult:
     """The paper's Section 5 step on the whole robot: right leg S, left leg K (docs/step.md).
 
     Stands at rest with the COG ``height`` m above the floor, centred between the feet
@@ -195,7 +210,7 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
 
     sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, sensor_faults=sensor_faults)
     q0 = standing_posture(robot, height, stance_width=stance)
-    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
+    sim = _sim(robot, physics_dt, est, sim_model)
     sim.set_state(q0)
     dkw = {"support_law": "centripetal+pid", **(design_kwargs or {})}
     design = StepDesign(increment=increment, increment_leg=increment_leg, **dkw)
@@ -210,7 +225,7 @@ def run_step(robot: Robot, out_dir, *, increment=0.012, increment_leg="K", stanc
         "increment": increment, "increment_leg": increment_leg, "stance": stance, "height": height,
         "step_length": step_length, "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep,
         "increment_time": design.increment_time, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(),
-        "seed": seed, **est_cfg, **(config_extra or {}),
+        "seed": seed, **est_cfg, **_model_error(sim_model), **(config_extra or {}),
     }
 
     def plots_fn(log, out):
