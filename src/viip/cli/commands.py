@@ -11,6 +11,7 @@ from ..folders import abandon
 from ..interrupts import exit_code
 from .checks import check_out, check_posture, check_video, check_viewer, default_out, make_out, open_viewer, prepare
 from .exits import EXIT_RUN_NOT_OK, one_line
+from .model_error import refuse_sim_model, sim_model_option
 
 
 def _git_commit():
@@ -84,6 +85,7 @@ def execute(args, out, label, keys, run_fn):
 
 def cmd_stand(args):
     sensing = sensing_options(args)
+    sim_model = sim_model_option(args)
     out, robot = prepare(args, "stand")
     prof = robot.profile
     height = prof.standing_height if args.height is None else args.height
@@ -105,7 +107,8 @@ def cmd_stand(args):
                                          delay=args.delay, gains=prof.joint_gains("contact"), **sensing,
                                          tasks=prof.task_gains(), progress=False if args.quiet else None,
                                          viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
-                                         fault_policy=args.fault_policy))
+                                         fault_policy=args.fault_policy, plots=not args.no_plots,
+                                         sim_model=sim_model))
 
 
 def _jump_design(args, robot):
@@ -154,6 +157,7 @@ def cmd_jump(args):
     if args.video:
         check_video()
     sensing = sensing_options(args)
+    sim_model = sim_model_option(args)
     out, robot = prepare(args, "jump")
     z_lo, z_d, z_H, landing_depth, landing_height, note = _jump_design(args, robot)
     from ..errors import InfeasibleMotion
@@ -181,7 +185,8 @@ def cmd_jump(args):
                        aerial_gains=prof.joint_gains("aerial"), tasks=prof.task_gains(), scheme_kwargs=timing,
                        progress=False if args.quiet else None,
                        viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
-                       snapshots=True, video=args.video, fault_policy=args.fault_policy)
+                       plots=not args.no_plots, snapshots=not args.no_plots, video=args.video,
+                       fault_policy=args.fault_policy, sim_model=sim_model)
         return res
 
     return execute(args, out, "jump", ("apex_error_m", "liftoff_velocity_mps", "landing_depth_error_m", "reflight",
@@ -215,13 +220,15 @@ def cmd_step(args):
     if args.fault_policy != "raise":
         raise BadInput(f"--fault-policy: got {args.fault_policy}; the point-mass model has no measurements to "
                        "refuse; the option is for --model robot")
+    refuse_sim_model(args, "the point-mass model has no robot to make differ; the option is for --model robot")
     out = _step_out(args, increment)
     from ..sim.pointmass import run_pointmass_step
 
     def go(out):
         try:
             return run_pointmass_step(out, increment=increment, increment_leg=args.increment_leg,
-                                      stance=args.stance, height=args.height, duration=args.duration)
+                                      stance=args.stance, height=args.height, duration=args.duration,
+                                      plots=not args.no_plots)
         except ValueError as exc:
             raise BadInput(one_line(exc)) from None
 
@@ -255,6 +262,7 @@ def _cmd_step_robot(args):
     if args.video:
         check_video()
     sensing = sensing_options(args)
+    sim_model = sim_model_option(args)
     from .checks import load_robot_option
     if args.increment is not None:  # a bad design is refused before the robot is loaded
         _step_out(args, args.increment)
@@ -279,7 +287,8 @@ def _cmd_step_robot(args):
                                         stance=stance, height=height, step_length=args.step_length,
                                         duration=args.duration, dt=args.dt, physics_dt=args.physics_dt,
                                         gains=robot.profile.joint_gains("step"), tasks=robot.profile.task_gains(),
-                                        design_kwargs=robot.profile.step_design, snapshots=True, video=args.video,
+                                        design_kwargs=robot.profile.step_design, plots=not args.no_plots,
+                                        snapshots=not args.no_plots, video=args.video, sim_model=sim_model,
                                         **sensing, progress=False if args.quiet else None,
                                         viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
                                         fault_policy=args.fault_policy))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from .commands import cmd_bench, cmd_jump, cmd_metrics, cmd_plot, cmd_stand, cmd_step
+from .model_error import add_sim_model
 from .robot import cmd_robot
 from .types import Parser, finite, frame_pair, nonneg_int, size_pair
 
@@ -74,6 +75,8 @@ def _add_run_options(p):
     p.add_argument("--fault-policy", choices=["raise", "hold"], default="raise",
                    help="a measurement the controller refuses (NaN, out of range, stale): raise ends the run "
                         "(status faulted), hold keeps the last good posture to the end [default: raise]")
+    p.add_argument("--no-plots", action="store_true",
+                   help="write log, config and metrics but no pictures (plots, snapshots) [default: off]")
     p.add_argument("--check-only", action="store_true",
                    help="check every option (robot, posture, feasibility, output folder) and exit: nothing is "
                         "simulated or written [default: off]")
@@ -91,6 +94,7 @@ def build_parser():
                        description="Stand at a COG height with the standing impedance, optionally pushed. "
                                    "Writes log.npz, config.json, metrics.json and loci.png into --out. " + EXITS)
     _add_common(s)
+    add_sim_model(s)
     s.add_argument("--height", type=finite("m", 0, True), default=None, metavar="M",
                    help="COG height above the floor, m; an unreachable one is refused with the reachable "
                         "range [default: the robot's standing COG height, 0.22 for hoap1]")
@@ -104,6 +108,7 @@ def build_parser():
                                    "metrics.json, loci.png, grf.png, snapshots.png (and jump.mp4 with --video) "
                                    "into --out. A jump the robot's limits do not allow is bad input. " + EXITS)
     _add_common(j)
+    add_sim_model(j)
     j.add_argument("--liftoff-height", type=finite("m", 0, True), default=None, metavar="M",
                    help="z_lo: detachment height, the robot starts at rest there, m [default: the paper's 0.22 "
                         "scaled by the robot's standing COG height over hoap1's]")
@@ -159,6 +164,7 @@ def build_parser():
                     help="simulated time, s [default: 2]")
     _add_out(st, "runs/step-<timestamp>[-N]/")
     _add_run_options(st)
+    add_sim_model(st)
     st.add_argument("--video", action="store_true", help="write step.mp4 (--model robot only) [default: off]")
     st.add_argument("--viewer", action="store_true",
                     help="MuJoCo's passive viewer (--model robot only) [default: off]")
