@@ -36,7 +36,7 @@ def normalise(out) -> Path:
         raise FolderError(f"cannot resolve '{out}' ({getattr(exc, 'strerror', None) or exc})") from None
 
 
-def _protected(p: Path) -> bool:
+def is_protected(p: Path) -> bool:
     """/, the home folder, and the working directory and its parents."""
     home = Path.home().resolve()
     cwd = Path.cwd().resolve()
@@ -57,7 +57,7 @@ def is_run_file(entry: os.DirEntry | Path) -> bool:
 
 def check_run_folder(out: Path, overwrite: bool) -> None:
     """May a run be written into ``out`` (absolute, normalised)? Checks only; raises FolderError."""
-    if _protected(out):
+    if is_protected(out):
         raise FolderError(f"'{out}' is the root, the home or the working folder (or above it); "
                           "give a folder of its own for the run")
     if not out.exists():
