@@ -5,6 +5,7 @@ from __future__ import annotations
 from .commands import cmd_bench, cmd_jump, cmd_metrics, cmd_plot, cmd_stand, cmd_step
 from .model_error import add_sim_model
 from .robot import cmd_robot
+from .sweep import add_sweep
 from .types import Parser, finite, frame_pair, nonneg_int, size_pair
 
 
@@ -201,6 +202,7 @@ def build_parser():
     b.add_argument("--json", default=None, metavar="FILE",
                    help="also write the numbers to this JSON file [default: none]")
     b.set_defaults(func=cmd_bench)
+    add_sweep(sub, build_parser)
     return p
 
 

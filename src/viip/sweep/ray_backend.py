@@ -1,0 +1,114 @@
+"""The Ray backend: the same cells as Ray tasks, on a local Ray instance (``--ray auto``)
+or on a cluster (``--ray ADDRESS``).
+
+A task runs its cell in a scratch folder of the machine Ray gives it to and returns the
+row and the folder's files; the sweep's machine writes them into DIR/cells/<id>, so the
+machines of a cluster share no folder and the sweep folder holds every cell wherever it
+ran. At most as many cells are handed to Ray as it has CPUs (``--workers`` caps that), so
+a cell starts when it is handed over and its timeout counts from then; past it the task is
+cancelled (its worker killed) and the cell is a ``failed`` row. A stop (Ctrl-C) cancels
+the running tasks (they get KeyboardInterrupt: the run stops and writes its folder) and
+keeps what ended as a finished run within ``STOP_GRACE`` s.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+from ..errors import BadInput
+from .cell import WORKER_ENV, failed_row, run_cell_elsewhere
+from .pool import STOP_GRACE
+
+
+def ray_task(task: dict, build_parser) -> tuple[dict, dict]:
+    """One cell on a Ray worker (the function Ray runs)."""
+    return run_cell_elsewhere(task, build_parser)
+
+
+class RayBackend:
+    name = "ray"
+
+    def __init__(self, address: str, workers: int | None, build_parser, cell_timeout: float | None):
+        self.address = address
+        self.workers = self.n_workers = workers
+        self.build_parser = build_parser
+        self.timeout = cell_timeout
+        self.started = False
+        self.cpus = None
+        self.ray = None
+
+    def describe(self) -> str:
+        where = "a local Ray instance" if self.address == "auto" else f"the Ray cluster at {self.address}"
+        return f"{where} ({self.cpus:g} CPUs)" if self.cpus else where
+
+    def start(self) -> None:
+        """Start the local instance or join the cluster (before the sweep folder exists)."""
+        try:
+            import ray
+        except ImportError:
+            raise BadInput("--ray: needs the ray package (pip install 'viip[ray]')") from None
+        env = {"env_vars": dict(WORKER_ENV)}
+        kw = dict(include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR, runtime_env=env)
+        try:
+            if self.address == "auto":
+                ray.init(address="local", num_cpus=self.workers, object_store_memory=512 * 1024 * 1024, **kw)
+            else:
+                ray.init(address=self.address, **kw)
+        except Exception as exc:  # ConnectionError, ValueError, RuntimeError, ...
+            raise BadInput(f"--ray: cannot start or reach Ray at {self.address!r} "
+                                 f"({type(exc).__name__}: {' '.join(str(exc).split())[:300]})") from None
+        self.started = True
+        self.cpus = float(ray.cluster_resources().get("CPU", 1))
+        self.ray = ray
+
+    def run(self, tasks: list, on_row) -> None:
+        ray = self.ray
+        remote = ray.remote(num_cpus=1, max_retries=0)(ray_task)
+        cap = max(1, int(self.cpus if self.workers is None else min(self.workers, self.cpus)))
+        queue, pending = list(tasks), {}
+        try:
+            while queue or pending:
+                while queue and len(pending) < cap:
+                    t = queue.pop(0)
+                    pending[remote.remote(t, self.build_parser)] = (t, time.monotonic())
+                done, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
+                for ref in done:
+                    t, _ = pending.pop(ref)
+                    on_row(*self._result(ray, ref, t))
+                if self.timeout:
+                    now = time.monotonic()
+                    for ref, (t, t0) in list(pending.items()):
+                        if now - t0 > self.timeout:
+                            ray.cancel(ref, force=True)
+                            del pending[ref]
+                            on_row(failed_row(t, f"exceeded --cell-timeout {self.timeout:g} s; cancelled"), None)
+        except KeyboardInterrupt:
+            self._stop(ray, pending, on_row)
+            raise
+
+    @staticmethod
+    def _result(ray, ref, task):
+        try:
+            row, files = ray.get(ref)
+        except Exception as exc:  # the worker died, the task was cancelled, ...
+            return failed_row(task, f"the Ray task failed ({type(exc).__name__}: {' '.join(str(exc).split())[:300]})"), None
+        return row, files
+
+    def _stop(self, ray, pending, on_row) -> None:
+        for ref in pending:
+            ray.cancel(ref)
+        end = time.monotonic() + STOP_GRACE
+        while pending and time.monotonic() < end:
+            done, _ = ray.wait(list(pending), num_returns=1, timeout=0.2)
+            for ref in done:
+                t, _ = pending.pop(ref)
+                row, files = self._result(ray, ref, t)
+                if row.get("status") not in ("interrupted", "failed"):
+                    on_row(row, files)
+
+    def close(self) -> None:
+        if self.started:
+            self.ray.shutdown()
+            self.started = False
+
