@@ -3,6 +3,7 @@ the run and its summary); plot, metrics and bench work on a saved run or time th
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -151,15 +152,39 @@ def _jump_design(args, robot):
     return z_lo, z_d, z_H, landing_d, landing_h, note
 
 
+#: the floor offsets hoap1's jump survives (m; docs/robustness.md), scaled with the robot's size
+GROUND_OFFSET_MAX = 0.07
+
+
+def _check_ground_offset(args, robot, z_H=None):
+    """--ground-offset within what the robot survives; once the jump height is known, below
+    the soles' clearance at the apex (about the jump height: a floor rising further would be
+    moved into the soles) and not so low that the limits leave no jump at all."""
+    x = args.ground_offset
+    if z_H is None:
+        lim = GROUND_OFFSET_MAX * robot.profile.scale
+        if not abs(x) <= lim:
+            raise BadInput(f"--ground-offset: got {x:g} m; must be within -{lim:.3g} … {lim:.3g} m (hoap1's jump "
+                           f"survives ±{GROUND_OFFSET_MAX:g} m, scaled with the robot; docs/robustness.md)")
+    elif x > 0 and not x < z_H:
+        raise BadInput(f"--ground-offset: got {x:g} m; the floor would rise into the soles, which clear it by about "
+                       f"the jump height {z_H:.3g} m at the apex: must be < --jump-height")
+    elif x < 0 and args.jump_height is None and z_H < 1e-3:
+        raise BadInput(f"--ground-offset: got {x:g} m; the robot's limits allow no jump onto a floor {-x:g} m lower "
+                       "at the default landing; give a smaller drop, or --jump-height with a deeper --landing-depth")
+
+
 def cmd_jump(args):
-    if not abs(args.ground_offset) <= 0.02:
-        raise BadInput(f"--ground-offset: got {args.ground_offset} m; must be within -0.02 … 0.02 m")
+    if not math.isfinite(args.ground_offset):
+        raise BadInput(f"--ground-offset: got {args.ground_offset} m; must be a finite number")
     if args.video:
         check_video()
     sensing = sensing_options(args)
     sim_model = sim_model_option(args)
     out, robot = prepare(args, "jump")
+    _check_ground_offset(args, robot)
     z_lo, z_d, z_H, landing_depth, landing_height, note = _jump_design(args, robot)
+    _check_ground_offset(args, robot, z_H)
     from ..errors import InfeasibleMotion
     from ..feasibility import check_jump
     try:

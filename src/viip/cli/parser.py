@@ -123,7 +123,8 @@ def build_parser():
     j.add_argument("--landing-height", type=finite("m", 0, True), default=None, metavar="M",
                    help="standing height after landing, m [default: the paper's 0.22, scaled]")
     j.add_argument("--ground-offset", type=finite("m"), default=0.0, metavar="M",
-                   help="the floor moves by M at the apex, unknown to the controller, |M| <= 0.02 m [default: 0]")
+                   help="the floor moves by M at the apex, unknown to the controller; |M| <= 0.07 m scaled with the "
+                        "robot (what hoap1 survives), and M < the jump height [default: 0]")
     j.add_argument("--duration", type=finite("s", 0, True), default=None, metavar="S",
                    help="simulated time, s [default: stoop + flight + 1.5 s to settle]")
     j.add_argument("--video", action="store_true", help="also write jump.mp4 (headless rendering) [default: off]")

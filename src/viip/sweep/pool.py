@@ -22,7 +22,7 @@ from multiprocessing.connection import wait
 
 from .cell import failed_row, run_cell, warm, worker_env
 
-KILL_GRACE = 5.0
+KILL_GRACE = 10.0
 STOP_GRACE = 10.0
 START_TIMEOUT = 120.0
 
