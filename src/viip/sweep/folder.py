@@ -211,3 +211,9 @@ def session(backend: str, workers, plots: bool, cell_timeout) -> dict:
     from .. import __version__
     return {"started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "backend": backend, "workers": workers,
             "plots": plots, "cell_timeout_s": cell_timeout, "viip_version": __version__, "pid": os.getpid()}
+
+
+def read_rows(out, spec) -> dict:
+    """The rows of a sweep folder's journal {cell id: row} (the latest per cell), for reading
+    a finished sweep's results."""
+    return SweepFolder._read_journal(normalise(out), {c.id for c in spec.cells})

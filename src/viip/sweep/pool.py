@@ -106,6 +106,7 @@ class LocalPool:
         self.timeout = cell_timeout
         self.ctx = mp.get_context("spawn")
         self.procs: list[_Worker] = []
+        self.ready_at = None   # when the workers had imported viip (time.monotonic)
 
     def describe(self) -> str:
         return f"local pool of {self.n} worker process{'es' if self.n != 1 else ''}"
@@ -138,6 +139,7 @@ class LocalPool:
                 self._spawn()
             for w in self.procs:
                 self._await_ready(w)
+            self.ready_at = time.monotonic()
             self._loop(queue, on_row)
         except KeyboardInterrupt:
             self._stop(on_row)
@@ -179,12 +181,12 @@ class LocalPool:
         w.task = None
         if w.termed:  # it ended after the SIGTERM of its timeout
             row = failed_row(task, f"exceeded --cell-timeout {self.timeout:g} s (stopped: {row.get('reason', '')})",
-                          row)
-        on_row(row, None)
+                             row)
         if w.proc.is_alive():
-            self._give(w, queue)
+            self._give(w, queue)  # the next cell first: a worker never waits for the tables
         else:
             self._replace(w, queue)
+        on_row(row, None)
 
     def _overtime(self, w: _Worker, on_row, queue) -> None:
         if w.termed is None:

@@ -37,6 +37,7 @@ class RayBackend:
         self.started = False
         self.cpus = None
         self.ray = None
+        self.ready_at = None
 
     def describe(self) -> str:
         where = "a local Ray instance" if self.address == "auto" else f"the Ray cluster at {self.address}"
@@ -61,6 +62,7 @@ class RayBackend:
         self.started = True
         self.cpus = float(ray.cluster_resources().get("CPU", 1))
         self.ray = ray
+        self.ready_at = time.monotonic()
 
     def run(self, tasks: list, on_row) -> None:
         ray = self.ray

@@ -130,8 +130,10 @@ class Session:
             state, reason = "complete", ""
         write_tables(folder, spec, self.info(state, reason))
         pictures = self.draw()
+        ready = getattr(self.backend, "ready_at", None)
         folder.state["sessions"][-1].update(ended=time.strftime("%Y-%m-%dT%H:%M:%S%z"), state=state,
-                                            cells_run=self.ran, elapsed_s=time.monotonic() - self.t0)
+                                            cells_run=self.ran, elapsed_s=time.monotonic() - self.t0,
+                                            workers_ready_s=None if ready is None else max(0.0, ready - self.t0))
         folder.write_state()
         pairs = [(c, folder.rows[c.id]) for c in spec.cells if c.id in folder.rows]
         t = tally(pairs)
