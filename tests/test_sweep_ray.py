@@ -48,6 +48,7 @@ def test_ray_and_the_local_pool_give_the_same_results(tmp_path):
         names = lambda d: sorted(p.name for p in (d / "cells" / cid).iterdir())  # noqa: E731
         assert names(pool) == names(ray)
     assert {r["status"] for r in a.values()} == {"ok"}
+    assert not any(r.get("shipped") for r in b.values())  # on the sweep's machine Ray's workers write in place
     noisy = [r for r in a.values() if r["metrics"]["apex_error_m"] != a[next(iter(a))]["metrics"]["apex_error_m"]]
     assert noisy  # the cells differ: the noise and the heights reached them
     state = json.loads((ray / "sweep.json").read_text())

@@ -129,6 +129,7 @@ def run_cell_elsewhere(task: dict, build_parser, scratch: str | None = None) -> 
         local = dict(task, out=str(out), argv=[a if not a.startswith("--out=") else f"--out={out}"
                                                 for a in task["argv"]])
         row = run_cell(local, build_parser)
+        row["shipped"] = True  # its files go back with it
         files = {}
         if out.is_dir():
             for p in sorted(out.iterdir()):

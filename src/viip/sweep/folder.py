@@ -20,6 +20,7 @@ import fcntl
 import json
 import os
 import time
+import uuid
 from pathlib import Path
 
 from ..errors import BadInput
@@ -105,8 +106,8 @@ class SweepFolder:
                 mfd = os.open(p / MARKER, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
             except FileExistsError:
                 raise BadInput(f"--out: another viip sweep started in '{p}' first; give another folder") from None
-            with os.fdopen(mfd, "w", encoding="utf-8") as f:
-                f.write(json.dumps({"viip_sweep": 1, "pid": os.getpid()}) + "\n")
+            with os.fdopen(mfd, "w", encoding="utf-8") as f:  # the token tells a worker it sees this folder
+                f.write(json.dumps({"viip_sweep": 1, "pid": os.getpid(), "token": uuid.uuid4().hex}) + "\n")
             fd = _lock(p / MARKER)
             state = {"viip_sweep": 1, "spec_file": str(spec.path), "spec": spec.as_dict(),
                      "cells": [{"index": c.index, "id": c.id, "options": c.options} for c in spec.cells],
@@ -149,6 +150,14 @@ class SweepFolder:
             if isinstance(row, dict) and row.get("id") in ids:
                 rows[row["id"]] = row
         return rows
+
+    @property
+    def token(self) -> str | None:
+        """The marker's token: a worker that reads the same one sees this very folder."""
+        try:
+            return json.loads((self.path / MARKER).read_text(encoding="utf-8")).get("token")
+        except (OSError, ValueError, AttributeError):
+            return None
 
     def begin(self, session: dict) -> None:
         self.state["sessions"].append(session)
@@ -211,6 +220,17 @@ def session(backend: str, workers, plots: bool, cell_timeout) -> dict:
     from .. import __version__
     return {"started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "backend": backend, "workers": workers,
             "plots": plots, "cell_timeout_s": cell_timeout, "viip_version": __version__, "pid": os.getpid()}
+
+
+def sees(folder: str, token: str | None) -> bool:
+    """Does this machine see the sweep folder ``folder`` (the same marker token)? A worker
+    that does writes its cell in place; one that does not ships the files back."""
+    if not token:
+        return False
+    try:
+        return json.loads((Path(folder) / MARKER).read_text(encoding="utf-8")).get("token") == token
+    except (OSError, ValueError, AttributeError):
+        return False
 
 
 def read_rows(out, spec) -> dict:

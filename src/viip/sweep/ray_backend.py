@@ -1,10 +1,12 @@
 """The Ray backend: the same cells as Ray tasks, on a local Ray instance (``--ray auto``)
 or on a cluster (``--ray ADDRESS``).
 
-A task runs its cell in a scratch folder of the machine Ray gives it to and returns the
-row and the folder's files; the sweep's machine writes them into DIR/cells/<id>, so the
-machines of a cluster share no folder and the sweep folder holds every cell wherever it
-ran. At most as many cells are handed to Ray as it has CPUs (``--workers`` caps that), so
+A task on a machine that sees the sweep folder (the sweep's own machine, or a shared file
+system mounted at the same path: the marker's token tells) writes its cell in place, as a
+pool worker does. Elsewhere it runs the cell in a scratch folder of its machine and returns
+the row and the folder's files, which the sweep's machine writes into DIR/cells/<id>: the
+machines of a cluster need share no folder, and the sweep folder holds every cell wherever
+it ran. At most as many cells are handed to Ray as it has CPUs (``--workers`` caps that), so
 a cell starts when it is handed over and its timeout counts from then; past it the task is
 cancelled (its worker killed) and the cell is a ``failed`` row. A stop (Ctrl-C) cancels
 the running tasks (they get KeyboardInterrupt: the run stops and writes its folder) and
@@ -17,12 +19,17 @@ import logging
 import time
 
 from ..errors import BadInput
-from .cell import WORKER_ENV, failed_row, run_cell_elsewhere
+from .cell import WORKER_ENV, failed_row, run_cell, run_cell_elsewhere
+from .folder import sees
 from .pool import STOP_GRACE
 
 
-def ray_task(task: dict, build_parser) -> tuple[dict, dict]:
-    """One cell on a Ray worker (the function Ray runs)."""
+def ray_task(task: dict, build_parser) -> tuple[dict, dict | None]:
+    """One cell on a Ray worker (the function Ray runs): in place when this machine sees the
+    sweep folder (the sweep's own machine, or a shared file system), else in a scratch folder
+    whose files go back with the row."""
+    if sees(task.get("sweep"), task.get("token")):
+        return run_cell(task, build_parser), None
     return run_cell_elsewhere(task, build_parser)
 
 

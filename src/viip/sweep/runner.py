@@ -55,7 +55,7 @@ class Session:
         self.last_plot = time.monotonic()
 
     def tasks(self) -> list[dict]:
-        out = []
+        out, token = [], self.folder.token
         for c in self.spec.cells:
             row = self.folder.rows.get(c.id)
             if row is not None and row.get("status") != "failed":
@@ -69,7 +69,7 @@ class Session:
             self.overwrite[c.id] = overwrite
             argv = c.argv(self.spec.motion) + ["--quiet", f"--out={d}"] + ([] if self.plots else ["--no-plots"])
             out.append({"index": c.index, "id": c.id, "argv": argv + (["--overwrite"] if overwrite else []),
-                        "out": str(d)})
+                        "out": str(d), "sweep": str(self.folder.path), "token": token})
         return out
 
     def info(self, state: str, reason: str = "") -> dict:
