@@ -12,6 +12,7 @@ out to last row, as summary.md says it), and the load average before and after.
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -62,6 +63,18 @@ def load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
+def cpu_busy() -> float:
+    """Core-seconds this machine has been busy (/proc/stat: all but idle and iowait)."""
+    with open("/proc/stat") as f:
+        v = [int(x) for x in f.readline().split()[1:]]
+    return (sum(v) - v[3] - v[4]) / os.sysconf("SC_CLK_TCK")
+
+
+def own_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def rows_of(d: Path) -> dict:
     if (d / "rows.json").exists():
         rows = json.loads((d / "rows.json").read_text())
@@ -73,6 +86,7 @@ def rows_of(d: Path) -> dict:
 
 def run(kind: str, spec: Path, out: Path) -> dict:
     before = load()
+    busy0, own0 = cpu_busy(), own_cpu()
     t0 = time.perf_counter()
     if kind == "serial":
         r = subprocess.run([sys.executable, "-c", SERIAL, str(spec), str(out)], env=env(), capture_output=True,
@@ -85,9 +99,10 @@ def run(kind: str, spec: Path, out: Path) -> dict:
         s = json.loads((out / "sweep.json").read_text())["sessions"][-1]
         steady = s["elapsed_s"] - (s["workers_ready_s"] or 0.0)  # from the workers' first cell on
     wall = time.perf_counter() - t0
+    others = max(0.0, (cpu_busy() - busy0) - (own_cpu() - own0)) / wall  # cores busy with other work
     n = len(rows_of(out))
     return {"kind": kind, "cells": n, "wall_s": wall, "rate": n / wall, "steady_rate": n / steady,
-            "load_before": before, "load_after": load()}
+            "load_before": before, "load_after": load(), "others_cores": others}
 
 
 def main():
@@ -109,12 +124,21 @@ def main():
             res = run(kind, spec, out)
             results.append(res)
             print(f"{kind:6s} rep {rep}: {res['cells']} cells in {res['wall_s']:6.1f} s = {res['rate']:.3f} cells/s "
-                  f"(steady {res['steady_rate']:.3f}); load {res['load_before']} -> {res['load_after']}", flush=True)
+                  f"(steady {res['steady_rate']:.3f}); others used {res['others_cores']:.2f} cores; load "
+                  f"{res['load_before']} -> {res['load_after']}", flush=True)
     ref = rows_of(base / "serial-0")
     for rep in range(a.repeat):
         for kind in kinds:
             same = rows_of(base / f"{kind}-{rep}") == ref
             print(f"metrics of {kind}-{rep} {'identical to' if same else 'DIFFER from'} serial-0")
+    for rep in range(a.repeat):  # paired: the runs of one repetition, back to back
+        r = {x["kind"]: x for x in results[rep * len(kinds):(rep + 1) * len(kinds)]}
+        line = f"rep {rep}: w1/serial {r['w1']['rate'] / r['serial']['rate']:.3f} (steady " \
+               f"{r['w1']['steady_rate'] / r['serial']['steady_rate']:.3f}), w2/w1 {r['w2']['rate'] / r['w1']['rate']:.2f}"
+        if "ray2" in r:
+            line += f", ray2/w1 {r['ray2']['rate'] / r['w1']['rate']:.2f} (steady " \
+                    f"{r['ray2']['steady_rate'] / r['w1']['steady_rate']:.2f})"
+        print(line + f"; others used up to {max(x['others_cores'] for x in r.values()):.2f} cores")
     best = {k: max(r["rate"] for r in results if r["kind"] == k) for k in kinds}
     steady = {k: max(r["steady_rate"] for r in results if r["kind"] == k) for k in kinds}
     print("best whole-command rates:", {k: round(v, 3) for k, v in best.items()})
