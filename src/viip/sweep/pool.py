@@ -86,7 +86,10 @@ class _Worker:
         self.task = task
         self.deadline = time.monotonic() + timeout if timeout else None
         self.termed = None
-        self.conn.send(task)
+        try:
+            self.conn.send(task)
+        except OSError:  # it died idle: the pool sees its sentinel and gives the cell a row
+            pass
 
     def kill(self):
         if self.proc.is_alive():

@@ -16,6 +16,7 @@ keeps what ended as a finished run within ``STOP_GRACE`` s.
 from __future__ import annotations
 
 import logging
+import socket
 import time
 
 from ..errors import BadInput
@@ -31,6 +32,21 @@ def ray_task(task: dict, build_parser) -> tuple[dict, dict | None]:
     if sees(task.get("sweep"), task.get("token")):
         return run_cell(task, build_parser), None
     return run_cell_elsewhere(task, build_parser)
+
+
+def reachable(address: str, timeout: float = 5.0) -> None:
+    """A cluster address (``HOST:PORT`` or ``ray://HOST:PORT``) that answers a TCP connection
+    within ``timeout`` s, or BadInput (Ray itself would retry for minutes)."""
+    hostport = address.split("://", 1)[1] if "://" in address else address
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise BadInput(f"--ray: got {address!r}; must be auto, HOST:PORT (the head's GCS port, 6379 by default) "
+                       "or ray://HOST:PORT")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise BadInput(f"--ray: cannot reach {hostport} ({exc.strerror or exc}); is the cluster's head running "
+                       "there ('ray start --head')?") from None
 
 
 class RayBackend:
@@ -52,6 +68,8 @@ class RayBackend:
 
     def start(self) -> None:
         """Start the local instance or join the cluster (before the sweep folder exists)."""
+        if self.address != "auto":
+            reachable(self.address)
         try:
             import ray
         except ImportError:

@@ -1,8 +1,9 @@
 """``run_sweep``: check the spec, claim (or, with --resume, reopen) the sweep folder, hand
 the unfinished cells to a backend and record each row as it comes.
 
-Rows are written as cells finish: the journal line (synced), results.csv and summary.md
-every time, the pictures every ``PLOT_EVERY`` s and at the end. A signal (Ctrl-C, SIGTERM,
+Rows are written as cells finish: the journal line (synced) at once, results.csv and
+summary.md at most every ``TABLE_EVERY`` s, the pictures every ``PLOT_EVERY`` s, and all of
+them at the end. A signal (Ctrl-C, SIGTERM,
 SIGHUP) stops the backend (``viip.sweep.pool``); the rows already recorded stay, the
 tables are written once more and say the sweep stopped early, and the exit code is 128 + N.
 """
@@ -24,6 +25,8 @@ from .spec import load_spec
 from .table import tally, write_tables
 
 PLOT_EVERY = 60.0
+#: results.csv and summary.md are rewritten whole: at most this often (s), and at the end
+TABLE_EVERY = 2.0
 DEFAULT_CELL_TIMEOUT = 600.0
 
 
@@ -53,6 +56,7 @@ class Session:
         self.ran = 0
         self.t0 = time.monotonic()
         self.last_plot = time.monotonic()
+        self.last_table = 0.0
 
     def tasks(self) -> list[dict]:
         out, token = [], self.folder.token
@@ -87,8 +91,11 @@ class Session:
                 self.folder.record(row)
                 self.ran += 1
                 self.progress.add(row["status"])
-                write_tables(self.folder, self.spec, self.info("running"))
-                if time.monotonic() - self.last_plot >= PLOT_EVERY:
+                now = time.monotonic()
+                if now - self.last_table >= TABLE_EVERY:  # the journal has every row at once
+                    write_tables(self.folder, self.spec, self.info("running"))
+                    self.last_table = time.monotonic()
+                if now - self.last_plot >= PLOT_EVERY:
                     self.draw()
         sig = interrupts.received()
         if sig is not None and not self.stopping:
@@ -118,6 +125,11 @@ class Session:
         except KeyboardInterrupt as exc:
             self.stopping = True
             stopped = getattr(exc, "signum", None)
+        except OSError as exc:  # the sweep folder cannot be written (disk full, permissions)
+            self.progress.close()
+            print(f"viip sweep: cannot write into '{self.folder.path}' ({exc.strerror or exc}); the cells "
+                  "recorded so far are in cells.jsonl", file=sys.stderr)
+            return 1
         with interrupts.held():
             self.progress.close()
             return self.finish(stopped)
