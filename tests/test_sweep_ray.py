@@ -1,6 +1,7 @@
 """viip sweep on a local Ray instance runs the same cells as the local pool, with the same
 results: every metric bit-identical on one machine (the timings aside), the same logs, and
-the cells' folders written on the sweep's side."""
+the cells' folders written on the sweep's side -- in place, or shipped back as files from a
+machine that does not see the sweep folder."""
 
 import json
 
@@ -25,7 +26,7 @@ def _rows(d):
     return {r["id"]: r for r in (json.loads(x) for x in (d / "cells.jsonl").read_text().splitlines())}
 
 
-def test_ray_and_the_local_pool_give_the_same_results(tmp_path):
+def test_ray_and_the_local_pool_give_the_same_results(tmp_path, monkeypatch):
     spec = tmp_path / "jumps.toml"
     spec.write_text(SPEC)
     pool, ray = tmp_path / "pool", tmp_path / "ray"
@@ -51,6 +52,18 @@ def test_ray_and_the_local_pool_give_the_same_results(tmp_path):
     assert not any(r.get("shipped") for r in b.values())  # on the sweep's machine Ray's workers write in place
     noisy = [r for r in a.values() if r["metrics"]["apex_error_m"] != a[next(iter(a))]["metrics"]["apex_error_m"]]
     assert noisy  # the cells differ: the noise and the heights reached them
+    # a cluster's machine that does not see the sweep folder: the cells come back as files
+    from viip.sweep.folder import SweepFolder
+    monkeypatch.setattr(SweepFolder, "token", property(lambda self: None))
+    far = tmp_path / "far"
+    assert main(["sweep", str(spec), "--out", str(far), "--ray", "auto", "--workers", "2", "--quiet"]) == 0
+    c = _rows(far)
+    assert all(r.get("shipped") for r in c.values())
+    for cid in a:
+        assert {k: v for k, v in c[cid]["metrics"].items() if k not in TIMING} == \
+            {k: v for k, v in a[cid]["metrics"].items() if k not in TIMING}
+        assert sorted(p.name for p in (far / "cells" / cid).iterdir()) == \
+            sorted(p.name for p in (pool / "cells" / cid).iterdir())
     state = json.loads((ray / "sweep.json").read_text())
     assert state["sessions"][-1]["backend"] == "ray"
     assert (pool / "results.csv").read_text().count("\n") == (ray / "results.csv").read_text().count("\n") == 5

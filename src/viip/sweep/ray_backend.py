@@ -16,6 +16,7 @@ keeps what ended as a finished run within ``STOP_GRACE`` s.
 from __future__ import annotations
 
 import logging
+import re
 import socket
 import time
 
@@ -32,6 +33,18 @@ def ray_task(task: dict, build_parser) -> tuple[dict, dict | None]:
     if sees(task.get("sweep"), task.get("token")):
         return run_cell(task, build_parser), None
     return run_cell_elsewhere(task, build_parser)
+
+
+def probe() -> str:
+    """What a Ray worker reports before the cells: it imports viip's sweep and command line."""
+    import viip
+    import viip.cli.parser  # noqa: F401
+    import viip.sweep.cell  # noqa: F401
+    return viip.__version__
+
+
+def _short(exc: BaseException) -> str:
+    return re.sub(r"\x1b\[[0-9;]*m", "", " ".join(str(exc).split()))[:300]
 
 
 def reachable(address: str, timeout: float = 5.0) -> None:
@@ -83,10 +96,21 @@ class RayBackend:
                 ray.init(address=self.address, **kw)
         except Exception as exc:  # ConnectionError, ValueError, RuntimeError, ...
             raise BadInput(f"--ray: cannot start or reach Ray at {self.address!r} "
-                                 f"({type(exc).__name__}: {' '.join(str(exc).split())[:300]})") from None
-        self.started = True
+                           f"({type(exc).__name__}: {_short(exc)})") from None
+        self.started, self.ray = True, ray
+        try:  # a cluster whose machines lack viip would fail every cell: say so once, before the folder
+            version = ray.get(ray.remote(num_cpus=0, max_retries=0)(probe).remote(), timeout=300)
+        except Exception as exc:
+            self.close()
+            raise BadInput(f"--ray: Ray's workers cannot import viip ({type(exc).__name__}: {_short(exc)[:200]}); "
+                           "install viip (pip install 'viip[ray]') on every machine of the cluster, in the Python "
+                           "Ray runs") from None
+        from .. import __version__
+        if version != __version__:
+            self.close()
+            raise BadInput(f"--ray: Ray's workers run viip {version}, this machine {__version__}; install the same "
+                           "viip everywhere")
         self.cpus = float(ray.cluster_resources().get("CPU", 1))
-        self.ray = ray
         self.ready_at = time.monotonic()
 
     def run(self, tasks: list, on_row) -> None:
@@ -119,7 +143,7 @@ class RayBackend:
         try:
             row, files = ray.get(ref)
         except Exception as exc:  # the worker died, the task was cancelled, ...
-            return failed_row(task, f"the Ray task failed ({type(exc).__name__}: {' '.join(str(exc).split())[:300]})"), None
+            return failed_row(task, f"the Ray task failed ({type(exc).__name__}: {_short(exc)})"), None
         return row, files
 
     def _stop(self, ray, pending, on_row) -> None:
