@@ -111,12 +111,13 @@ def _read_metrics(row: dict, out: Path) -> None:
     status = m.get("status")
     row["verdict"] = m.get("verdict", "fail")
     row["metrics"] = flatten(m)
+    reason = one_line(m.get("reason", ""))
     if status in RAN:
-        row.update(status=status, reason=m.get("reason", ""))
+        row.update(status=status, reason=reason)
     elif status == "interrupted":
-        row.update(status="interrupted", reason=m.get("reason", ""))
+        row.update(status="interrupted", reason=reason)
     else:
-        row.update(status="failed", reason=f"run status {status}: {m.get('reason', '')}")
+        row.update(status="failed", reason=f"run status {status}: {reason}")
 
 
 def run_cell_elsewhere(task: dict, build_parser, scratch: str | None = None) -> tuple[dict, dict]:
