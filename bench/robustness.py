@@ -80,6 +80,24 @@ def column(spec, rows, a) -> list[str]:
     return out
 
 
+#: how to read a section (what the cells measure, not what they found)
+NOTES = {
+    "jump_noise_delay": "The noise is white, on the base velocity the controller is given (`NoisyTruth`), its "
+                        "seed derived per cell from the spec's; the delay holds the whole measurement back by "
+                        "whole control periods.",
+    "jump_push_lateral": "Push times against the jump's phases: stoop 0-0.69 s, lift-off thrust 0.69-0.77 s, "
+                         "flight 0.77-0.97 s (apex 0.87 s), landing and standing after 0.97 s.",
+    "jump_floor": "The floor moves at the apex; a cell the limits refuse (the landing's knee torque onto the "
+                  "lower floor) is *refused*.",
+    "jump_model": "The controller keeps hoap1's nominal model; the log's `mass` is the controller's, so the "
+                  "landing force is read in nominal body weights and a heavier simulated robot lands harder "
+                  "than the plan (`peak_grf_filtered_error`).",
+    "jump_com": "The simulated robot's COG displaced from the controller's (x forward, y left), through the "
+                "trunk's mass centre.",
+    "stand_push": "A 10 ms push at the torso at t = 1 s; the targets are read 2 s after it.",
+}
+NOTES["jump_push_forward"] = NOTES["jump_push_lateral"]
+
 #: per spec: (the axis held, the axis scanned, the undisturbed value the scan starts from)
 SCAN = {"jump_noise_delay": ("delay", "base-vel-noise", 0.0), "jump_push_lateral": ("push-time", "push", 0.2),
         "jump_push_forward": ("push-time", "push", 0.2), "jump_floor": ("jump-height", "ground-offset", 0.0),
@@ -119,6 +137,8 @@ def section(name, spec, rows, took) -> list[str]:
            f"`bench/robustness/{name}.toml`: {len(spec.cells)} cells, {t['ran']} ran ({t['survived']} survived, "
            f"{t['passed']} passed), {t['refused']} refused, {t['failed']} failed"
            + (f"; {took[name]:.0f} s." if name in took else ".")]
+    if name in NOTES:
+        out.append(NOTES[name])
     missed = {}
     for _, r in pairs(spec, rows):
         if r["status"] in RAN:
@@ -182,7 +202,12 @@ def main():
     extra = ["--quiet"] + (["--workers", a.workers] if a.workers else []) + (["--ray", a.ray] if a.ray else []) \
         + (["--resume"] if a.resume else [])
     out = Path(a.out)
-    took = {} if a.doc_only else run_sweeps(out, names, extra)
+    import json
+    saved = out / "took.json"
+    took = json.loads(saved.read_text()) if saved.exists() else {}
+    if not a.doc_only:
+        took.update(run_sweeps(out, names, extra))
+        saved.write_text(json.dumps(took))
     write_doc(out, list(ORDER) if a.doc_only or not a.only else names, took)
 
 
