@@ -13,6 +13,7 @@ import argparse
 import json
 import os
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -64,10 +65,25 @@ def load() -> str:
 
 
 def cpu_busy() -> float:
-    """Core-seconds this machine has been busy (/proc/stat: all but idle and iowait)."""
+    """Core-seconds this machine has been busy (/proc/stat: user, nice, system, irq, softirq;
+    guest time is inside user, steal is the host's)."""
     with open("/proc/stat") as f:
         v = [int(x) for x in f.readline().split()[1:]]
-    return (sum(v) - v[3] - v[4]) / os.sysconf("SC_CLK_TCK")
+    return (v[0] + v[1] + v[2] + v[5] + v[6]) / os.sysconf("SC_CLK_TCK")
+
+
+def wait_quiet(limit: float, most: float = 600.0) -> float:
+    """Wait (at most ``most`` s) until two 3 s samples in a row see less than ``limit`` cores
+    busy; returns the last sample."""
+    t0, calm, busy = time.monotonic(), 0, 0.0
+    while time.monotonic() - t0 < most:
+        b0 = cpu_busy()
+        time.sleep(3.0)
+        busy = (cpu_busy() - b0) / 3.0
+        calm = calm + 1 if busy < limit else 0
+        if calm >= 2:
+            break
+    return busy
 
 
 def own_cpu() -> float:
@@ -111,6 +127,9 @@ def main():
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--no-ray", action="store_true")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--quiet-below", type=float, default=None,
+                    help="before each run wait for a quiet machine (fewer busy cores than this) and redo a run "
+                         "during which other work used more (up to 3 tries)")
     a = ap.parse_args()
     base = Path(a.out or tempfile.mkdtemp(prefix="viip-throughput-"))
     base.mkdir(parents=True, exist_ok=True)
@@ -121,7 +140,16 @@ def main():
     for rep in range(a.repeat):
         for kind in kinds:
             out = base / f"{kind}-{rep}"
-            res = run(kind, spec, out)
+            for attempt in range(3 if a.quiet_below else 1):
+                if a.quiet_below:
+                    wait_quiet(a.quiet_below)
+                if out.exists():
+                    shutil.rmtree(out)
+                res = run(kind, spec, out)
+                # Ray's own daemons and workers are not this process' children: their CPU reads as others'
+                if not a.quiet_below or kind == "ray2" or res["others_cores"] < a.quiet_below:
+                    break
+                print(f"{kind:6s} rep {rep}: others used {res['others_cores']:.2f} cores; again", flush=True)
             results.append(res)
             print(f"{kind:6s} rep {rep}: {res['cells']} cells in {res['wall_s']:6.1f} s = {res['rate']:.3f} cells/s "
                   f"(steady {res['steady_rate']:.3f}); others used {res['others_cores']:.2f} cores; load "
