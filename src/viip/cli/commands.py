@@ -3,6 +3,7 @@ the run and its summary); plot, metrics and bench work on a saved run or time th
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -11,6 +12,7 @@ from ..folders import abandon
 from ..interrupts import exit_code
 from .checks import check_out, check_posture, check_video, check_viewer, default_out, make_out, open_viewer, prepare
 from .exits import EXIT_RUN_NOT_OK, one_line
+from .model_error import refuse_sim_model, sim_model_option
 
 
 def _git_commit():
@@ -84,6 +86,7 @@ def execute(args, out, label, keys, run_fn):
 
 def cmd_stand(args):
     sensing = sensing_options(args)
+    sim_model = sim_model_option(args)
     out, robot = prepare(args, "stand")
     prof = robot.profile
     height = prof.standing_height if args.height is None else args.height
@@ -106,7 +109,8 @@ def cmd_stand(args):
                                          delay=args.delay, gains=prof.joint_gains("contact"), **sensing,
                                          tasks=prof.task_gains(), progress=False if args.quiet else None,
                                          viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
-                                         fault_policy=args.fault_policy, max_steps=args.max_steps))
+                                         fault_policy=args.fault_policy, max_steps=args.max_steps,
+                                         plots=not args.no_plots, sim_model=sim_model))
 
 
 def _jump_design(args, robot):
@@ -149,14 +153,39 @@ def _jump_design(args, robot):
     return z_lo, z_d, z_H, landing_d, landing_h, note
 
 
+#: the floor offsets hoap1's jump survives (m; docs/robustness.md), scaled with the robot's size
+GROUND_OFFSET_MAX = 0.07
+
+
+def _check_ground_offset(args, robot, z_H=None):
+    """--ground-offset within what the robot survives; once the jump height is known, below
+    the soles' clearance at the apex (about the jump height: a floor rising further would be
+    moved into the soles) and not so low that the limits leave no jump at all."""
+    x = args.ground_offset
+    if z_H is None:
+        lim = GROUND_OFFSET_MAX * robot.profile.scale
+        if not abs(x) <= lim:
+            raise BadInput(f"--ground-offset: got {x:g} m; must be within -{lim:.3g} … {lim:.3g} m (hoap1's jump "
+                           f"survives ±{GROUND_OFFSET_MAX:g} m, scaled with the robot; docs/robustness.md)")
+    elif x > 0 and not x < z_H:
+        raise BadInput(f"--ground-offset: got {x:g} m; the floor would rise into the soles, which clear it by about "
+                       f"the jump height {z_H:.3g} m at the apex: must be < --jump-height")
+    elif x < 0 and args.jump_height is None and z_H < 1e-3:
+        raise BadInput(f"--ground-offset: got {x:g} m; the robot's limits allow no jump onto a floor {-x:g} m lower "
+                       "at the default landing; give a smaller drop, or --jump-height with a deeper --landing-depth")
+
+
 def cmd_jump(args):
-    if not abs(args.ground_offset) <= 0.02:
-        raise BadInput(f"--ground-offset: got {args.ground_offset} m; must be within -0.02 … 0.02 m")
+    if not math.isfinite(args.ground_offset):
+        raise BadInput(f"--ground-offset: got {args.ground_offset} m; must be a finite number")
     if args.video:
         check_video()
     sensing = sensing_options(args)
+    sim_model = sim_model_option(args)
     out, robot = prepare(args, "jump")
+    _check_ground_offset(args, robot)
     z_lo, z_d, z_H, landing_depth, landing_height, note = _jump_design(args, robot)
+    _check_ground_offset(args, robot, z_H)
     from ..errors import InfeasibleMotion
     from ..feasibility import check_jump
     try:
@@ -182,8 +211,9 @@ def cmd_jump(args):
                        aerial_gains=prof.joint_gains("aerial"), tasks=prof.task_gains(), scheme_kwargs=timing,
                        progress=False if args.quiet else None,
                        viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
-                       snapshots=True, video=args.video, fault_policy=args.fault_policy, max_steps=args.max_steps,
-                       push_after_touchdown=args.push_after_touchdown)
+                       plots=not args.no_plots, snapshots=not args.no_plots, video=args.video,
+                       fault_policy=args.fault_policy, max_steps=args.max_steps,
+                       push_after_touchdown=args.push_after_touchdown, sim_model=sim_model)
         return res
 
     return execute(args, out, "jump", ("apex_error_m", "liftoff_velocity_mps", "landing_depth_error_m", "reflight",
@@ -217,13 +247,15 @@ def cmd_step(args):
     if args.fault_policy != "raise":
         raise BadInput(f"--fault-policy: got {args.fault_policy}; the point-mass model has no measurements to "
                        "refuse; the option is for --model robot")
+    refuse_sim_model(args, "the point-mass model has no robot to make differ; the option is for --model robot")
     out = _step_out(args, increment)
     from ..sim.pointmass import run_pointmass_step
 
     def go(out):
         try:
             return run_pointmass_step(out, increment=increment, increment_leg=args.increment_leg,
-                                      stance=args.stance, height=args.height, duration=args.duration)
+                                      stance=args.stance, height=args.height, duration=args.duration,
+                                      plots=not args.no_plots)
         except ValueError as exc:
             raise BadInput(one_line(exc)) from None
 
@@ -257,6 +289,7 @@ def _cmd_step_robot(args):
     if args.video:
         check_video()
     sensing = sensing_options(args)
+    sim_model = sim_model_option(args)
     from .checks import load_robot_option
     if args.increment is not None:  # a bad design is refused before the robot is loaded
         _step_out(args, args.increment)
@@ -282,7 +315,8 @@ def _cmd_step_robot(args):
                                         stance=stance, height=height, step_length=args.step_length,
                                         duration=args.duration, dt=args.dt, physics_dt=args.physics_dt,
                                         gains=robot.profile.joint_gains("step"), tasks=robot.profile.task_gains(),
-                                        design_kwargs=robot.profile.step_design, snapshots=True, video=args.video,
+                                        design_kwargs=robot.profile.step_design, plots=not args.no_plots,
+                                        snapshots=not args.no_plots, video=args.video, sim_model=sim_model,
                                         **sensing, progress=False if args.quiet else None,
                                         viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
                                         fault_policy=args.fault_policy))

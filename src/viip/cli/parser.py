@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from .commands import cmd_bench, cmd_jump, cmd_metrics, cmd_plot, cmd_stand, cmd_step
+from .model_error import add_sim_model
 from .robot import cmd_robot
+from .sweep import add_sweep
 from .walk import add_walk_parser
 from .types import NUMBER, Parser, finite, frame_pair, nonneg_int, push_direction, size_pair
 
@@ -79,6 +81,8 @@ def _add_run_options(p):
     p.add_argument("--fault-policy", choices=["raise", "hold"], default="raise",
                    help="a measurement the controller refuses (NaN, out of range, stale): raise ends the run "
                         "(status faulted), hold keeps the last good posture to the end [default: raise]")
+    p.add_argument("--no-plots", action="store_true",
+                   help="write log, config and metrics but no pictures (plots, snapshots) [default: off]")
     p.add_argument("--check-only", action="store_true",
                    help="check every option (robot, posture, feasibility, output folder) and exit: nothing is "
                         "simulated or written [default: off]")
@@ -96,6 +100,7 @@ def build_parser():
                        description="Stand at a COG height with the standing impedance, optionally pushed. "
                                    "Writes log.npz, config.json, metrics.json and loci.png into --out. " + EXITS)
     _add_common(s)
+    add_sim_model(s)
     s.add_argument("--height", type=finite("m", 0, True), default=None, metavar="M",
                    help="COG height above the floor, m; an unreachable one is refused with the reachable "
                         "range [default: the robot's standing COG height, 0.22 for hoap1]")
@@ -109,6 +114,7 @@ def build_parser():
                                    "metrics.json, loci.png, grf.png, snapshots.png (and jump.mp4 with --video) "
                                    "into --out. A jump the robot's limits do not allow is bad input. " + EXITS)
     _add_common(j)
+    add_sim_model(j)
     j.add_argument("--liftoff-height", type=finite("m", 0, True), default=None, metavar="M",
                    help="z_lo: detachment height, the robot starts at rest there, m [default: the paper's 0.22 "
                         "scaled by the robot's standing COG height over hoap1's]")
@@ -122,7 +128,8 @@ def build_parser():
     j.add_argument("--landing-height", type=finite("m", 0, True), default=None, metavar="M",
                    help="standing height after landing, m [default: the paper's 0.22, scaled]")
     j.add_argument("--ground-offset", type=finite("m"), default=0.0, metavar="M",
-                   help="the floor moves by M at the apex, unknown to the controller, |M| <= 0.02 m [default: 0]")
+                   help="the floor moves by M at the apex, unknown to the controller; |M| <= 0.07 m scaled with the "
+                        "robot (what hoap1 survives), and M < the jump height [default: 0]")
     j.add_argument("--duration", type=finite("s", 0, True), default=None, metavar="S",
                    help="simulated time, s [default: stoop + flight + 1.5 s to settle]")
     j.add_argument("--video", action="store_true", help="also write jump.mp4 (headless rendering) [default: off]")
@@ -166,6 +173,7 @@ def build_parser():
                     help="simulated time, s [default: 2]")
     _add_out(st, "runs/step-<timestamp>[-N]/")
     _add_run_options(st)
+    add_sim_model(st)
     st.add_argument("--video", action="store_true", help="write step.mp4 (--model robot only) [default: off]")
     st.add_argument("--viewer", action="store_true",
                     help="MuJoCo's passive viewer (--model robot only) [default: off]")
@@ -205,6 +213,7 @@ def build_parser():
     b.add_argument("--json", default=None, metavar="FILE",
                    help="also write the numbers to this JSON file [default: none]")
     b.set_defaults(func=cmd_bench)
+    add_sweep(sub, build_parser)
     return p
 
 

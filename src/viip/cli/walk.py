@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from .model_error import add_sim_model, sim_model_option
 from .types import finite, nonneg_int
 
 
@@ -48,6 +49,7 @@ def add_walk_parser(sub, add_robot, add_sensing, add_out, add_run_options, exits
     w.add_argument("--viewer", action="store_true", help="MuJoCo's passive viewer (needs a display) [default: off]")
     w.add_argument("--quiet", action="store_true", help="no progress line on stderr [default: off]")
     add_run_options(w)
+    add_sim_model(w)
     w.set_defaults(func=cmd_walk, base_vel_noise=0.0, delay=0.0)
     return w
 
@@ -71,6 +73,7 @@ def cmd_walk(args):
     if args.video:
         check_video()
     sensing = sensing_options(args)
+    sim_model = sim_model_option(args)
     out, robot = prepare(args, "walk")
     prof = robot.profile
     height = prof.standing_height if args.height is None else args.height
@@ -83,7 +86,8 @@ def cmd_walk(args):
                                         duration=args.duration, dt=args.dt, physics_dt=args.physics_dt,
                                         push=args.push, push_time=args.push_time, push_dir=args.push_dir,
                                         max_steps=args.max_steps, gains=prof.joint_gains("contact"),
-                                        tasks=prof.task_gains(), snapshots=True, video=args.video, **sensing,
+                                        tasks=prof.task_gains(), plots=not args.no_plots,
+                                        snapshots=not args.no_plots, video=args.video, sim_model=sim_model, **sensing,
                                         progress=False if args.quiet else None,
                                         viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
                                         fault_policy=args.fault_policy))

@@ -48,21 +48,36 @@ def _sensing(robot: Robot, dt: float, estimator: str, sensor_model, seed: int, b
     return RobotSensors(model, robot, dt, seed, sensor_faults), est, cfg
 
 
+def _sim(robot: Robot, physics_dt, est, sim_model) -> MujocoSim:
+    """The simulator of a run; with ``sim_model`` (``viip.model.mismatch.SimModelError``) its
+    robot differs from the controller's (model error)."""
+    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
+    if sim_model is not None:
+        sim_model.apply(sim.model, sim.data, sim.base_body)
+    return sim
+
+
+def _model_error(sim_model) -> dict:
+    """The config entry of a model error (none without one)."""
+    return {} if sim_model is None or sim_model.identity else {"sim_model": sim_model.as_dict()}
+
+
 def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, physics_dt=None,
               push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0, delay=0.0, seed=0,
               tasks: TaskGains | None = None, gains: Gains | None = None, plots=True,
               progress=None, viewer_factory=None, config_extra=None, estimator="ideal", sensor_model=None,
-              sensor_faults=(), fault_policy="raise", max_steps=0, stepping=None) -> RunResult:
+              sensor_faults=(), fault_policy="raise", max_steps=0, stepping=None, sim_model=None) -> RunResult:
     """Stand ``robot`` at ``height`` (m above the floor) for ``duration`` s, optionally pushed
     (``push_dir``: "+x", "-x", "+y", "-y" or degrees counter-clockwise from +x); with
     ``max_steps`` > 0 it steps when the capture point leaves what standing can stop
     (``stepping``: a :class:`viip.schemes.reactive.ReactiveStepping` to use; docs/step.md).
+    ``sim_model``: a :class:`viip.model.mismatch.SimModelError` for the simulated robot.
 
     Writes log.npz, config.json, metrics.json (and loci.png with ``plots``) into ``out_dir``.
     """
     sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, base_vel_noise, delay, sensor_faults)
     q0 = standing_posture(robot, height)
-    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
+    sim = _sim(robot, physics_dt, est, sim_model)
     sim.set_state(q0)
     scheme = StandScheme(height=height, tasks=tasks, max_steps=max_steps, stepping=stepping)
     ctrl = Controller(robot, scheme, dt=dt, gains=gains, estimator=est, fault_policy=fault_policy)
@@ -74,7 +89,7 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
         "push_time": push_time, "push_dir": str(push_dir), "push_duration": pushes[0].duration if pushes else None,
         "base_vel_noise": base_vel_noise, "delay": delay, "seed": seed,
         "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg,
-        **(config_extra or {}),
+        **_model_error(sim_model), **(config_extra or {}),
     }
     plots_fn = None
     if plots:
@@ -93,17 +108,19 @@ def run_walk(robot: Robot, out_dir, *, steps=10, step_length=0.03, step_width=No
              duration=None, dt=0.001, physics_dt=None, push=0.0, push_time=1.0, push_dir="+y", seed=0,
              tasks: TaskGains | None = None, gains: Gains | None = None, plots=True, snapshots=False, video=False,
              progress=None, viewer_factory=None, config_extra=None, estimator="ideal", sensor_model=None,
-             sensor_faults=(), fault_policy="raise", max_steps=4, stepping=None, scheme_kwargs=None) -> RunResult:
+             sensor_faults=(), fault_policy="raise", max_steps=4, stepping=None, scheme_kwargs=None,
+             sim_model=None) -> RunResult:
     """Walk ``steps`` MVIIP steps of ``step_length`` m, ``step_width`` m apart (default: as
     the robot stands), turning ``turn`` degrees over the walk, then stand with the feet side
     by side (:class:`viip.schemes.walk.WalkScheme`). Writes log.npz, config.json,
     metrics.json (:func:`viip.analysis.walk.walk_metrics`), with ``plots`` loci.png, with
-    ``snapshots`` snapshots.png, with ``video`` walk.mp4."""
+    ``snapshots`` snapshots.png, with ``video`` walk.mp4. ``sim_model``: a
+    :class:`viip.model.mismatch.SimModelError` for the simulated robot."""
     from ..analysis.walk import walk_metrics
     from ..schemes.walk import WalkScheme
     sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, sensor_faults=sensor_faults)
     q0 = standing_posture(robot, height)
-    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
+    sim = _sim(robot, physics_dt, est, sim_model)
     sim.set_state(q0)
     scheme = WalkScheme(steps, step_length, step_width, turn, height=height, max_steps=max_steps, stepping=stepping,
                         tasks=tasks, **(scheme_kwargs or {}))
@@ -116,7 +133,8 @@ def run_walk(robot: Robot, out_dir, *, steps=10, step_length=0.03, step_width=No
         "steps": steps, "step_length": step_length, "step_width": step_width, "turn": turn, "height": height,
         "max_steps": max_steps, "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
         "push_time": push_time, "push_dir": str(push_dir), "push_duration": pushes[0].duration if pushes else None,
-        "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg, **(config_extra or {}),
+        "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg, **_model_error(sim_model),
+        **(config_extra or {}),
     }
     plots_fn = _stepping_plots(robot, "walk", plots, snapshots, video)
     viewer = viewer_factory(sim) if viewer_factory is not None else None
@@ -215,7 +233,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
              tasks: TaskGains | None = None, gains: Gains | None = None, aerial_gains: Gains | None = None,
              scheme_kwargs=None, plots=True, snapshots=False, video=False, progress=None, viewer_factory=None,
              config_extra=None, estimator="ideal", sensor_model=None, sensor_faults=(),
-             fault_policy="raise", max_steps=0, push_after_touchdown=None) -> RunResult:
+             fault_policy="raise", max_steps=0, push_after_touchdown=None, sim_model=None) -> RunResult:
     """The paper's Section 4 jump: stand at rest at z_lo, stoop, lift off, fly, land, stand.
 
     With ``max_steps`` > 0 the landing and the stand after it step when the capture point
@@ -226,7 +244,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
     landing_depth = stoop_depth if landing_depth is None else landing_depth
     sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, base_vel_noise, delay, sensor_faults)
     q0 = standing_posture(robot, liftoff_height)
-    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
+    sim = _sim(robot, physics_dt, est, sim_model)
     sim.set_state(q0)
     scheme = JumpScheme(liftoff_height, stoop_depth, jump_height, landing_depth, landing_height,
                         aerial_gains=aerial_gains, tasks=tasks, max_steps=max_steps, **(scheme_kwargs or {}))
@@ -248,7 +266,8 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
         "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
         "push_time": push_time, "push_dir": str(push_dir), "push_after_touchdown": push_after_touchdown,
         "max_steps": max_steps, "base_vel_noise": base_vel_noise, "delay": delay,
-        "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg, **(config_extra or {}),
+        "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg, **_model_error(sim_model),
+        **(config_extra or {}),
     }
     from ..analysis.metrics import compute_metrics
 
@@ -280,7 +299,7 @@ def run_step(robot: Robot, out_dir, *, increment=0.02, increment_leg="K", stance
              step_length=0.0, duration=2.0, dt=0.001, physics_dt=None, tasks: TaskGains | None = None,
              gains: Gains | None = None, design_kwargs=None, scheme_kwargs=None, plots=True, snapshots=False,
              video=False, progress=None, viewer_factory=None, config_extra=None, estimator="ideal",
-             sensor_model=None, sensor_faults=(), seed=0, fault_policy="raise") -> RunResult:
+             sensor_model=None, sensor_faults=(), seed=0, fault_policy="raise", sim_model=None) -> RunResult:
     """The paper's Section 5 step on the whole robot: right leg S, left leg K (docs/step.md).
 
     Stands at rest with the COG ``height`` m above the floor, centred between the feet
@@ -305,7 +324,7 @@ def run_step(robot: Robot, out_dir, *, increment=0.02, increment_leg="K", stance
 
     sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, sensor_faults=sensor_faults)
     q0 = standing_posture(robot, height, stance_width=stance)
-    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
+    sim = _sim(robot, physics_dt, est, sim_model)
     sim.set_state(q0)
     dkw = {"support_law": "centripetal+pid", **(design_kwargs or {})}
     design = StepDesign(increment=increment, increment_leg=increment_leg, **dkw)
@@ -321,7 +340,7 @@ def run_step(robot: Robot, out_dir, *, increment=0.02, increment_leg="K", stance
         "increment": increment, "increment_leg": increment_leg, "stance": stance, "height": height,
         "step_length": step_length, "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep,
         "increment_time": design.increment_time, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(),
-        "seed": seed, **est_cfg, **(config_extra or {}),
+        "seed": seed, **est_cfg, **_model_error(sim_model), **(config_extra or {}),
     }
 
     def plots_fn(log, out):
