@@ -393,6 +393,25 @@ def test_pinocchio_consistency(scenes, name):
     pm = _pin_model(PATHS[name]())
     frames = add_pinocchio_frames(pm, sc)
     assert set(frames) == {*sc.feet.values(), *sc.sensors.values(), sc.imu_site}
+    assert _worst_site_error(sc, pm, frames) < 1e-9
+
+
+def test_a_foot_elsewhere_than_the_models_own_sole_site():
+    """Bug: --feet naming another body than the one holding hoap1's own l_sole_site (the
+    shank) raised "frame 'l_sole_site' exists elsewhere" from add_pinocchio_frames, a
+    traceback out of viip stand --check-only. The scene replaces the model's site of that
+    name, and the pinocchio frame follows it."""
+    sc = build_scene(HOAP1, feet={"left": "l_shank", "right": "r_sole_site"}, sole_size=(0.1, 0.05))
+    pm = _pin_model(HOAP1)
+    before = pm.frames[pm.getFrameId("l_sole_site")].parentJoint
+    frames = add_pinocchio_frames(pm, sc)
+    assert pm.nframes == len(pm.frames) and pm.frames[frames["l_sole_site"]].parentJoint != before
+    assert _worst_site_error(sc, pm, frames) < 1e-9
+
+
+def _worst_site_error(sc, pm, frames) -> float:
+    """The largest difference of the COG and of the scene's site poses between MuJoCo and
+    pinocchio over 20 random configurations."""
     pd, m = pm.createData(), sc.model
     d = mujoco.MjData(m)
     rng = np.random.default_rng(1)
@@ -412,7 +431,7 @@ def test_pinocchio_consistency(scenes, name):
         for site, fid in frames.items():
             worst = max(worst, np.abs(d.site(site).xpos - pd.oMf[fid].translation).max(),
                         np.abs(d.site(site).xmat.reshape(3, 3) - pd.oMf[fid].rotation).max())
-    assert worst < 1e-9
+    return worst
 
 
 # -- 6. physics ------------------------------------------------------------------------------

@@ -352,8 +352,8 @@ def _xml_with_inertials(spec) -> str:
 def add_pinocchio_frames(pin_model, scene: Scene) -> dict:
     """Add the scene's sole, F/T and IMU sites as frames of a pinocchio model of the same
     robot (built from the same file, free-flyer root), named as the sites. A frame of that
-    name already there (pinocchio reads MJCF sites) is kept when it is at the same place.
-    Returns {site name: frame id}."""
+    name already there (pinocchio reads MJCF sites) is kept when it is at the same place and
+    replaced, as the scene replaced the site, when it is not. Returns {site name: frame id}."""
     import pinocchio as pin
 
     names = {"left_sole": scene.feet["left"], "right_sole": scene.feet["right"],
@@ -366,12 +366,15 @@ def add_pinocchio_frames(pin_model, scene: Scene) -> dict:
         pf = pin_model.frames[parent]
         placement = pf.placement * pin.SE3(np.asarray(M[:3, :3]), np.asarray(M[:3, 3]))
         name = names[key]
+        frame = pin.Frame(name, pf.parentJoint, parent, placement, pin.FrameType.OP_FRAME)
         if pin_model.existFrame(name):
             fid = pin_model.getFrameId(name)
             f = pin_model.frames[fid]
             if f.parentJoint != pf.parentJoint or not f.placement.isApprox(placement, 1e-9):
-                raise ValueError(f"pin_model: frame '{name}' exists elsewhere than the scene's site '{name}'")
+                # the model's own site of that name, elsewhere (e.g. --feet names another
+                # body): the scene replaced it (_add_feet), and so does this frame
+                pin_model.frames[fid] = frame
             out[name] = fid
             continue
-        out[name] = pin_model.addFrame(pin.Frame(name, pf.parentJoint, parent, placement, pin.FrameType.OP_FRAME))
+        out[name] = pin_model.addFrame(frame)
     return out
