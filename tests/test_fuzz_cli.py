@@ -44,7 +44,11 @@ def _opts(opt_values: dict):
 FLAG = st.none()
 COMMON = {
     "--dt": numbers(1e-4, 0.01), "--physics-dt": numbers(1e-4, 1e-3), "--push": numbers(0, 0.5),
-    "--push-time": numbers(0, 2), "--push-dir": st.sampled_from(["+x", "-x", "+y", "-y", "up", "", "x"]),
+    "--push-time": numbers(0, 2),
+    "--push-dir": st.sampled_from(["+x", "-x", "+y", "-y", "up", "", "x", "45", "-30", "360", "1e308", "nan", "90deg"]),
+    "--max-steps": st.sampled_from(["0", "4", "-1", "1e3", "x", ""]),
+    "--sim-mass-scale": numbers(0.5, 1.5), "--sim-friction": numbers(0.1, 1.5),
+    "--sim-com-offset": st.sampled_from(["0,0,0", "0.01,0,0", "1,1,1", "nan,0,0", "0,0", "a,b,c"]),
     "--base-vel-noise": numbers(0, 0.1), "--delay": numbers(0, 0.01),
     "--seed": st.one_of(st.integers(-5, 10**30).map(str), st.sampled_from(HOSTILE)),
     "--robot": st.sampled_from(["hoap1", "hoap1", "hoap1", "nosuch", "x.xml", "x.urdf", "/", "a" * 300 + ".xml"]),
@@ -69,6 +73,15 @@ MOTIONS = {
              "--fault-policy": COMMON["--fault-policy"], "--overwrite": FLAG, "--viewer": FLAG, "--video": FLAG,
              **{k: COMMON[k] for k in ("--robot", "--feet", "--sole-size", "--estimator", "--sensor-model", "--seed")}},
 }
+MOTIONS["walk"] = {
+    "--steps": st.sampled_from(["1", "3", "0", "101", "-2", "x", "1e9"]), "--step-length": numbers(-0.06, 0.06),
+    "--step-width": numbers(0, 0.25), "--turn": numbers(-100, 100), "--height": numbers(0.16, 0.27),
+    "--duration": numbers(0.1, 3),
+    **{k: COMMON[k] for k in ("--dt", "--physics-dt", "--push", "--push-time", "--push-dir", "--max-steps", "--seed",
+                              "--robot", "--feet", "--sole-size", "--estimator", "--sensor-model", "--fault-policy",
+                              "--sim-mass-scale", "--sim-friction", "--sim-com-offset", "--overwrite", "--viewer")},
+    "--video": FLAG,
+}
 OUT_NAMES = st.one_of(
     st.text(string.ascii_letters + string.digits + "._-", min_size=1, max_size=12),
     st.sampled_from(["run", "a/b/../c", "../up", "x/./y", "deep/" * 20 + "r", "exists_empty", "exists_full",
@@ -78,7 +91,7 @@ OUT_NAMES = st.one_of(
 
 @st.composite
 def command_lines(draw):
-    cmd = draw(st.sampled_from(["stand", "stand", "jump", "jump", "step"]))
+    cmd = draw(st.sampled_from(["stand", "stand", "jump", "jump", "step", "walk"]))
     argv = [cmd, *draw(_opts(MOTIONS[cmd]))]
     out = draw(st.one_of(st.none(), OUT_NAMES))
     return argv, out
