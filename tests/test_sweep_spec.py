@@ -25,7 +25,7 @@ BAD = [
     ('motion = "stand"\n[axes]\npush-dir = ["+y", "+z"]\n', "axes.push-dir[1]: got '+z'; must be one of"),
     ('motion = "stand"\n[options]\nout = "elsewhere"\n', "options.out: --out cannot be in a spec"),
     ('motion = "jump"\n[options]\nvideo = true\n', "options.video: --video cannot be in a spec"),
-    ('motion = "walk"\n', "motion: got 'walk'; must be one of stand, jump, step"),
+    ('motion = "dance"\n', "motion: got 'dance'; must be one of stand, jump, step, walk"),
     ('motion = "stand"\ncells = 3\n', "cells: not a spec key"),
     ('motion = "stand"\n[axes]\ndelay = { start = 0.0, stop = 0.01, step = 0 }\n', "axes.delay: got start 0.0"),
     ('motion = "stand"\n[axes]\nheight = { count = 3 }\n', "axes.height: got the keys count"),
@@ -35,6 +35,9 @@ BAD = [
     ('motion = "stand"\n[axes]\npush = [0.5, 0.5]\n', "axes.push[1]: got 0.5 a second time"),
     ('motion = "stand\n', "s.toml: not valid TOML"),
     ('motion = "step"\n[axes]\nmodel = ["robot", "legs"]\n', "axes.model[1]: got 'legs'"),
+    ('motion = "walk"\n[axes]\nsteps = [2, 0]\n', "axes.steps[1]: got 0; must be an integer 1 ... 100"),
+    ('motion = "walk"\n[axes]\nturn = [30, 120]\n', "axes.turn[1]: got 120"),
+    ('motion = "stand"\n[axes]\npush-dir = [0, "up"]\n', "axes.push-dir[1]: got 'up'"),
 ]
 
 

@@ -35,12 +35,13 @@ def ray_task(task: dict, build_parser) -> tuple[dict, dict | None]:
     return run_cell_elsewhere(task, build_parser)
 
 
-def probe() -> str:
-    """What a Ray worker reports before the cells: it imports viip's sweep and command line."""
-    import viip
-    import viip.cli.parser  # noqa: F401
-    import viip.sweep.cell  # noqa: F401
-    return viip.__version__
+def probe(build_parser) -> str:
+    """What a Ray worker reports before the cells: it builds viip's command line (the
+    function the sweep was given, unpickled there: an import of viip's command line and
+    sweep modules) and says which viip it runs."""
+    from .. import __version__
+    build_parser()
+    return __version__
 
 
 def _short(exc: BaseException) -> str:
@@ -99,7 +100,7 @@ class RayBackend:
                            f"({type(exc).__name__}: {_short(exc)})") from None
         self.started, self.ray = True, ray
         try:  # a cluster whose machines lack viip would fail every cell: say so once, before the folder
-            version = ray.get(ray.remote(num_cpus=0, max_retries=0)(probe).remote(), timeout=300)
+            version = ray.get(ray.remote(num_cpus=0, max_retries=0)(probe).remote(self.build_parser), timeout=300)
         except Exception as exc:
             self.close()
             raise BadInput(f"--ray: Ray's workers cannot import viip ({type(exc).__name__}: {_short(exc)[:200]}); "
