@@ -28,7 +28,7 @@ SPECS = ROOT / "bench" / "robustness"
 DOC = ROOT / "docs" / "robustness.md"
 IMG = ROOT / "docs" / "img" / "robustness"
 ORDER = ("jump_noise_delay", "jump_push_lateral", "jump_push_forward", "jump_floor", "jump_model", "jump_com",
-         "stand_push")
+         "stand_push", "stand_push_nostep")
 
 
 def run_sweeps(out: Path, names, extra) -> dict:
@@ -94,14 +94,20 @@ NOTES = {
                   "than the plan (`peak_grf_filtered_error`).",
     "jump_com": "The simulated robot's COG displaced from the controller's (x forward, y left), through the "
                 "trunk's mass centre.",
-    "stand_push": "A 10 ms push at the torso at t = 1 s; the targets are read 2 s after it.",
+    "stand_push": "A 10 ms push at the torso at t = 1 s, in degrees counter-clockwise from +x (90: the robot's "
+                  "left); the targets are read 2 s after it (after the last touchdown when it stepped; a stand "
+                  "that stepped is judged by docs/step.md's rows: COG within 2 mm of its reference over the "
+                  "final soles, no sole slipping more than 5 mm).",
+    "stand_push_nostep": "The same cells as the stand with steps, with `--max-steps 0` (the stand rejects the "
+                         "push by its ZMP manipulation alone).",
 }
 NOTES["jump_push_forward"] = NOTES["jump_push_lateral"]
 
 #: per spec: (the axis held, the axis scanned, the undisturbed value the scan starts from)
 SCAN = {"jump_noise_delay": ("delay", "base-vel-noise", 0.0), "jump_push_lateral": ("push-time", "push", 0.2),
         "jump_push_forward": ("push-time", "push", 0.2), "jump_floor": ("jump-height", "ground-offset", 0.0),
-        "jump_model": ("sim-friction", "sim-mass-scale", 1.0), "stand_push": ("push-dir", "push", 0.25)}
+        "jump_model": ("sim-friction", "sim-mass-scale", 1.0), "stand_push": ("push-dir", "push", 0.5),
+        "stand_push_nostep": ("push-dir", "push", 0.5)}
 
 
 def span(spec, rows, held, scan, start, what) -> list[str]:
@@ -162,6 +168,25 @@ def section(name, spec, rows, took) -> list[str]:
     return out
 
 
+def contains(out: Path, stepping: str, standing: str) -> list[str]:
+    """Whether every push the stand survives without steps it also survives with them (the
+    two specs hold the same cells but for --max-steps): the cells where it does not."""
+    maps = {}
+    for name in (stepping, standing):
+        spec = load_spec(SPECS / f"{name}.toml", build_parser())
+        rows = read_rows(out / name, spec)
+        maps[name] = {(c.options["push-dir"], c.options["push"]): rows[c.id]["status"] == "ok"
+                      for c in spec.cells if c.id in rows and rows[c.id]["status"] in RAN}
+    both = sorted(set(maps[stepping]) & set(maps[standing]))
+    lost = [k for k in both if maps[standing][k] and not maps[stepping][k]]
+    gained = [k for k in both if maps[stepping][k] and not maps[standing][k]]
+    head = (f"**The map with steps contains the map without** ({len(both)} cells in both; steps save "
+            f"{len(gained)} pushes the stand alone does not survive)." if not lost else
+            f"**The map with steps does not contain the map without**: {len(lost)} of {len(both)} pushes survived "
+            "without steps fall with them: " + ", ".join(f"{text(d)} deg {text(p)} N s" for d, p in lost) + ".")
+    return ["", head]
+
+
 def write_doc(out: Path, names, took) -> None:
     IMG.mkdir(parents=True, exist_ok=True)
     from viip import __version__
@@ -182,6 +207,8 @@ def write_doc(out: Path, names, took) -> None:
         spec = load_spec(SPECS / f"{name}.toml", build_parser())
         rows = read_rows(out / name, spec)
         lines += section(name, spec, rows, took)
+        if name == "stand_push_nostep" and "stand_push" in names:
+            lines += contains(out, "stand_push", "stand_push_nostep")
         src = out / name / "heatmap.png"
         if src.exists():
             shutil.copyfile(src, IMG / f"{name}.png")
