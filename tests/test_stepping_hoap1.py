@@ -42,6 +42,27 @@ def test_no_needless_steps(robot, tmp_path, push, direction):
     assert res.metrics["steps_taken"] == 0 and not np.any(log.step_decision == 1.0) and not log.config["step_log"]
 
 
+@pytest.mark.parametrize("seed", [1, 4])
+def test_velocity_noise_starts_no_step_when_the_decision_is_confirmed(robot, tmp_path, seed):
+    """0.1 m/s of white noise on the measured base velocity puts the capture point 15 mm
+    (1 sigma) off on single ticks: deciding on the first tick outside, a 2 s stand takes
+    steps (4-6 in 3 s, docs/step.md); with confirm = 2 ms (the capture point outside on
+    three ticks in a row) it takes none, and a 3.0 N s forward push is still caught."""
+    from viip.schemes.reactive import ReactiveStepping
+
+    def stand(path, push, confirm):
+        return run_stand(robot, path, push=push, push_dir="+x", duration=2.0, base_vel_noise=0.1 if not push else 0.0,
+                         seed=seed, max_steps=4, plots=False, progress=False,
+                         stepping=ReactiveStepping(4, confirm=confirm))
+
+    eager = stand(tmp_path / "eager", 0.0, 0.0)
+    assert eager.metrics["steps_taken"] >= 1  # the noise alone starts steps
+    calm = stand(tmp_path / "calm", 0.0, 0.002)
+    assert calm.status == "ok" and calm.metrics["steps_taken"] == 0, calm.metrics
+    pushed = stand(tmp_path / "pushed", 3.0, 0.002)
+    assert pushed.status == "ok" and pushed.metrics["steps_taken"] >= 1, pushed.reason
+
+
 @pytest.mark.parametrize("direction", ["+y", "-y"])
 def test_a_small_sideways_push_keeps_both_soles_loaded(robot, tmp_path, direction):
     """1.0 N s: no sole unloads or rises (5 ms under 1 % of the weight or 1 mm up). Without

@@ -69,12 +69,18 @@ class ReactiveStepping:
         The swing foot is down when its ankle sensor reads this share of the weight.
     dwell : float
         No new step decided within this time (s) of a touchdown.
+    confirm : float
+        A step is decided once the capture point has stayed outside the capture region on
+        every tick for this long (s; 0: the first tick outside). A push keeps it outside;
+        the noise of a measured velocity (0.1 m/s white is 15 mm of capture point on hoap1)
+        takes it out for a tick or two: with 0.002 (three ticks at 1 kHz) such noise starts
+        no step (docs/step.md, "Measured velocity noise").
     """
 
     def __init__(self, max_steps: int = 4, design: PlacedStepDesign | None = None, reach: StepReach | None = None,
                  step_margin: float = 0.004, touchdown_force_ratio: float = 0.1, dwell: float = 0.02,
                  kick_time: float = 0.03, use_ang_mom: bool = True, single_support_margin: float = 0.016,
-                 replan: float = 0.01):
+                 replan: float = 0.01, confirm: float = 0.0):
         self.max_steps = int(max_steps)
         self.design = design or PlacedStepDesign()
         self.reach = reach or StepReach()
@@ -86,6 +92,7 @@ class ReactiveStepping:
         self.single_support_margin = float(single_support_margin)
         self.w_ang_mom = None
         self.replan = float(replan)
+        self.confirm = float(confirm)
         self.steps: list[dict] = []
         self.xi = (math.nan, math.nan)
 
@@ -93,7 +100,8 @@ class ReactiveStepping:
         return {"max_steps": self.max_steps, "design": self.design.as_dict(), "reach": self.reach.as_dict(),
                 "step_margin": self.step_margin, "touchdown_force_ratio": self.touchdown_force_ratio,
                 "dwell": self.dwell, "kick_time": self.kick_time, "use_ang_mom": self.use_ang_mom,
-                "single_support_margin": self.single_support_margin, "replan": self.replan}
+                "single_support_margin": self.single_support_margin, "replan": self.replan,
+                "confirm": self.confirm}
 
     # -- set-up ----------------------------------------------------------------------------
     def reset(self, host, st, plan) -> None:
@@ -110,6 +118,7 @@ class ReactiveStepping:
         self.active = False
         self.kick = self.support = None
         self.t_touchdown = -math.inf
+        self.t_outside = math.inf
         self._acc = np.zeros(3)
         self._F = np.zeros(3)
         self.step_xy_ref = np.zeros(2)
@@ -129,6 +138,7 @@ class ReactiveStepping:
         self._hold_other(support)
         self.polygon = self.host.support_polygon(st)
         self.region = CaptureRegion(self.polygon, self.step_margin)
+        self.t_outside = math.inf  # the new region's own confirmation
         self.xy_ref = 0.5 * (st.foot_pos["left"][:2] + st.foot_pos["right"][:2])
 
     def _hold_other(self, support: str) -> None:
@@ -169,14 +179,19 @@ class ReactiveStepping:
         return self.xi
 
     def decide(self, st) -> bool:
-        """Standing: start a step when the capture point has left the capture region."""
+        """Standing: start a step when the capture point has left the capture region (and
+        stayed out for ``confirm`` s)."""
         log = self._log
-        if self.region.depth(self.xi[0], self.xi[1]) >= 0.0 or len(self.steps) >= self.max_steps \
-                or st.t - self.t_touchdown < self.dwell:
+        if self.region.depth(self.xi[0], self.xi[1]) >= 0.0:
+            self.t_outside = math.inf
+        elif self.t_outside == math.inf:
+            self.t_outside = st.t
+        if st.t - self.t_outside < self.confirm - 1e-9 or len(self.steps) >= self.max_steps or st.t - self.t_touchdown < self.dwell:
             log["step_decision"][...] = 0.0
             log["swing_leg"][...] = math.nan
             log["landing_target"][:] = math.nan
             return False
+        self.t_outside = math.inf
         self._start(st)
         return True
 
