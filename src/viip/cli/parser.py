@@ -178,7 +178,7 @@ def build_parser():
     st.add_argument("--viewer", action="store_true",
                     help="MuJoCo's passive viewer (--model robot only) [default: off]")
     st.set_defaults(func=cmd_step)
-    add_walk_parser(sub, _add_robot, _add_sensing, _add_out, _add_run_options, EXITS)
+    add_walk_parser(sub, _add_common, EXITS)
     r = sub.add_parser("robot", help="what viip sees of a robot; 'viip robot init FILE' writes its profile",
                        description="viip robot FILE: print what viip sees of a robot model (mass, joints, legs, feet, "
                                    "sole boxes, seed posture, standing COG height, limits, the scaled paper cases). "

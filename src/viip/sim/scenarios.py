@@ -105,7 +105,8 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
 
 
 def run_walk(robot: Robot, out_dir, *, steps=10, step_length=0.03, step_width=None, turn=0.0, height=0.22,
-             duration=None, dt=0.001, physics_dt=None, push=0.0, push_time=1.0, push_dir="+y", seed=0,
+             duration=None, dt=0.001, physics_dt=None, push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0,
+             delay=0.0, seed=0,
              tasks: TaskGains | None = None, gains: Gains | None = None, plots=True, snapshots=False, video=False,
              progress=None, viewer_factory=None, config_extra=None, estimator="ideal", sensor_model=None,
              sensor_faults=(), fault_policy="raise", max_steps=4, stepping=None, scheme_kwargs=None,
@@ -118,7 +119,7 @@ def run_walk(robot: Robot, out_dir, *, steps=10, step_length=0.03, step_width=No
     :class:`viip.model.mismatch.SimModelError` for the simulated robot."""
     from ..analysis.walk import walk_metrics
     from ..schemes.walk import WalkScheme
-    sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, sensor_faults=sensor_faults)
+    sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, base_vel_noise, delay, sensor_faults)
     q0 = standing_posture(robot, height)
     sim = _sim(robot, physics_dt, est, sim_model)
     sim.set_state(q0)
@@ -133,7 +134,8 @@ def run_walk(robot: Robot, out_dir, *, steps=10, step_length=0.03, step_width=No
         "steps": steps, "step_length": step_length, "step_width": step_width, "turn": turn, "height": height,
         "max_steps": max_steps, "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
         "push_time": push_time, "push_dir": str(push_dir), "push_duration": pushes[0].duration if pushes else None,
-        "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg, **_model_error(sim_model),
+        "base_vel_noise": base_vel_noise, "delay": delay, "seed": seed, "scheme": scheme.config(),
+        "gains": ctrl.gains.as_dict(), **est_cfg, **_model_error(sim_model),
         **(config_extra or {}),
     }
     plots_fn = _stepping_plots(robot, "walk", plots, snapshots, video)
