@@ -325,6 +325,18 @@ def test_detect_feet_ambiguous(tmp_path):
     assert "\n" not in str(err.value)
 
 
+@needs_erd
+def test_a_y_up_model_is_refused_naming_its_feet():
+    """Bug: example-robot-data's human.urdf is y-up (its feet at y = -0.98 m at q = 0): rule 2
+    took the lowest chain end in z on the left, the hand, for a foot and went on to ask for a
+    sole size for 'left_hand'. The stance check refuses it, naming both frames."""
+    human = ERD / "robots/human_description/robots/human.urdf"
+    with pytest.raises(SceneError, match=r"^feet: the detected feet of 'human.urdf', 'left_hand' \(z = -0.210 m\) "
+                                         r"and 'right_foot' .* not at one height at q = 0; viip needs a z-up model") as err:
+        build_scene(human)
+    assert "\n" not in str(err.value)
+
+
 def test_hoap1_through_the_builder_is_hoap1(scenes):
     new, old = scenes["hoap1"].model, mujoco.MjModel.from_xml_path(str(HOAP1))
     assert (new.nq, new.nv, new.nu) == (old.nq, old.nv, old.nu)
@@ -397,15 +409,16 @@ def test_pinocchio_consistency(scenes, name):
 
 
 def test_a_foot_elsewhere_than_the_models_own_sole_site():
-    """Bug: --feet naming another body than the one holding hoap1's own l_sole_site (the
-    shank) raised "frame 'l_sole_site' exists elsewhere" from add_pinocchio_frames, a
+    """Bug: --feet naming other bodies than the ones holding hoap1's own sole sites (the
+    shanks) raised "frame 'l_sole_site' exists elsewhere" from add_pinocchio_frames, a
     traceback out of viip stand --check-only. The scene replaces the model's site of that
     name, and the pinocchio frame follows it."""
-    sc = build_scene(HOAP1, feet={"left": "l_shank", "right": "r_sole_site"}, sole_size=(0.1, 0.05))
+    sc = build_scene(HOAP1, feet={"left": "l_shank", "right": "r_shank"}, sole_size=(0.1, 0.05))
     pm = _pin_model(HOAP1)
-    before = pm.frames[pm.getFrameId("l_sole_site")].parentJoint
+    before = {s: pm.frames[pm.getFrameId(s)].parentJoint for s in ("l_sole_site", "r_sole_site")}
     frames = add_pinocchio_frames(pm, sc)
-    assert pm.nframes == len(pm.frames) and pm.frames[frames["l_sole_site"]].parentJoint != before
+    assert pm.nframes == len(pm.frames)
+    assert all(pm.frames[frames[s]].parentJoint != before[s] for s in before)
     assert _worst_site_error(sc, pm, frames) < 1e-9
 
 
@@ -494,6 +507,9 @@ BAD = [
     (lambda t: (HOAP1, {"feet": {"left": "l_foot", "right": "l_foot"}}), r"^feet: .*the same body as"),
     (lambda t: (HOAP1, {"feet": {"left": "l_toe", "right": "r_sole_site"}}), r"^feet\['left'\]: 'l_toe' is not a link.*candidates include \[.*'l_foot'"),
     (lambda t: (HOAP1, {"feet": ("l_foot", "r_foot")}), r"^feet: got \('l_foot', 'r_foot'\)"),
+    (lambda t: (HOAP1, {"feet": {"left": "l_shank", "right": "r_sole_site"}}),
+     r"^feet: the given feet of 'hoap1.xml', 'l_shank' \(z = .*\) and 'r_sole_site' .* are not at one height at q = 0; "
+     r"viip needs a z-up model"),
     (lambda t: (HOAP1, {"sole_size": (0.1,)}), r"^sole_size: got \(0.1,\); must be \(length, width\)"),
     (lambda t: (HOAP1, {"sole_size": (0.1, -0.05)}), r"^sole_size: got \(0.1, -0.05\)"),
     (lambda t: (HOAP1, {"sole_size": (0.1, float("nan"))}), r"^sole_size: got \(0.1, nan\)"),

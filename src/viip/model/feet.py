@@ -12,7 +12,9 @@ Feet detection (``feet=None``), on the robot's links (bodies) and sites:
 A frame's side comes from its name (``left``/``right``, or an ``l``/``r`` token: ``l_sole``,
 ``leg_l_6``, ``LSole``), else from the sign of its y in the root frame at q = 0 (y > 0: left).
 Two candidates on one side (rule 1), two chain ends within 1 cm of the lowest (rule 2), or a
-side without a candidate is a ``SceneError`` listing the candidates.
+side without a candidate is a ``SceneError`` listing the candidates. Detected or given, the
+two feet must be at one height (within 2 cm) below the root at q = 0: the model is z-up and
+stands (a y-up model, or a hand taken for a foot, is refused naming both frames).
 
 Sole fitting: the points of the foot's collision geometry (mesh vertices, box corners, the
 extreme points of spheres, capsules, ellipsoids, points on cylinder rims), expressed in the
@@ -36,6 +38,8 @@ SIDES = ("left", "right")
 SOLE_TOL = 0.003
 #: Two chain ends closer than this in height (m) make rule 2 ambiguous.
 LOWEST_TIE = 0.01
+#: The two feet at q = 0 differ in height by at most this (m).
+STANCE_TIE = 0.02
 #: Number of points on each rim of a cylinder.
 RIM_POINTS = 24
 
@@ -135,6 +139,24 @@ def check_feet(tree: Tree, feet, label: str) -> dict:
             raise SceneError(f"feet: got {feet!r}; they must be on two different legs, but '{tree.name(x)}' "
                              f"(carrying '{out['left' if x == a else 'right'].name}') is {rel} '{tree.name(y)}'")
     return out
+
+
+def check_stance(tree: Tree, frames: dict, label: str, given: bool) -> None:
+    """The feet of a robot standing upright at q = 0 in a z-up world: both at one height
+    (within ``STANCE_TIE``) and below the root body. A y-up model, or a hand taken for a
+    foot, is a SceneError naming both frames and their heights."""
+    z = {s: float(tree.world_of(frames[s])[2, 3]) for s in SIDES}
+    root = tree.name(tree.root)
+    z_root = float(tree.world[tree.root][2, 3])
+    how = "given" if given else "detected"
+    names = f"'{frames['left'].name}' (z = {z['left']:+.3f} m) and '{frames['right'].name}' (z = {z['right']:+.3f} m)"
+    fix = ("viip needs a z-up model that stands on both feet at q = 0; pass feet={'left': ..., 'right': ...} naming "
+           f"the two soles (candidates include {_candidates(tree)})")
+    if abs(z["left"] - z["right"]) > STANCE_TIE:
+        raise SceneError(f"feet: the {how} feet of '{label}', {names}, are not at one height at q = 0; {fix}")
+    if max(z.values()) >= z_root:
+        raise SceneError(f"feet: the {how} feet of '{label}', {names}, are not below its root '{root}' "
+                         f"(z = {z_root:+.3f} m) at q = 0; {fix}")
 
 
 # -- sole fitting --------------------------------------------------------------------------

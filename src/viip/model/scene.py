@@ -31,7 +31,7 @@ import mujoco
 import numpy as np
 
 from . import world
-from .feet import SIDES, check_feet, detect, detect_feet, fit_sole, foot_points
+from .feet import SIDES, check_feet, check_stance, detect, detect_feet, fit_sole, foot_points
 from .frames import Tree, pose, quat_of
 from .inertia import compile_spec
 from .joints import actuate, default_armature, default_damping
@@ -149,6 +149,7 @@ def build_scene(path, feet=None, sole_size=None, *, timestep=0.0005, mesh_dirs=(
     elems = _elements(spec)
     label = src.path.name
     frames = detect(tree, label) if feet is None else check_feet(tree, feet, label)
+    check_stance(tree, frames, label, given=feet is not None)
     if feet is None:
         changes.append(f"feet detected: left '{frames['left'].name}', right '{frames['right'].name}'")
     soles = {s: _sole(tree, frames[s], sole_size, src, s) for s in SIDES}
