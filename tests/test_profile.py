@@ -78,3 +78,21 @@ def test_a_written_profile_reads_back(tmp_path):
     again = load_with_profile(path)
     assert again.profile.step_design["clearance"] == 0.03
     assert again.profile.step_design["k_stand"] == pytest.approx(prof.step_design["k_stand"])
+
+
+@pytest.mark.skipif(ERD is None, reason="example-robot-data not installed")
+def test_the_standing_height_is_one_the_robot_stands_at():
+    """Bug: romeo_laas_small's seed posture puts its COG 0.7484 m above the soles, off their
+    midpoint; centred, with the pelvis upright, the posture search reaches 0.747 m at most,
+    so every default `viip stand` on it was refused ("reachable: about 0.695 to 0.747 m").
+    The profile's standing height is the highest reachable one, within 2 mm of the edge."""
+    from viip.errors import PostureError
+    from viip.model.posture import standing_posture
+    robot = load_robot(str(ERD / "romeo_description/urdf/romeo_laas_small.urdf"), sole_size=(0.22, 0.12))
+    with pytest.raises(PostureError):
+        standing_posture(robot, robot.standing_height)
+    h = derive_profile(robot).standing_height
+    standing_posture(robot, h)
+    assert robot.standing_height - 0.005 < h < robot.standing_height
+    with pytest.raises(PostureError):
+        standing_posture(robot, h + 0.002)

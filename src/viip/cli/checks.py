@@ -172,6 +172,23 @@ def _whole(ratio: float) -> bool:
     return math.isfinite(ratio) and ratio >= 1 - 1e-9 and abs(ratio - round(ratio)) <= 1e-6
 
 
+def _no_posture_at_all(robot, seed) -> str:
+    """Why no height at all is reachable, where the model says it: a leg with fewer than
+    the 6 joints that hold a sole flat under an upright pelvis, or a seed posture outside
+    the joint limits (e.g. an SRDF whose half_sitting the URDF's limits do not allow)."""
+    legs = {s: [robot.joint_names[j] for j in robot.leg_joints[s]] for s in ("left", "right")}
+    short = [f"the {s} leg has {len(j)} joints ({', '.join(j)})" for s, j in legs.items() if len(j) < 6]
+    if short:
+        return "; ".join(short) + "; a sole kept flat under an upright pelvis needs 6 (viip's feet are flat soles)"
+    v, lo, hi = seed[7:], robot.lower, robot.upper
+    out = [f"{robot.joint_names[k]} {v[k]:.3f} rad outside [{lo[k]:.3f}, {hi[k]:.3f}]" for k in range(len(v))
+           if v[k] < lo[k] - 1e-6 or v[k] > hi[k] + 1e-6]
+    if out:
+        return (f"its seed posture {robot.seed_name!r} is outside the joint limits: {', '.join(out[:4])}"
+                + (f" and {len(out) - 4} more" if len(out) > 4 else "") + "; give --seed-posture or fix the limits")
+    return ""
+
+
 def _height_error(robot, height, exc) -> BadInput:
     """--height unreachable: say which heights the posture solver does reach (bisection,
     a few dozen solves, only on this error path)."""
@@ -199,7 +216,8 @@ def _height_error(robot, height, exc) -> BadInput:
                 break
     base = f"--height: got {height:g} m; {robot.name!r} cannot stand with its COG there within the joint limits"
     if good is None:
-        return BadInput(f"{base} ({one_line(exc)})")
+        why = _no_posture_at_all(robot, seed)
+        return BadInput(f"{base} ({one_line(exc)})" + (f"; {why}" if why else ""))
 
     def edge(reach, miss, tol=1e-3):  # reach is reachable, miss is not
         while abs(miss - reach) > tol:

@@ -3,8 +3,10 @@ robot and written where a user can read and edit it (TOML).
 
 ``derive_profile(robot)`` makes one:
 
-* the robot's *scale* ``s``: its standing COG height (``Robot.standing_height``) over
-  hoap1's, the 0.22 m of the paper's Section 4 stance;
+* the robot's *scale* ``s``: its standing COG height (``Robot.standing_height``, lowered to
+  the highest the posture search reaches with the COG between the soles and the pelvis
+  upright when the seed posture's is not: ``reachable_height``) over hoap1's, the 0.22 m
+  of the paper's Section 4 stance;
 * the paper's cases scaled by ``s`` -- lengths by ``s``, times by ``sqrt(s)`` (a pendulum's
   time scale, ``sqrt(h / g)``), rates by ``1 / sqrt(s)``, stiffnesses per unit mass by
   ``1 / s``: the jump's heights, stoop time and standing / landing frequencies, the
@@ -254,9 +256,41 @@ def _group_gains(robot) -> dict:
     return out
 
 
+def reachable_height(robot, h: float, tol: float = 1e-3) -> float:
+    """``h`` when the robot stands there (``standing_posture``: the soles flat, the pelvis
+    upright, the COG centred between the soles), else the highest height within 10 % below
+    it that it reaches (the range of reachable heights may end above 0.9 h as well), to ``tol`` m and ``tol`` under it (a seed posture whose COG is off
+    the soles' midpoint stands a little lower once it is centred: romeo_laas_small 0.7484
+    to 0.747 m); ``h`` itself when none is, for the height check to explain."""
+    from ..errors import PostureError
+    from .posture import standing_posture
+
+    def ok(z):
+        try:
+            standing_posture(robot, z)
+            return True
+        except PostureError:
+            return False
+
+    if ok(h):
+        return h
+    hi = h
+    for f in (0.995, 0.98, 0.95, 0.9):  # the reachable heights may end above 0.9 h too
+        if ok(f * h):
+            lo = f * h
+            break
+        hi = f * h
+    else:
+        return h
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return max(lo - tol, 0.9 * h)
+
+
 def derive_profile(robot, *, feet=None, sole_size=None, seed_posture=None, srdf=None) -> Profile:
     """The profile of a loaded robot (see the module docstring)."""
-    h = robot.standing_height
+    h = robot.standing_height if robot.name == "hoap1" else reachable_height(robot, robot.standing_height)
     s = h / REFERENCE_HEIGHT
     if robot.name == "hoap1":  # the reference itself: its tuned numbers, exactly
         h, s = REFERENCE_HEIGHT, 1.0
