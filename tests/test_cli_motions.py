@@ -49,6 +49,16 @@ def test_jump_inconsistent_or_infeasible(capsys, tmp_path, argv, opt, value):
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.parametrize("value", ["-0.08", "0.08", "-0.3"])
+def test_the_ground_offset_range(capsys, tmp_path, value):
+    """Beyond what hoap1 survives (+-0.07 m, docs/robustness.md) --ground-offset is refused
+    by its range, whatever jump height or landing depth would follow."""
+    argv = ["jump", "--ground-offset", value, "--jump-height", "0.1", "--landing-depth", "0.07", "--check-only"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"--ground-offset: got {value} m; must be within -0.07 … 0.07 m" in err, err
+
+
 @pytest.mark.parametrize("model", ["robot", "pointmass"])
 @pytest.mark.parametrize("opt, value", [
     ("--increment", "nan"), ("--increment", "-0.01"), ("--increment", "0"),

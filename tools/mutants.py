@@ -87,7 +87,7 @@ MUTANTS = (
     Mutant("detachment-height", "schemes/jump.py", "            if h >= self.z_lo:\n",
            "            if h >= self.z_lo + 0.005:\n", ("test_jump.py",), "detachment commanded 5 mm above z_lo"),
     # --- range checks
-    Mutant("ground-offset-range", "cli/commands.py", "if not abs(args.ground_offset) <= 0.02:", "if False:",
+    Mutant("ground-offset-range", "cli/commands.py", "if not abs(x) <= lim:", "if False:",
            ("test_cli_motions.py",), "the --ground-offset range check removed"),
     Mutant("step-length-range", "cli/commands.py", "if not abs(args.step_length) <= 0.05:", "if False:",
            ("test_cli_motions.py",), "the --step-length range check removed"),
