@@ -150,6 +150,22 @@ MUTANTS = (
            "polygon_contact = contact",
            ("test_metrics.py::test_true_zmp_margin_at_a_liftoff_keeps_the_soles_of_its_window",),
            "the averaged ZMP measured against the soles of one tick of its window"),
+    # --- stepping, sweeps, robots
+    Mutant("capture-point-rate", "schemes/reactive.py", "self.xi = (c[0] + v[0] / w, c[1] + v[1] / w)",
+           "self.xi = (c[0] + v[0] * w, c[1] + v[1] * w)",
+           ("test_stepping_hoap1.py::test_the_capture_point_is_logged_from_the_measured_state",),
+           "the decision's capture point p + p' omega instead of p + p'/omega"),
+    Mutant("step-confirm-ignored", "schemes/reactive.py", "if st.t - self.t_outside < self.confirm - 1e-9 or",
+           "if st.t - self.t_outside < -1e-9 or",
+           ("test_stepping_hoap1.py::test_velocity_noise_starts_no_step_when_the_decision_is_confirmed",),
+           "a step decided on the first tick outside whatever confirm says"),
+    Mutant("stance-height-tie", "model/feet.py", 'if abs(z["left"] - z["right"]) > STANCE_TIE:', "if False:",
+           ("test_scene.py::test_a_y_up_model_is_refused_naming_its_feet", "test_scene.py::test_bad_input"),
+           "feet at different heights (a hand taken for a foot) accepted"),
+    Mutant("reachable-height", "model/profile.py", "    if ok(h):\n        return h\n    hi = h",
+           "    if True:\n        return h\n    hi = h",
+           ("test_profile.py::test_the_standing_height_is_one_the_robot_stands_at",),
+           "the seed posture's COG height as the standing height even where no posture reaches it"),
 )
 
 
