@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml setup.py src/viip/core/_core.cpp src/viip/core/buffers.
 venv: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/viip jump --out runs/demo-jump
+	$(BIN)/viip jump --out runs/demo-jump --overwrite  # a second demo replaces the first (only a folder viip wrote)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
