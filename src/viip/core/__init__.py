@@ -4,11 +4,13 @@ when it is used.
 The Python path is the reference: every law and block is written there first,
 equation by equation. The core computes the same on the same numpy buffers -- the state
 update (``RobotState``), the compiled blocks (``viip.wbc.blocks``: each names its twin's
-writer, ``Block.twin``), the horizontal law's common case (``HorizontalLaw``), the damped
-solve (``damped_solve``) and the end of the tick (``Controller``) -- and is told at bind
-time, from Python, everything the two must agree on: the joint types (pinocchio's own
-names), the block table (writer, rows, target buffers), the plan's buffers and the
-constants. ``tests/test_core.py`` holds the two paths equal.
+writer, ``Block.twin``), the horizontal law's common case (``HorizontalLaw``), the contact
+tick of a stand without steps (``Scheme.bind_contact_twin``: the vertical and horizontal
+laws, the SRV, the plan's contact writes), the damped solve (``damped_solve``) and the end
+of the tick (``Controller``) -- and is told at bind time, from Python, everything the two
+must agree on: the joint types (pinocchio's own names), the block table (writer, rows,
+target buffers), the plan's buffers, the laws' parameters and the constants.
+``tests/test_core.py`` holds the two paths equal.
 
 The core is built at install time (setup.py) and optional: without it, or with
 ``VIIP_NO_CORE=1`` in the environment, every object runs its Python path. Pass
@@ -22,7 +24,7 @@ import os
 
 import numpy as np
 
-from ..laws.constants import G, MIN_PENDULUM_HEIGHT
+from ..laws.constants import G, MIN_OMEGA_FORCE, MIN_PENDULUM_HEIGHT
 
 try:
     from . import _core
@@ -76,7 +78,8 @@ def make_core(robot, contact_threshold: float):
         f = model.frames[fid]
         frames.append((int(f.parentJoint), np.asarray(f.placement.homogeneous, dtype=float)))
     return _core.Core(spec, np.asarray(model.gravity.linear, dtype=float), frames, float(robot.mass),
-                      float(contact_threshold), {"g": G, "min_pendulum_height": MIN_PENDULUM_HEIGHT})
+                      float(contact_threshold), {"g": G, "min_pendulum_height": MIN_PENDULUM_HEIGHT,
+                       "min_omega_force": MIN_OMEGA_FORCE})
 
 
 def make_solver(M, rows, scale, Ah, y, inv_sqrt_w, inv_sqrt_e, block_ids, block_sizes, n: int, inv_k: float):

@@ -4,7 +4,10 @@
 //   Core.update          = viip.state.RobotState.update (one kinematics pass, contacts, ZMP)
 //   Core.centroidal_map  = pinocchio's computeCentroidalMap (A_g of the angular-momentum block)
 //   Core.write_blocks    = Block.write of each compiled block of an active set (viip.wbc.blocks)
-//   Core.horizontal      = viip.laws.zmp.HorizontalLaw.step, its common case
+//   Core.horizontal      = viip.laws.zmp.HorizontalLaw.step, its common case (contact.hpp)
+//   Core.contact         = viip.schemes.stand.StandScheme.step without steps: the vertical
+//                          law, the horizontal law and its clamp, the SRV, the plan's contact
+//                          writes, one call (contact.hpp; bound by Core.bind_contact)
 //   Core.finish          = the end of Controller.tick (clip, feed-forward, integrate)
 //   Core.update(checked) = viip.guard.MeasurementGuard.check, its rules bound by bind_guard
 //   Solver.solve         = viip.wbc.solve.damped_solve of one active set (Eq. 22-23, damped;
@@ -16,7 +19,9 @@
 // the joint types come as pinocchio's own type names (joint_types() lists what is
 // rebuilt here), the blocks are bound one by one with the name of their writer (writers()
 // lists them) and their rows and target buffers, the feed-forward reads the plan's two
-// sole flags, and the constants (gravity, the pendulum's smallest height) are passed in.
+// sole flags, and the constants (gravity, the pendulum's smallest height, the smallest force
+// of the ZMP manipulation's pendulum rate) are passed in; a scheme's contact tick is told its
+// laws' parameters and buffers by the laws themselves (Core.bind_contact).
 // Every array is owned by Python (numpy, C order) and bound once; the core keeps a
 // reference and reads or writes it in place. tests/test_core.py holds both paths equal.
 
@@ -32,6 +37,7 @@
 #include <pybind11/stl.h>
 
 #include "buffers.hpp"
+#include "contact.hpp"
 #include "solver.hpp"
 
 #include <cmath>
@@ -55,6 +61,8 @@ using viip::bind;
 using viip::bind_bool;
 using viip::bind_int;
 using viip::Buf;
+using viip::ContactLaw;
+using viip::HorizontalConstants;
 using viip::IBuf;
 using viip::Solver;
 
@@ -155,7 +163,7 @@ class Core {
   // joints: list of (pinocchio type name, parent, placement 4x4, axis 3, mass, lever 3,
   // inertia 3x3) for pinocchio joints 1..njoints-1. frames: [(joint, placement 4x4)] x 4:
   // left sole, right sole, left sensor, right sensor. constants: {"g": gravity magnitude,
-  // "min_pendulum_height": m}.
+  // "min_pendulum_height": m, "min_omega_force": N}.
   Core(py::list joints, Arr gravity, py::list frames, double mass, double contact_threshold, py::dict constants) {
     model_.gravity.linear(Vec3(gravity.at(0), gravity.at(1), gravity.at(2)));
     for (py::handle j : joints) {
@@ -191,10 +199,12 @@ class Core {
       frame_joint_[k] = static_cast<pin::JointIndex>(f[0].cast<long>());
       frame_place_[k] = se3_from(f[1]);
     }
-    if (!constants.contains("g") || !constants.contains("min_pendulum_height"))
-      throw std::invalid_argument("constants: must give 'g' and 'min_pendulum_height'");
-    g_ = constants["g"].cast<double>();
-    min_height_ = constants["min_pendulum_height"].cast<double>();
+    if (!constants.contains("g") || !constants.contains("min_pendulum_height") || !constants.contains("min_omega_force"))
+      throw std::invalid_argument("constants: must give 'g', 'min_pendulum_height' and 'min_omega_force'");
+    hc_.g = constants["g"].cast<double>();
+    hc_.min_height = constants["min_pendulum_height"].cast<double>();
+    hc_.min_omega_force = constants["min_omega_force"].cast<double>();
+    hc_.mass = mass;
     data_ = pin::Data(model_);
     nq_ = model_.nq;
     nv_ = model_.nv;
@@ -449,35 +459,94 @@ class Core {
   }
 
   // -- the horizontal law (HorizontalLaw.step), its common case ------------------------------
-  // ZMP manipulation x_Z = x_ref + k1 (x - x_ref) + (qsum / omega) x', omega from Eq. (19)
-  // with ref f_z; the ZMP inside the support polygon shrunk by `margin` (edges: rows
-  // (ax, ay, ex, ey, |e|), counter-clockwise); then the ref COG acceleration of Eq. (16-18)
-  // with n_x = n_y = 0. Returns false, writing nothing, when the ZMP must be clamped or an
-  // input is out of the law's domain: the Python path then clamps (or raises).
+  // viip::horizontal_inside (contact.hpp) on the state's COG. Returns false, writing
+  // nothing, when the ZMP must be clamped or an input is out of the law's domain: the Python
+  // path then clamps (or raises).
   bool horizontal(double fz_ref, double floor_z, double xr, double yr, double k1, double qsum, double margin,
                   py::handle edges_obj, int n_vertices, py::handle zmp_obj, py::handle acc_obj) {
     if (!state_bound_) throw std::runtime_error("Core.horizontal: bind_state first");
-    const double xG = com_.p[0], yG = com_.p[1], zG = com_.p[2];
-    const double h = zG - floor_z;
-    if (!(h >= min_height_) || !(fz_ref >= 0.0) || !std::isfinite(fz_ref) || n_vertices < 3) return false;
-    const double omega = std::sqrt(std::max(fz_ref, 1e-9) / (mass_ * h));
-    if (!(omega > 0.0)) return false;
-    const double k2 = qsum / omega;
-    const double zx = xr + k1 * (xG - xr) + k2 * com_vel_.p[0];
-    const double zy = yr + k1 * (yG - yr) + k2 * com_vel_.p[1];
+    const double h = com_.p[2] - floor_z;
+    if (!(h >= hc_.min_height) || !(fz_ref >= 0.0) || !std::isfinite(fz_ref) || n_vertices < 3) return false;
     Arr edges = Arr::ensure(edges_obj);
     if (!edges || edges.ndim() != 2 || edges.shape(1) != 5) throw std::invalid_argument("edges: must be (k, 5)");
-    const double* e = edges.data();
-    for (py::ssize_t i = 0; i < edges.shape(0); ++i, e += 5)
-      if (e[2] * (zy - e[1]) - e[3] * (zx - e[0]) < margin * e[4]) return false;
     Buf zmp = bind(zmp_obj, "zmp", 2), acc = bind(acc_obj, "accel", 3);
-    zmp.p[0] = zx;
-    zmp.p[1] = zy;
-    const double w2 = fz_ref / (mass_ * h);
-    acc.p[0] = w2 * (xG - zx);   // Eq. (16)
-    acc.p[1] = w2 * (yG - zy);   // Eq. (17)
-    acc.p[2] = fz_ref / mass_ - g_;  // Eq. (18)
-    return true;
+    return viip::horizontal_inside(hc_, com_.p, com_vel_.p, fz_ref, floor_z, xr, yr, k1, qsum, margin, edges.data(),
+                                   edges.shape(0), n_vertices, zmp.p, acc.p);
+  }
+
+  // -- a scheme's contact tick (StandScheme.step without steps) -----------------------------
+  // The laws' parameters and buffers (Scheme.bind_contact_twin: VerticalImpedance.twin_params,
+  // HorizontalLaw.twin_buffers, SrvIntegrator.twin_buffers) and the plan's contact buffers.
+  void bind_contact(py::dict b) {
+    if (!state_bound_) throw std::runtime_error("Core.bind_contact: bind_state first");
+    auto get = [&](const char* k) -> py::handle {
+      if (!b.contains(k)) throw std::invalid_argument(std::string("bind_contact: '") + k + "' missing");
+      return b[k];
+    };
+    auto num = [&](const char* k) { return get(k).cast<double>(); };
+    ContactLaw L;
+    L.mass = num("mass");
+    L.g = num("g");
+    if (!(L.mass > 0.0 && std::isfinite(L.mass))) throw std::invalid_argument("bind_contact: mass must be > 0");
+    L.imp.K_Dz = num("K_Dz");
+    L.imp.fz_min = num("fz_min");
+    L.imp.fz_min_ratio = num("fz_min_ratio");
+    L.k1 = num("k1");
+    L.qsum = num("qsum");
+    L.margin = num("margin");
+    if (!(L.margin >= 0.0 && std::isfinite(L.margin))) throw std::invalid_argument("bind_contact: margin must be >= 0");
+    Arr edges = Arr::ensure(get("edges"));
+    if (!edges || edges.ndim() != 2 || edges.shape(1) != 5) throw std::invalid_argument("edges: must be (k, 5)");
+    L.edges.assign(edges.data(), edges.data() + edges.size());
+    L.n_edges = edges.shape(0);
+    L.n_vertices = get("n_vertices").cast<int>();
+    Arr target = Arr::ensure(get("target"));
+    if (!target || target.ndim() != 2 || target.shape(1) != 2) throw std::invalid_argument("target: must be (t, 2)");
+    L.target.assign(target.data(), target.data() + target.size());
+    L.n_target = target.shape(0);
+    Arr centroid = Arr::ensure(get("centroid"));
+    if (!centroid || centroid.size() != 2) throw std::invalid_argument("centroid: must have 2 entries");
+    L.centroid[0] = centroid.data()[0];
+    L.centroid[1] = centroid.data()[1];
+    L.xy_ref = bind(get("xy_ref"), "xy_ref", 2);
+    L.zmp = bind(get("zmp"), "zmp", 2);
+    L.accel = bind(get("accel"), "accel", 3);
+    L.srv_v = bind(get("srv_v"), "srv_v", 3);
+    L.srv_dt = num("srv_dt");
+    L.srv_alpha = num("srv_alpha");
+    L.srv_measured = get("srv_measured").cast<bool>();
+    L.support = bind_int(get("support"), "support", 1);
+    L.ff_soles = viip::bind_bool(get("ff_soles"), "ff_soles", 2, L.ff_ref);
+    L.force_ref = bind(get("force_ref"), "force_ref", 3);
+    L.zmp_ref = bind(get("zmp_ref"), "zmp_ref", 2);
+    L.com_ref = bind(get("com_ref"), "com_ref", 3);
+    L.cog_velocity = bind(get("cog_velocity"), "cog_velocity", 3);
+    L.support_side = get("support_side").cast<long>();
+    if (L.support_side != 0 && L.support_side != 1) throw std::invalid_argument("support_side: must be 0 or 1");
+    L.bound = true;
+    contact_law_ = std::move(L);
+  }
+
+  // The contact tick for the impedance's fields a scheme retunes per tick (ref z_G, m;
+  // ref z_G', m/s; K_Pz, 1/s^2): ref f_z (Eq. 8, 15), the ZMP
+  // and the ref COG acceleration (Eq. 16-19: the common case as Core.horizontal, else the
+  // clamp), the SRV into the COG block's target, the plan's support, feed-forward wrench
+  // and COG reference. Returns ref f_z; NaN, writing nothing, where the Python path raises.
+  double contact(double floor_z, double z_ref, double zd_ref, double K_Pz) {
+    ContactLaw& L = contact_law_;
+    if (!L.bound || !state_bound_) throw std::runtime_error("Core.contact: bind_contact first");
+    L.imp.zd_ref = zd_ref;
+    L.imp.K_Pz = K_Pz;
+    const double* com = com_.p;
+    const double* vel = com_vel_.p;
+    const double fz = viip::vertical_fz_ref(L.imp, z_ref, com[2], vel[2], L.mass, L.g);  // Eq. (8), (15)
+    const double xr = L.xy_ref.p[0], yr = L.xy_ref.p[1];
+    if (!viip::horizontal_inside(hc_, com, vel, fz, floor_z, xr, yr, L.k1, L.qsum, L.margin, L.edges.data(),
+                                 L.n_edges, L.n_vertices, L.zmp.p, L.accel.p) &&
+        !L.clamped(hc_, com, vel, fz, floor_z, xr, yr))
+      return std::nan("");
+    L.write_plan(vel, z_ref);
+    return fz;
   }
 
   // -- the end of the tick (Controller.tick after the solve) --------------------------------
@@ -691,7 +760,9 @@ class Core {
   pin::JointIndex frame_joint_[4];
   pin::SE3 frame_place_[4];
   int nq_ = 0, nv_ = 0, n_ = 0;
-  double mass_ = 0, threshold_ = 0, g_ = 0, min_height_ = 0;
+  double mass_ = 0, threshold_ = 0;
+  HorizontalConstants hc_;
+  ContactLaw contact_law_;
   Vec3 neg_m_g_;
   pin::Data::Matrix6x J6_;
   bool state_bound_ = false, plan_bound_ = false, command_bound_ = false, guard_bound_ = false;
@@ -744,6 +815,8 @@ PYBIND11_MODULE(_core, mod) {
       .def("centroidal_map", &Core::centroidal_map)
       .def("write_blocks", &Core::write_blocks)
       .def("horizontal", &Core::horizontal)
+      .def("bind_contact", &Core::bind_contact)
+      .def("contact", &Core::contact, py::arg("floor_z"), py::arg("z_ref"), py::arg("zd_ref"), py::arg("K_Pz"))
       .def("finish", &Core::finish);
   py::class_<Solver>(mod, "Solver")
       .def(py::init<py::object, py::object, py::object, py::object, py::object, py::object, py::object,

@@ -82,6 +82,12 @@ class SrvIntegrator:
                 raise ParameterError(f"velocity v[{i}]: got {x!r} m/s; must be finite")
             self.v[i] = x
 
+    def twin_buffers(self) -> dict:
+        """What a compiled twin of :meth:`step` is told (``Core.bind_contact``): the state
+        ``v`` (written in place by either), the period, the blend factor ``dt / tau`` (0
+        outside ``mode="blend"``) and whether the source is the measured velocity."""
+        return {"srv_v": self.v, "srv_dt": self.dt, "srv_alpha": self._alpha, "srv_measured": self._measured}
+
     def step(self, accel_ref, v_measured=None, out: np.ndarray | None = None) -> np.ndarray:
         """Advance one period with ``ref p_G''`` (m/s^2, 3 floats); return ``ref p_G'``.
 

@@ -261,6 +261,27 @@ def _polygon(poly) -> tuple[list, list, np.ndarray]:
     return entry
 
 
+def _target(vs: list, edges: list, margin: float) -> list:
+    """The polygon an outside point is clamped onto: vs shrunk by margin (vs itself at
+    margin 0); a 1- or 2-vertex polygon only at margin 0. May be empty."""
+    if len(vs) >= 3:
+        return _shrink(vs, edges, margin) if margin > 0.0 else vs
+    return vs if margin == 0.0 else []
+
+
+def clamp_target(poly, margin: float) -> tuple[np.ndarray, tuple[float, float]]:
+    """What :func:`clamp_to_polygon` clamps a point outside ``poly`` shrunk by ``margin``
+    onto: the vertices (shape (t, 2), CCW) of the shrunk polygon, whose nearest boundary
+    point is the result, and the area centroid of ``poly``, the result where the shrunk
+    polygon is empty (t = 0). A compiled twin of the clamp is told both once per polygon."""
+    if not (margin >= 0.0 and math.isfinite(margin)):
+        raise ParameterError(f"polygon margin margin: got {margin!r} m; must be finite and >= 0")
+    vs, edges, _ = _polygon(poly)
+    if not vs:
+        raise ParameterError("polygon poly: got 0 vertices; need at least 1")
+    return np.array(_target(vs, edges, margin), dtype=float).reshape(-1, 2), _centroid(vs)
+
+
 def clamp_to_polygon(p, poly, margin: float = 0.0, out: np.ndarray | None = None) -> np.ndarray:
     """Nearest point (m, shape (2,)) to ``p`` of the convex CCW polygon shrunk by ``margin``.
 
@@ -301,9 +322,7 @@ def clamp_to_polygon(p, poly, margin: float = 0.0, out: np.ndarray | None = None
         if inside:
             out[0], out[1] = px, py
             return out
-        target = _shrink(vs, edges, margin) if margin > 0.0 else vs
-    else:
-        target = vs if margin == 0.0 else []
+    target = _target(vs, edges, margin)
     if not target:
         out[0], out[1] = _centroid(vs)
         return out

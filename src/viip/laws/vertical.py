@@ -94,6 +94,12 @@ class VerticalImpedance:
             floor = 0.0  # Eq. (7): f_z >= 0
         return floor if f < floor else f  # NaN f stays NaN
 
+    def twin_params(self) -> dict:
+        """The fields a compiled twin of :meth:`fz_ref` is told once (``Core.bind_contact``);
+        those a phase machine retunes per tick (``z_ref``, ``zd_ref``, ``K_Pz``) it is
+        given at every call."""
+        return {"K_Dz": self.K_Dz, "fz_min": self.fz_min, "fz_min_ratio": self.fz_min_ratio}
+
     def accel_ref(self, z: float, zd: float, m: float, g: float = G) -> float:
         """Referential COG vertical acceleration (m/s^2), Eq. (18): ``ref f_z / m - g``.
 

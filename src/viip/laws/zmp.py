@@ -19,8 +19,8 @@ import numpy as np
 
 from ..errors import ParameterError
 from .checks import nonnegative, positive
-from .constants import G, MIN_PENDULUM_HEIGHT
-from .support import clamp_to_polygon, polygon_edges
+from .constants import G, MIN_OMEGA_FORCE, MIN_PENDULUM_HEIGHT
+from .support import clamp_target, clamp_to_polygon, polygon_edges
 
 _ndarray = np.ndarray
 _array = np.array
@@ -200,6 +200,18 @@ class HorizontalLaw:
         """Use ``twin.horizontal`` (the compiled common case) from now on; None: Python only."""
         self._twin = twin
 
+    def twin_buffers(self, polygon, xy_ref) -> dict:
+        """What a compiled contact tick is told of this law (``Core.bind_contact``): the
+        manipulation's gains, the margin, the polygon's edges and where an outside ZMP is
+        clamped to (:func:`viip.laws.support.clamp_target`), the COG's horizontal reference
+        and the law's output buffers ``zmp_ref`` and ``accel_ref``."""
+        edges, n_vertices = polygon_edges(polygon)
+        target, centroid = clamp_target(polygon, self.margin)
+        law = self.manipulator
+        return {"k1": law.k1, "qsum": law.qsum, "margin": self.margin, "edges": edges, "n_vertices": n_vertices,
+                "target": target, "centroid": np.array(centroid, dtype=float), "xy_ref": xy_ref,
+                "zmp": self.zmp_ref, "accel": self.accel_ref}
+
     def step(self, state, fz_ref: float, polygon, xy_ref) -> np.ndarray:
         """The referential COG acceleration (m/s^2) for ``ref f_z`` (N) from the state's COG.
 
@@ -216,7 +228,7 @@ class HorizontalLaw:
         m = state.robot.mass
         zf = state.floor_z
         h = state.com[2] - zf
-        omega = math.sqrt(max(fz_ref, 1e-9) / (m * h))  # Eq. (19) with the ref force
+        omega = math.sqrt(max(fz_ref, MIN_OMEGA_FORCE) / (m * h))  # Eq. (19) with the ref force
         zmp[:] = self.manipulator.zmp_ref(state.com[:2], state.com_vel[:2], xy_ref, omega)
         clamp_to_polygon(zmp, polygon, self.margin, out=zmp)
         # n_x, n_y: taken as zero (the angular-momentum block keeps dL/dt small), Eq. (16)-(17)

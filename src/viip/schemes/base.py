@@ -74,6 +74,8 @@ class Scheme:
         self.horizontal = horizontal or HorizontalLaw()
         self.srv_mode, self.srv_tau = srv_mode, float(srv_tau)
         self.phase = 0
+        #: the compiled contact tick (``Core.contact``) when bound (bind_contact_twin), else None
+        self.contact_twin = None
         self.srv = None
         self.polygon = None
         self.xy_ref = np.zeros(2)
@@ -155,6 +157,11 @@ class Scheme:
         plan = self.plan
         plan.support[0] = 0 if support == "left" else 1
         self.srv.step(accel_ref, st.com_vel, out=self._cog.velocity)
+        self.contact_set(use_ang_mom, w_ang_mom)
+
+    def contact_set(self, use_ang_mom: bool = False, w_ang_mom=None):
+        """The contact phase's active blocks (and the angular momentum's weight)."""
+        plan = self.plan
         if use_ang_mom:
             plan.set_weight("ang_mom", self.tasks.w_ang_mom if w_ang_mom is None else w_ang_mom)
         plan.active = self._contact_sets[bool(use_ang_mom)]
@@ -169,6 +176,29 @@ class Scheme:
         plan.fz_ref = fz_ref
         plan.com_ref[:2] = self.xy_ref
         plan.com_ref[2] = z_ref
+
+    def bind_contact_twin(self, st, impedance, support: str = "left") -> bool:
+        """Bind the compiled contact tick (``Core.contact``, src/viip/core/contact.hpp) on
+        the state's core: what :meth:`plan_contact` and :meth:`contact_feedforward` do after
+        ``impedance.fz_ref`` and ``horizontal.step`` on ``support``, for this scheme's
+        polygon and COG reference, told by the laws themselves (their ``twin_params`` /
+        ``twin_buffers``) and the plan's buffers. Bind again when one of them changes (the
+        impedance object, the polygon, the SRV or the reference arrays); the impedance's
+        ``z_ref``, ``zd_ref`` and ``K_Pz`` are given per call. Returns whether it is bound
+        (False: no core, the Python path)."""
+        core = st.core
+        self.contact_twin = None
+        if core is None:
+            return False
+        plan, robot = self.plan, st.robot
+        core.bind_contact({
+            "mass": float(robot.mass), "g": float(robot.gravity), **impedance.twin_params(),
+            **self.horizontal.twin_buffers(self.polygon, self.xy_ref), **self.srv.twin_buffers(),
+            "support": plan.support, "support_side": SIDES.index(support), "ff_soles": plan.ff_soles,
+            "force_ref": plan.force_ref, "zmp_ref": plan.zmp_ref, "com_ref": plan.com_ref,
+            "cog_velocity": self._cog.velocity})
+        self.contact_twin = core
+        return True
 
     # -- in the air ------------------------------------------------------------------------
     def hold_feet_under_com(self, st):

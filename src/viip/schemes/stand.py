@@ -79,6 +79,8 @@ class StandScheme(Scheme):
         if self.stepping is not None:
             plan.log = {}
             self.stepping.reset(self, st, plan)
+        else:  # the contact tick below, compiled (Core.contact), where the core serves
+            self.bind_contact_twin(st, self.impedance, "left")
 
     def step(self, st):
         m, g = st.robot.mass, st.robot.gravity
@@ -94,6 +96,14 @@ class StandScheme(Scheme):
             support = r.standing_support(st)
         else:
             support = "left"
+            twin = self.contact_twin
+            if twin is not None:  # the four lines below in one call (NaN: outside its domain)
+                imp = self.impedance
+                fz = twin.contact(st.floor_z, imp.z_ref, imp.zd_ref, imp.K_Pz)
+                if fz == fz:
+                    self.contact_set(self.use_ang_mom)
+                    self.plan.fz_ref = fz
+                    return self.plan
         fz = self.impedance.fz_ref(st.com[2], st.com_vel[2], m, g)       # Eq. (8), (15)
         a = self.horizontal.step(st, fz, self.polygon, self.xy_ref)      # Eq. (16)-(19)
         self.plan_contact(st, a, support, use_ang_mom=self.use_ang_mom)
