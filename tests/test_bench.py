@@ -51,7 +51,7 @@ def test_bench_quick_writes_every_number(quick):
     assert all(_positive_finite(v) for v in bd.values()), bd
     if CORE:  # the scheme's Python and its calls into the core; the compiled pieces alone
         assert all(_positive_finite(v) for v in r["scheme_split_us"].values()) and len(r["scheme_split_us"]) == 2
-        assert len(r["core_parts_us"]) == 6 and all(_positive_finite(v) for v in r["core_parts_us"].values())
+        assert len(r["core_parts_us"]) == 7 and all(_positive_finite(v) for v in r["core_parts_us"].values())
     # every solver converged, viip's too
     assert r["converge_check"]["all_converged"] and r["converge_check"]["tol_m"] == 1e-4
     assert all(0 <= e <= 1e-4 for by in r["com_error_m"].values() for e in by.values()), r["com_error_m"]

@@ -154,8 +154,8 @@ def _wrapper_overhead_ns(n=20000) -> float:
 
 
 class _TimedTwin:
-    """Stands in for the compiled core where a scheme's law calls it (``horizontal``),
-    timing each call into ``acc[key]``."""
+    """Stands in for the compiled core where a scheme or its law calls it (``horizontal``,
+    ``contact``), timing each call into ``acc[key]``."""
 
     def __init__(self, core, acc, key):
         self._core, self._acc, self._key = core, acc, key
@@ -164,6 +164,13 @@ class _TimedTwin:
         perf = time.perf_counter_ns
         t0 = perf()
         r = self._core.horizontal(*a)
+        self._acc[self._key] += perf() - t0
+        return r
+
+    def contact(self, *a):
+        perf = time.perf_counter_ns
+        t0 = perf()
+        r = self._core.contact(*a)
         self._acc[self._key] += perf() - t0
         return r
 
@@ -178,8 +185,8 @@ def bench_breakdown(case: CaseSetup, warmup: int, n: int) -> tuple[dict, float, 
     """Median µs of each stage of ``Controller.tick`` (``STAGES``): 'rest' = the whole tick
     minus the timed stages (the tick's own Python: the plan's settings, the active set,
     the calls), less the timing wrappers' own overhead. On the compiled core the scheme's
-    calls into it (the horizontal law) are timed as well: ``scheme.step`` is then split
-    into those and the scheme's Python.
+    calls into it (the contact tick, the horizontal law) are timed as well: ``scheme.step``
+    is then split into those and the scheme's Python.
 
     The stages are timed by wrapping the bound methods the tick calls (instance attributes,
     removed afterwards), so the breakdown follows ``Controller.tick`` as it is written.
@@ -199,12 +206,15 @@ def bench_breakdown(case: CaseSetup, warmup: int, n: int) -> tuple[dict, float, 
                    (controller_module, "damped_solve", "solve"))
     overhead = _wrapper_overhead_ns()
     laws = _scheme_laws(ctrl.scheme) if path == "core" else []
+    contact_twin = getattr(ctrl.scheme, "contact_twin", None) if path == "core" else None
     undo = []
     try:
         for obj, attr, key in targets:
             undo.append(_wrap(obj, attr, acc, key))
         for law in laws:
             law.bind(_TimedTwin(ctrl.core, acc, "scheme: core calls"))
+        if contact_twin is not None:
+            ctrl.scheme.contact_twin = _TimedTwin(contact_twin, acc, "scheme: core calls")
         ms = case.feed
         k = len(ms)
         perf = time.perf_counter_ns
@@ -229,6 +239,8 @@ def bench_breakdown(case: CaseSetup, warmup: int, n: int) -> tuple[dict, float, 
             u()
         for law in laws:
             law.bind(ctrl.core)
+        if contact_twin is not None:
+            ctrl.scheme.contact_twin = contact_twin
     out = {s: float(np.median(rec[s])) / 1e3 for s in stages}
     out["rest"] = max(out["rest"], 1e-3)  # a stage that takes no measurable time still shows as > 0
     split = {}
@@ -242,8 +254,9 @@ def bench_breakdown(case: CaseSetup, warmup: int, n: int) -> tuple[dict, float, 
 def bench_core_parts(case: CaseSetup, warmup: int, n: int) -> dict:
     """The compiled pieces of one tick, each called alone on the case's last state (µs,
     medians; each includes its own crossing): Core.update, the blocks of the active set,
-    the solve, the end of the tick, Core.run (the three in one call) and a call that does
-    nothing (the crossing alone). {} on the Python path."""
+    the solve, the end of the tick, Core.run (the three in one call), the scheme's contact
+    tick where it has one (Core.contact) and a call that does nothing (the crossing
+    alone). {} on the Python path."""
     ctrl = case.ctrl
     core = ctrl.core
     if core is None:
@@ -262,6 +275,12 @@ def bench_core_parts(case: CaseSetup, warmup: int, n: int) -> dict:
             "Core.finish": (core.finish, (dt,)),
             "Core.run (blocks + solve + finish)": (core.run, (w.native, floor, gain, unit, dt)),
             "a call that does nothing (Core.nq)": (lambda: core.nq, ())}
+    scheme = ctrl.scheme
+    if getattr(scheme, "contact_twin", None) is not None:  # the scheme's contact tick (it integrates the SRV)
+        imp = scheme.impedance
+        rows["Core.contact (the scheme's contact tick)"] = (core.contact,
+                                                             (ctrl.state.floor_z, imp.z_ref, imp.zd_ref, imp.K_Pz))
+        saved_srv = scheme.srv.v.copy()
     out = {}
     try:
         for label, (fn, args) in rows.items():
@@ -269,6 +288,8 @@ def bench_core_parts(case: CaseSetup, warmup: int, n: int) -> dict:
             ctrl.theta_ref[:], ctrl.tau_ff[:], ctrl.theta_dot_ref[:] = saved
     finally:
         ctrl.theta_ref[:], ctrl.tau_ff[:], ctrl.theta_dot_ref[:] = saved
+        if getattr(scheme, "contact_twin", None) is not None:
+            scheme.srv.v[:] = saved_srv
     return out
 
 
