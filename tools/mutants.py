@@ -117,6 +117,8 @@ MUTANTS = (
     Mutant("core-ff-shares-swapped", "core/_core.cpp", "const double sl = 1.0 - s, sr = s;",
            "const double sl = s, sr = 1.0 - s;", ("test_core.py", "test_feedforward.py"),
            "compiled feed-forward: left/right shares swapped"),
+    Mutant("core-eq8-damping-sign", "core/contact.hpp", "p.K_Dz * (p.zd_ref - zd)", "p.K_Dz * (zd - p.zd_ref)",
+           ("test_core_contact.py",), "compiled contact tick: Eq. (8)'s damping with the wrong sign"),
     Mutant("core-cog-lever-sign", "core/_core.cpp", "J.noalias() = skew(MapVec3(com_.p) - ps) * JA(s);",
            "J.noalias() = skew(ps - MapVec3(com_.p)) * JA(s);", ("test_core.py",),
            "compiled COG block: Eq. (42)'s lever with the wrong sign"),
@@ -179,7 +181,7 @@ def run(mutant: Mutant) -> tuple[Mutant, bool, float, str]:
         _scratch(dest)
         apply(mutant, dest)
         env = dict(os.environ, PYTHONPATH=str(dest / "src"), PYTHONDONTWRITEBYTECODE="1")
-        if mutant.file.endswith(".cpp"):  # rebuild the compiled extensions from the mutated source
+        if mutant.file.endswith((".cpp", ".hpp")):  # rebuild the compiled extensions from the mutated source
             b = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace", "--force"], cwd=dest,
                                env=env, capture_output=True, text=True)
             if b.returncode != 0:
