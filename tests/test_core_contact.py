@@ -18,6 +18,7 @@ from viip.errors import ParameterError
 from viip.laws.support import clamp_target, clamp_to_polygon, signed_margin
 from viip.model.loading import load_robot
 from viip.model.posture import standing_posture
+from viip.schemes.jump import JumpScheme
 from viip.schemes.stand import StandScheme
 from viip.sim.harness import MujocoSim
 from viip.wbc.controller import Controller
@@ -174,3 +175,43 @@ def test_closed_loop_with_a_push_is_the_core_path_bit_for_bit(robot):
     margin = ca.scheme.horizontal.margin
     on_edge = sum(abs(signed_margin(z, ca.scheme.polygon) - margin) < 1e-12 for z in za)
     assert on_edge > 20, on_edge  # the clamp was exercised
+
+
+def _jump(robot, twin, ticks=1500):
+    """The default jump in MuJoCo (every phase within the window), with or without the
+    compiled contact tick."""
+    sim = MujocoSim(robot)
+    sim.set_state(standing_posture(robot, 0.22))
+    scheme = JumpScheme(0.22, 0.05, 0.05, 0.05, 0.22)
+    if not twin:  # the core path as it was: no contact tick bound, in any phase
+        scheme.bind_contact_twin = lambda *a, **k: False
+    ctrl = Controller(robot, scheme, core=True)
+    ctrl.reset(sim.measure())
+    qpos, plans, twins = [], [], set()
+    for _ in range(ticks):
+        sim.apply(ctrl.tick(sim.measure()))
+        sim.step(ctrl.dt)
+        qpos.append(sim.data.qpos.copy())
+        p = ctrl.plan
+        plans.append(np.concatenate([[p.phase, p.fz_ref], p.force_ref, p.zmp_ref, p.com_ref,
+                                     p.targets["cog"].velocity]))
+        twins.add((p.phase, scheme.contact_twin is not None))
+    return np.array(qpos), np.array(plans), twins
+
+
+def test_jump_with_the_contact_tick_is_the_core_path_bit_for_bit(robot):
+    """The jump's contact phases (stoop, lift-off with its online gain, landing, stand) on
+    the compiled contact tick, rebound at each phase's entry: the same trajectory and plans
+    as the core path without it, bit for bit."""
+    qa, pa, ta = _jump(robot, True)
+    qb, pb, tb = _jump(robot, False)
+    assert {ph for ph, bound in ta if bound} == {0, 1, 2, 3, 4}  # bound in every phase (unused in the air)
+    assert not any(bound for _, bound in tb)
+    assert np.array_equal(qa, qb)
+    assert np.array_equal(pa, pb, equal_nan=True)
+
+
+def test_the_jump_with_steps_keeps_its_python_contact_tick(robot, settled):
+    c = Controller(robot, JumpScheme(max_steps=2), core=True)
+    c.reset(settled)
+    assert c.scheme.contact_twin is None

@@ -159,6 +159,13 @@ class JumpScheme(Scheme):
         if self.stepping is not None:
             plan.log = {}
             self.stepping.reset(self, st, plan)
+        self._bind_twin(st)
+
+    def _bind_twin(self, st):
+        """The contact tick of :meth:`_write`, compiled (``Core.contact``), for the phase's
+        impedance, polygon and reference; none with reactive steps (their Python path)."""
+        if self.stepping is None:
+            self.bind_contact_twin(st, self.impedance, self._support)
 
     # -- the phase machine ----------------------------------------------------------------------
     def step(self, st):
@@ -250,6 +257,8 @@ class JumpScheme(Scheme):
             if self.stepping is not None:  # the stance it stands on, as the landing left it
                 self.stepping.new_stance(st, "left")
                 self.hold_feet(st)
+        if phase != AERIAL:  # a new impedance (and, landing, a new polygon and reference)
+            self._bind_twin(st)
 
     def _write(self, st):
         m, g = self.m, self.g
@@ -261,6 +270,13 @@ class JumpScheme(Scheme):
             # Eq. (11) re-derived from the measured state over the remaining distance
             imp.K_Pz = liftoff_gain_online(st.com[2] - st.floor_z, st.com_vel[2], self.z_lo, self.z_H, g,
                                            z_d=self.z_d)
+        twin = self.contact_twin
+        if twin is not None:  # the four lines below in one call (NaN: outside its domain)
+            fz = twin.contact(st.floor_z, imp.z_ref, imp.zd_ref, imp.K_Pz)
+            if fz == fz:
+                self.contact_set(self.use_ang_mom, self._w_ang_mom)
+                self.plan.fz_ref = fz
+                return
         fz = imp.fz_ref(st.com[2], st.com_vel[2], m, g)          # Eq. (8) with Eq. (7)/(15)
         a = self.horizontal.step(st, fz, self.polygon, self.xy_ref)
         self.plan_contact(st, a, self._support, use_ang_mom=self.use_ang_mom, w_ang_mom=self._w_ang_mom)
