@@ -213,7 +213,7 @@ class Scheme:
         its take-off offset from the COG, relative to the base; no feed-forward wrench."""
         plan = self.plan
         plan.active = self._aerial_set
-        plan.ff_soles[:] = False
-        plan.zmp_ref[:] = np.nan
+        plan.ff_soles.fill(False)
+        plan.zmp_ref.fill(math.nan)
         plan.fz_ref = math.nan
-        plan.com_ref[:] = math.nan
+        plan.com_ref.fill(math.nan)

@@ -200,7 +200,8 @@ class JumpScheme(Scheme):
                 self.apex_passed = True
                 self.events["apex"] = st.t
                 self.plan.gains = self.aerial_gains
-            fz = st.fz.sum()
+            f_left, f_right = st.fz.tolist()
+            fz = f_left + f_right  # st.fz.sum(), without numpy's per-call cost
             mg = self.m * self.g
             # touchdown is armed once the sensors have seen the soles unloaded (they still
             # carry the body at the commanded detachment, and later with any sensing delay)

@@ -81,11 +81,13 @@ class StandScheme(Scheme):
             self.stepping.reset(self, st, plan)
         else:  # the contact tick below, compiled (Core.contact), where the core serves
             self.bind_contact_twin(st, self.impedance, "left")
+            self._twin_active = self._contact_sets[bool(self.use_ang_mom)]
 
     def step(self, st):
-        m, g = st.robot.mass, st.robot.gravity
         # the floor under the robot may move: the referential height follows the soles
-        self.impedance.z_ref = st.floor_z + self.height
+        imp = self.impedance
+        floor_z = st.floor_z
+        imp.z_ref = z_ref = floor_z + self.height
         r = self.stepping
         if r is not None:
             r.observe(st)
@@ -98,12 +100,15 @@ class StandScheme(Scheme):
             support = "left"
             twin = self.contact_twin
             if twin is not None:  # the four lines below in one call (NaN: outside its domain)
-                imp = self.impedance
-                fz = twin.contact(st.floor_z, imp.z_ref, imp.zd_ref, imp.K_Pz)
+                fz = twin.contact(floor_z, z_ref, imp.zd_ref, imp.K_Pz)
                 if fz == fz:
-                    self.contact_set(self.use_ang_mom)
-                    self.plan.fz_ref = fz
-                    return self.plan
+                    plan = self.plan
+                    plan.active = self._twin_active  # what contact_set does, inlined
+                    if self.use_ang_mom:
+                        plan.set_weight("ang_mom", self.tasks.w_ang_mom)
+                    plan.fz_ref = fz
+                    return plan
+        m, g = st.robot.mass, st.robot.gravity
         fz = self.impedance.fz_ref(st.com[2], st.com_vel[2], m, g)       # Eq. (8), (15)
         a = self.horizontal.step(st, fz, self.polygon, self.xy_ref)      # Eq. (16)-(19)
         self.plan_contact(st, a, support, use_ang_mom=self.use_ang_mom)
