@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from viip.laws.support import (
+    clamp_target,
     clamp_to_polygon,
     convex_hull,
     signed_margin,
@@ -131,6 +132,32 @@ def test_clamp_random_points(seed):
         for p in rng.uniform(-0.2, 0.2, size=(20, 2)):
             q = clamp_to_polygon(p, poly, margin)
             assert np.linalg.norm(q - p) <= np.min(np.linalg.norm(ok - p, axis=1)) + 1e-9
+
+
+@pytest.mark.parametrize("vertices", [4, 5, 2, 1])
+def test_clamp_target_is_where_outside_points_go(vertices):
+    """clamp_target (what a compiled clamp is told once per polygon): every clamped point
+    is the nearest point of its boundary, or its centroid when it is empty; a segment or a
+    point has a target only at margin 0."""
+    rng = np.random.default_rng(vertices)
+    poly = {4: sole_corners((0.01, 0.0), 0.3, HALF),
+            5: convex_hull([(0.0, 0.0), (0.2, 0.0), (0.21, 0.01), (0.2, 0.1), (0.0, 0.1)]),
+            2: np.array([[0.0, 0.0], [0.1, 0.05]]), 1: np.array([[0.02, -0.01]])}[vertices]
+    for margin in (0.0, 0.004, 0.02, 1.0):
+        target, centroid = clamp_target(poly, margin)
+        assert target.shape[1:] == (2,)
+        if vertices < 3:
+            assert len(target) == (vertices if margin == 0.0 else 0)
+        for p in rng.uniform(-0.3, 0.3, size=(50, 2)):
+            if vertices >= 3 and signed_margin(p, poly) >= margin:
+                continue  # inside: not clamped
+            q = clamp_to_polygon(p, poly, margin)
+            if len(target) == 0:
+                np.testing.assert_array_equal(q, centroid)
+            else:  # on the target's boundary (a segment, a point: on it)
+                assert abs(signed_margin(q, target)) < 1e-12
+    with pytest.raises(ValueError, match="margin: got -0.01 m"):
+        clamp_target(poly, -0.01)
 
 
 @pytest.mark.parametrize(
