@@ -215,3 +215,29 @@ def test_the_jump_with_steps_keeps_its_python_contact_tick(robot, settled):
     c = Controller(robot, JumpScheme(max_steps=2), core=True)
     c.reset(settled)
     assert c.scheme.contact_twin is None
+
+
+def test_a_second_reset_binds_the_new_laws(robot):
+    """reset makes a new SRV integrator, polygon and reference: the contact tick follows
+    them (the same commands as the core path without it after a second reset)."""
+    sims, ctrls = [], []
+    for twin in (True, False):
+        sim = MujocoSim(robot)
+        sim.set_state(standing_posture(robot, 0.22))
+        ctrl = Controller(robot, StandScheme(0.22), core=True)
+        if not twin:
+            ctrl.scheme.bind_contact_twin = lambda *a, **k: False
+        sims.append(sim)
+        ctrls.append(ctrl)
+    for run in range(2):
+        for sim, ctrl in zip(sims, ctrls):
+            if run:
+                sim.data.qvel[1] += 0.1  # the second reset starts from a moving robot
+            ctrl.reset(sim.measure())
+        for _ in range(100):
+            for sim, ctrl in zip(sims, ctrls):
+                sim.apply(ctrl.tick(sim.measure()))
+                sim.step(ctrl.dt)
+            assert np.array_equal(sims[0].data.qpos, sims[1].data.qpos)
+            assert np.array_equal(ctrls[0].scheme.srv.v, ctrls[1].scheme.srv.v)
+    assert ctrls[0].scheme.contact_twin is not None and ctrls[1].scheme.contact_twin is None
