@@ -137,13 +137,46 @@ def test_outside_its_domain_the_python_lines_raise(robot, settled):
         assert np.array_equal(c.scheme.srv.v, v)
 
 
-def test_the_stand_with_steps_keeps_its_python_contact_tick(robot, settled):
-    c = Controller(robot, StandScheme(0.22, max_steps=2), core=True)
-    c.reset(settled)
-    assert c.scheme.contact_twin is None
-    c = Controller(robot, StandScheme(0.22), core=True)
-    c.reset(settled)
-    assert c.scheme.contact_twin is c.core
+def test_the_stand_binds_its_contact_tick_with_and_without_steps(robot, settled):
+    for steps in (0, 2):
+        c = Controller(robot, StandScheme(0.22, max_steps=steps), core=True)
+        c.reset(settled)
+        c.tick(settled)
+        assert c.scheme.contact_twin is c.core, steps
+
+
+def _stepping_stand(robot, twin, ticks=1800, push_tick=100, dv=0.55):
+    """The stand with reactive steps in MuJoCo, its base given dv (m/s) forward at
+    push_tick: it steps, then stands on the new stance."""
+    sim = MujocoSim(robot)
+    sim.set_state(standing_posture(robot, 0.22))
+    scheme = StandScheme(0.22, max_steps=4)
+    if not twin:  # the core path as it was: no contact tick, before or after the steps
+        scheme.bind_contact_twin = lambda *a, **k: False
+        scheme.contact_twin_for = lambda *a, **k: None
+    ctrl = Controller(robot, scheme, core=True)
+    ctrl.reset(sim.measure())
+    qpos, polygons = [], set()
+    for i in range(ticks):
+        if i == push_tick:
+            sim.data.qvel[0] += dv
+        sim.apply(ctrl.tick(sim.measure()))
+        sim.step(ctrl.dt)
+        qpos.append(sim.data.qpos.copy())
+        if scheme.contact_twin is not None and scheme._twin_key is not None:
+            polygons.add(id(scheme._twin_key[1]))
+    return np.array(qpos), scheme, polygons
+
+
+def test_the_stand_with_steps_is_the_core_path_bit_for_bit(robot):
+    """Standing between reactive steps runs the compiled contact tick, bound again on each
+    new stance and loaded sole: the same trajectory as the core path without it, bit for
+    bit, through a push that takes a step."""
+    qa, sa, pa = _stepping_stand(robot, True)
+    qb, sb, _ = _stepping_stand(robot, False)
+    assert sa.stepping.steps_taken >= 1 and sb.stepping.steps_taken == sa.stepping.steps_taken
+    assert len(pa) >= 2  # bound on the first stance and again on the one after the step
+    assert np.array_equal(qa, qb)
 
 
 def _pushed_stand(robot, twin, ticks=700, push_tick=100, dv=0.3):
@@ -211,10 +244,10 @@ def test_jump_with_the_contact_tick_is_the_core_path_bit_for_bit(robot):
     assert np.array_equal(pa, pb, equal_nan=True)
 
 
-def test_the_jump_with_steps_keeps_its_python_contact_tick(robot, settled):
+def test_the_jump_with_steps_binds_its_contact_tick(robot, settled):
     c = Controller(robot, JumpScheme(max_steps=2), core=True)
     c.reset(settled)
-    assert c.scheme.contact_twin is None
+    assert c.scheme.contact_twin is c.core
 
 
 def test_a_second_reset_binds_the_new_laws(robot):

@@ -76,6 +76,7 @@ class Scheme:
         self.phase = 0
         #: the compiled contact tick (``Core.contact``) when bound (bind_contact_twin), else None
         self.contact_twin = None
+        self._twin_key = None
         self.srv = None
         self.polygon = None
         self.xy_ref = np.zeros(2)
@@ -177,6 +178,18 @@ class Scheme:
         plan.com_ref[:2] = self.xy_ref
         plan.com_ref[2] = z_ref
 
+    def contact_twin_for(self, st, impedance, support: str):
+        """The compiled contact tick for ``impedance``, this scheme's polygon, reference and
+        SRV and ``support``, bound again whenever one of them is another object than at the
+        last binding (a new phase, a new stance after a step, the loaded sole switched);
+        None without a core."""
+        key = self._twin_key
+        if key is None or key[0] is not impedance or key[1] is not self.polygon or key[2] is not self.xy_ref \
+                or key[3] is not self.srv or key[4] != support:
+            self.bind_contact_twin(st, impedance, support)
+            self._twin_key = (impedance, self.polygon, self.xy_ref, self.srv, support)
+        return self.contact_twin
+
     def bind_contact_twin(self, st, impedance, support: str = "left") -> bool:
         """Bind the compiled contact tick (``Core.contact``, src/viip/core/contact.hpp) on
         the state's core: what :meth:`plan_contact` and :meth:`contact_feedforward` do after
@@ -188,6 +201,7 @@ class Scheme:
         (False: no core, the Python path)."""
         core = st.core
         self.contact_twin = None
+        self._twin_key = None
         if core is None:
             return False
         plan, robot = self.plan, st.robot

@@ -163,9 +163,10 @@ class JumpScheme(Scheme):
 
     def _bind_twin(self, st):
         """The contact tick of :meth:`_write`, compiled (``Core.contact``), for the phase's
-        impedance, polygon and reference; none with reactive steps (their Python path)."""
-        if self.stepping is None:
-            self.bind_contact_twin(st, self.impedance, self._support)
+        impedance, polygon and reference (after a reactive step: its stance and loaded sole,
+        bound again by :meth:`contact_twin_for` when they change)."""
+        self._twin_key = None
+        self.contact_twin_for(st, self.impedance, self._support)
 
     # -- the phase machine ----------------------------------------------------------------------
     def step(self, st):
@@ -271,7 +272,7 @@ class JumpScheme(Scheme):
             # Eq. (11) re-derived from the measured state over the remaining distance
             imp.K_Pz = liftoff_gain_online(st.com[2] - st.floor_z, st.com_vel[2], self.z_lo, self.z_H, g,
                                            z_d=self.z_d)
-        twin = self.contact_twin
+        twin = self.contact_twin if self.stepping is None else self.contact_twin_for(st, imp, self._support)
         if twin is not None:  # the four lines below in one call (NaN: outside its domain)
             fz = twin.contact(st.floor_z, imp.z_ref, imp.zd_ref, imp.K_Pz)
             if fz == fz:

@@ -76,12 +76,13 @@ class StandScheme(Scheme):
         self.polygon = self.support_polygon(st)
         self.xy_ref = 0.5 * (st.foot_pos["left"][:2] + st.foot_pos["right"][:2])
         self.phase = plan.phase = 0
+        self._twin_key = None
         if self.stepping is not None:
             plan.log = {}
             self.stepping.reset(self, st, plan)
         else:  # the contact tick below, compiled (Core.contact), where the core serves
             self.bind_contact_twin(st, self.impedance, "left")
-            self._twin_active = self._contact_sets[bool(self.use_ang_mom)]
+        self._twin_active = self._contact_sets[bool(self.use_ang_mom)]
 
     def step(self, st):
         # the floor under the robot may move: the referential height follows the soles
@@ -96,18 +97,20 @@ class StandScheme(Scheme):
             self.polygon, self.xy_ref = r.polygon, r.xy_ref
             self.phase = self.plan.phase = 0
             support = r.standing_support(st)
+            # standing between steps: the same contact tick, on the stance and the loaded sole
+            twin = self.contact_twin_for(st, imp, support) if st.core is not None else None
         else:
             support = "left"
             twin = self.contact_twin
-            if twin is not None:  # the four lines below in one call (NaN: outside its domain)
-                fz = twin.contact(floor_z, z_ref, imp.zd_ref, imp.K_Pz)
-                if fz == fz:
-                    plan = self.plan
-                    plan.active = self._twin_active  # what contact_set does, inlined
-                    if self.use_ang_mom:
-                        plan.set_weight("ang_mom", self.tasks.w_ang_mom)
-                    plan.fz_ref = fz
-                    return plan
+        if twin is not None:  # the four lines below in one call (NaN: outside its domain)
+            fz = twin.contact(floor_z, z_ref, imp.zd_ref, imp.K_Pz)
+            if fz == fz:
+                plan = self.plan
+                plan.active = self._twin_active  # what contact_set does, inlined
+                if self.use_ang_mom:
+                    plan.set_weight("ang_mom", self.tasks.w_ang_mom)
+                plan.fz_ref = fz
+                return plan
         m, g = st.robot.mass, st.robot.gravity
         fz = self.impedance.fz_ref(st.com[2], st.com_vel[2], m, g)       # Eq. (8), (15)
         a = self.horizontal.step(st, fz, self.polygon, self.xy_ref)      # Eq. (16)-(19)
