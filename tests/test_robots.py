@@ -123,3 +123,16 @@ def test_steps_in_place(name, tmp_path):
     assert m["verdict"] == "pass", {k: v for k, v in m["targets"].items() if not v["ok"]}
     assert m["swing_clearance_m"] >= 0.025 * prof.standing_height
     assert math.isfinite(m["settle_time_s"])
+
+
+@needs_erd
+def test_the_walks_ranges_scale_with_the_robot(capsys):
+    """--step-width and --step-length are bounded by hoap1's 0.2 m and 0.05 m times the
+    robot's scale: 0.3 m apart is refused on hoap1 and taken on Talos (scale 3.6)."""
+    from viip.cli import main
+    talos = ["--robot", str(ERD / FILES["talos"]), "--feet", "left_sole_link,right_sole_link"]
+    assert main(["walk", "--step-width", "0.3", "--check-only"]) == 2
+    assert "--step-width: got 0.3 m; must be > 0 and <= 0.2 m" in capsys.readouterr().err
+    assert main(["walk", *talos, "--step-width", "0.3", "--step-length", "0.1", "--check-only"]) == 0
+    assert main(["walk", *talos, "--step-length", "0.2", "--check-only"]) == 2
+    assert "--step-length: got 0.2 m; must be within -0.1" in capsys.readouterr().err

@@ -176,7 +176,8 @@ def test_cli_walk_and_stand_angles(capsys, tmp_path):
 @pytest.mark.parametrize("argv, opt, value", [
     (["walk", "--steps", "0"], "--steps", "0"), (["walk", "--steps", "x"], "--steps", "x"),
     (["walk", "--step-length", "0.2"], "--step-length", "0.2"), (["walk", "--turn", "nan"], "--turn", "nan"),
-    (["walk", "--step-width", "-0.1"], "--step-width", "-0.1"), (["stand", "--max-steps", "-1"], "--max-steps", "-1"),
+    (["walk", "--step-width", "-0.1"], "--step-width", "-0.1"), (["walk", "--step-width", "0.25"], "--step-width", "0.25"),
+    (["walk", "--step-length", "-0.06"], "--step-length", "-0.06"), (["stand", "--max-steps", "-1"], "--max-steps", "-1"),
     (["stand", "--push-dir", "north"], "--push-dir", "north"), (["stand", "--push-dir", "inf"], "--push-dir", "inf"),
 ])
 def test_bad_input_is_one_line(capsys, tmp_path, argv, opt, value):
