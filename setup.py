@@ -49,7 +49,8 @@ _FLAGS = ["-O3"] + ([] if os.environ.get("VIIP_PORTABLE", "") not in ("", "0") e
 core = Pybind11Extension(
     "viip.core._core",
     ["src/viip/core/_core.cpp"],
-    depends=["src/viip/core/buffers.hpp", "src/viip/core/contact.hpp", "src/viip/core/solver.hpp"],
+    depends=["src/viip/core/buffers.hpp", "src/viip/core/contact.hpp", "src/viip/core/joints.hpp",
+             "src/viip/core/solver.hpp"],
     include_dirs=_cmeel_include(),
     cxx_std=17,
     define_macros=_DEFINES,
@@ -61,6 +62,7 @@ core.optional = True  # no compiler, no headers: install anyway, on the Python p
 estimator = Pybind11Extension(
     "viip.estimation._estimator",
     ["src/viip/estimation/_estimator.cpp"],
+    depends=["src/viip/core/joints.hpp"],
     include_dirs=_cmeel_include(),
     cxx_std=17,
     define_macros=_DEFINES,

@@ -38,6 +38,7 @@
 
 #include "buffers.hpp"
 #include "contact.hpp"
+#include "joints.hpp"
 #include "solver.hpp"
 
 #include <cmath>
@@ -129,10 +130,7 @@ py::handle item(py::dict d, const char* key, const std::string& block) {
   return d[key];
 }
 
-// the pinocchio joint types rebuilt here, by pinocchio's type name
-const std::vector<std::string> kJointTypes = {"JointModelFreeFlyer", "JointModelRX", "JointModelRY", "JointModelRZ",
-                                              "JointModelRevoluteUnaligned", "JointModelPX", "JointModelPY",
-                                              "JointModelPZ"};
+using viip::kJointTypes;  // core/joints.hpp
 
 // the block writers compiled here (Block.twin names their Python reference's twin)
 enum class Kind { Cog, SoleRelative, Attitude, Posture, AngularMomentum, SoleToBase };
@@ -174,17 +172,7 @@ class Core {
       Arr ax = Arr::ensure(t[3]);
       const Vec3 axis(ax.at(0), ax.at(1), ax.at(2));
       const std::string name = "j" + std::to_string(model_.njoints);
-      pin::JointIndex id;
-      if (type == "JointModelFreeFlyer") id = model_.addJoint(parent, pin::JointModelFreeFlyer(), M, name);
-      else if (type == "JointModelRX") id = model_.addJoint(parent, pin::JointModelRX(), M, name);
-      else if (type == "JointModelRY") id = model_.addJoint(parent, pin::JointModelRY(), M, name);
-      else if (type == "JointModelRZ") id = model_.addJoint(parent, pin::JointModelRZ(), M, name);
-      else if (type == "JointModelRevoluteUnaligned")
-        id = model_.addJoint(parent, pin::JointModelRevoluteUnaligned(axis), M, name);
-      else if (type == "JointModelPX") id = model_.addJoint(parent, pin::JointModelPX(), M, name);
-      else if (type == "JointModelPY") id = model_.addJoint(parent, pin::JointModelPY(), M, name);
-      else if (type == "JointModelPZ") id = model_.addJoint(parent, pin::JointModelPZ(), M, name);
-      else throw std::invalid_argument("joint type " + type + " is not rebuilt by the core");
+      const pin::JointIndex id = viip::add_joint(model_, parent, type, axis, M, name, "core");
       Arr lever = Arr::ensure(t[5]);
       Arr I = Arr::ensure(t[6]);
       Eigen::Map<const RMat3> Im(I.data());

@@ -32,6 +32,8 @@
 #include <pybind11/numpy.h>
 #include <pybind11/stl.h>
 
+#include "../core/joints.hpp"
+
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -315,9 +317,7 @@ Vec3 unit_axis(const std::string& t) {
   return Vec3::Zero();
 }
 
-const std::vector<std::string> kJointTypes = {"JointModelFreeFlyer", "JointModelRX", "JointModelRY", "JointModelRZ",
-                                              "JointModelRevoluteUnaligned", "JointModelPX", "JointModelPY",
-                                              "JointModelPZ"};
+using viip::kJointTypes;  // core/joints.hpp
 
 // EstimatorParams, and the constants the Python side derives from them and the model
 struct Params {
@@ -392,19 +392,9 @@ class Estimator {
       const pin::SE3 M = se3_from(t[2]);
       const Vec3 axis = vec3_from(t[3], "axis");
       const std::string name = "j" + std::to_string(model_.njoints);
-      pin::JointIndex id;
       jkind_.push_back(kind_of(type));
       jaxis_.push_back(type == "JointModelRevoluteUnaligned" ? axis : unit_axis(type));
-      if (type == "JointModelFreeFlyer") id = model_.addJoint(parent, pin::JointModelFreeFlyer(), M, name);
-      else if (type == "JointModelRX") id = model_.addJoint(parent, pin::JointModelRX(), M, name);
-      else if (type == "JointModelRY") id = model_.addJoint(parent, pin::JointModelRY(), M, name);
-      else if (type == "JointModelRZ") id = model_.addJoint(parent, pin::JointModelRZ(), M, name);
-      else if (type == "JointModelRevoluteUnaligned")
-        id = model_.addJoint(parent, pin::JointModelRevoluteUnaligned(axis), M, name);
-      else if (type == "JointModelPX") id = model_.addJoint(parent, pin::JointModelPX(), M, name);
-      else if (type == "JointModelPY") id = model_.addJoint(parent, pin::JointModelPY(), M, name);
-      else if (type == "JointModelPZ") id = model_.addJoint(parent, pin::JointModelPZ(), M, name);
-      else throw std::invalid_argument("joint type " + type + " is not rebuilt by the estimator");
+      const pin::JointIndex id = viip::add_joint(model_, parent, type, axis, M, name, "estimator");
       const Vec3 lever = vec3_from(t[5], "lever");
       model_.inertias[id] = pin::Inertia(t[4].cast<double>(), lever, pin::Symmetric3(mat3_from(t[6], "inertia")));
     }
