@@ -31,6 +31,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from viip.bench.estimator import readings
 from viip.estimation import BaseEstimator, EstimatorParams, Flag, make_estimator
 from viip.estimation import compiled as C
 from viip.estimation.synthetic import PHASES, make_run
@@ -320,23 +321,17 @@ def test_reference_sensitivity(robot, run):
     m = SensorModel.realistic()
     par = EstimatorParams.from_sensor_model(m, fk_std=0.0, foothold_rw=1e-6, p0_std=1e-5, yaw0_std=1e-5,
                                             level_start=False)
+    ticks = readings(robot, run, seed=3)  # the realistic sensors, as the twins' runs read them
     outs = []
     for eps in (0.0, 2.2e-16):
-        suite = SensorSuite(m, robot, run.dt, 3)
         est = BaseEstimator(robot.model, robot.foot_frame_ids, None, par)
-        tr = SensorTruth.zeros(robot.n_joints)
         o = []
-        for i in range(len(run.t)):
-            tr.gyro[:], tr.acc[:] = run.gyro[i], run.acc[i]
-            tr.q[:], tr.v[:] = run.q_joints[i], run.v_joints[i]
-            tr.wrench[:] = 0.0
-            tr.wrench[:, 2] = run.fz[i]
-            r = suite.sample(tr)
-            q = r.q * (1.0 + eps)
+        for i, (t, q_enc, v, gyro, acc, contact, fz) in enumerate(ticks):
+            q = q_enc * (1.0 + eps)
             if i == 0:
-                est.reset(q, r.acc, r.gyro, run.t[0], base_pos_guess=run.base_pos[0])
+                est.reset(q, acc, gyro, t, base_pos_guess=run.base_pos[0])
             else:
-                est.update(run.t[i], q, r.v, r.gyro, r.acc, (True, True), r.wrench[:, 2])
+                est.update(t, q, v, gyro, acc, contact, fz)
             if not est.calibrating:
                 o.append((est.est.cov_diag.copy(), est.ekf.s.ba.copy(), est.est.base_linvel.copy()))
         outs.append(o)

@@ -95,7 +95,7 @@ class PlacoPeer:
                  "inequalities": int(prob.n_inequalities)}
         self.reset()
         feet = {s: robot.get_T_world_frame(f)[:3, 3].tolist() for s, f in zip(wc.SIDES, self.feet)}
-        version = getattr(placo, "__version__", None) or _dist_version("placo")
+        version = getattr(placo, "__version__", None) or wc.dist_version("placo")
         return {"nv": int(robot.model.nv), **sizes, "com": self.com0.tolist(), "feet": feet,
                 "versions": f"placo {version}, pinocchio {self.pin.__version__}",
                 "tasks": (f"QP over dq; soft: COM {W_COM:g}, soles {W_FOOT[0]:g}/{W_FOOT[1]:g} (pos/ori), "
@@ -121,14 +121,6 @@ class PlacoPeer:
         finally:
             self.com_task.target_world = self.com0.copy()
             self.reset()
-
-
-def _dist_version(name: str) -> str:
-    from importlib import metadata
-    try:
-        return metadata.version(name)
-    except metadata.PackageNotFoundError:
-        return "unknown"
 
 
 if __name__ == "__main__":

@@ -128,7 +128,7 @@ class TsidPeer:
         data = self.form.data()
         feet = {s: self.robot.framePosition(data, self.model.getFrameId(f)).translation.tolist()
                 for s, f in zip(wc.SIDES, self.feet)}
-        version = getattr(tsid, "__version__", None) or _dist_version("tsid")
+        version = getattr(tsid, "__version__", None) or wc.dist_version("tsid")
         return {"nv": int(self.model.nv), "variables": int(self.form.nVar), "equalities": int(self.form.nEq),
                 "inequalities": int(self.form.nIn), "com": self.com0.tolist(), "feet": feet,
                 "versions": f"tsid {version}, pinocchio {self.pin.__version__}",
@@ -168,14 +168,6 @@ class TsidPeer:
         finally:
             self.com_task.setReference(self.com_traj.computeNext())
             self.reset()
-
-
-def _dist_version(name: str) -> str:
-    from importlib import metadata
-    try:
-        return metadata.version(name)
-    except metadata.PackageNotFoundError:
-        return "unknown"
 
 
 if __name__ == "__main__":

@@ -118,6 +118,15 @@ def time_steps(peer, warmup: int, n: int) -> list[int]:
     return out
 
 
+def dist_version(name: str) -> str:
+    """The installed version of the distribution ``name`` (a peer without ``__version__``)."""
+    from importlib import metadata
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
 def _one_line(exc: BaseException) -> str:
     text = f"{type(exc).__name__}: {exc}".replace("\n", " ").strip()
     return text[:500]
