@@ -38,7 +38,7 @@ def test_jump_bad_numbers(capsys, tmp_path, no_sim, opt, value):
     (["--stoop-depth", "0.3"], "--stoop-depth", "0.3"),                            # below the floor
     (["--liftoff-height", "0.04", "--stoop-depth", "0.05"], "--stoop-depth", "0.05"),
     (["--ground-offset", "0.3"], "--ground-offset", "0.3"),                        # out of its range
-    (["--ground-offset", "-0.05"], "--ground-offset", "-0.05"),
+    (["--ground-offset", "0.06"], "--ground-offset", "0.06"),                      # into the soles at the apex
     (["--ground-offset", "nan"], "--ground-offset", "nan"),
     (["--jump-height", "0.12"], "--jump-height", "0.12"),                          # over the knee torque
     (["--liftoff-height", "0.5"], "--liftoff-height", "0.5"),                      # no posture reaches it

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from viip.feasibility import check_jump, landing_depth_for, largest_jump_height
+from viip.feasibility import check_jump, default_jump_design
 from viip.model.profile import load_with_profile
 from viip.sim.scenarios import run_jump, run_stand, run_step
 
@@ -68,44 +68,50 @@ def test_recovers_from_a_scaled_push(name, tmp_path):
 
 
 def _scaled_jump(robot, out):
-    """The CLI's default jump: the profile's heights, the largest jump the limits allow when
-    the scaled one is refused, the touchdown spring at the design's landing frequency."""
+    """The CLI's default jump (``default_jump_design``): the profile's heights, or where the
+    limits refuse them the searched design with the largest jump they allow."""
     prof, J = robot.profile, robot.profile.jump
-    z_lo, z_d = J["liftoff_height"], J["stoop_depth"]
-    z_H, refused = largest_jump_height(robot, z_lo, z_d, J["jump_height"], None, J["landing_height"])
-    depth = landing_depth_for(z_d, z_H, J["jump_height"])
-    plan = check_jump(robot, z_lo, z_d, z_H, depth, J["landing_height"])
-    res = run_jump(robot, out, liftoff_height=z_lo, stoop_depth=z_d, jump_height=z_H, landing_depth=depth,
-                   landing_height=J["landing_height"], gains=prof.joint_gains("contact"),
-                   aerial_gains=prof.joint_gains("aerial"), tasks=prof.task_gains(),
-                   scheme_kwargs={k: J[k] for k in ("stoop_time", "stand_omega", "landing_omega")},
-                   plots=False, progress=False, config_extra={"plan": plan})
-    return z_H, refused, plan, res
+    D = default_jump_design(robot)
+    plan = check_jump(robot, D["liftoff_height"], D["stoop_depth"], D["jump_height"], D["landing_depth"],
+                      D["landing_height"])
+    res = run_jump(robot, out, liftoff_height=D["liftoff_height"], stoop_depth=D["stoop_depth"],
+                   jump_height=D["jump_height"], landing_depth=D["landing_depth"], landing_height=D["landing_height"],
+                   gains=prof.joint_gains("contact"), aerial_gains=prof.joint_gains("aerial"),
+                   tasks=prof.task_gains(), plots=False, progress=False, config_extra={"plan": plan},
+                   scheme_kwargs={"stoop_time": J["stoop_time"], "stand_omega": J["stand_omega"],
+                                  "landing_omega": D["landing_omega"]})
+    return D, plan, res
 
 
 @needs_erd
-def test_talos_jumps_the_largest_its_knees_allow(tmp_path):
-    """The scaled 0.199 m needs 2.3x the knee's 7 rad/s; the largest allowed (0.030 m, knee
-    speed the binding limit) lands with every target met, and the run does near that limit."""
+def test_talos_jumps_half_its_scaled_height_from_a_deeper_liftoff(tmp_path):
+    """The scaled 0.199 m needs 2.3x the knee's 7 rad/s at the scaled lift-off height. From a
+    lower lift-off (a more bent knee: more COG speed per knee speed) the limits allow more
+    than half of it; that jump lands with every target met, and the run nears the knee
+    speed limit that refused the scaled one."""
     robot = _robot("talos")
-    z_H, refused, plan, res = _scaled_jump(robot, tmp_path)
-    assert refused is not None and "rad/s at leg_left_4_joint" in str(refused)
-    assert 0.025 < z_H < 0.035
-    assert plan["liftoff_speed"]["ratio"] > max(plan["liftoff_torque"]["ratio"], plan["landing_torque"]["ratio"])
+    J = robot.profile.jump
+    D, plan, res = _scaled_jump(robot, tmp_path)
+    assert D["refused"] is not None and "rad/s at leg_left_4_joint" in str(D["refused"])
+    assert D["jump_height"] >= 0.5 * J["jump_height"]
+    assert D["liftoff_height"] < J["liftoff_height"]
+    assert D["landing_height"] < D["liftoff_height"]
     m = res.metrics
     assert m["verdict"] == "pass", {k: v for k, v in m["targets"].items() if not v["ok"]}
+    assert m["limits_used"]["liftoff_speed"]["joint"] == "leg_left_4_joint"
     assert m["limits_used"]["liftoff_speed"]["run_peak"] >= 0.8
     assert m["apex_error_m"] == pytest.approx(0.0, abs=2e-3)
+    assert m["settle_time_s"] < 0.8  # the raised landing frequency's budget: half of what the 1 s leaves
 
 
 @needs_erd
 @pytest.mark.xfail(strict=True, reason="G1's zero-momentum squat leans the torso 25 deg and saturates the 35 N m "
                                        "waist pitch during the lift-off (docs/robots.md)")
-def test_g1_jumps_the_largest_its_knees_allow(tmp_path):
+def test_g1_jumps_the_largest_its_limits_allow(tmp_path):
     robot = _robot("g1")
-    z_H, refused, plan, res = _scaled_jump(robot, tmp_path)
-    assert refused is not None and "rad/s at left_knee_joint" in str(refused)
-    assert z_H >= 0.5 * robot.profile.jump["jump_height"]
+    D, plan, res = _scaled_jump(robot, tmp_path)
+    assert D["refused"] is not None and "rad/s at left_knee_joint" in str(D["refused"])
+    assert D["jump_height"] >= 0.5 * robot.profile.jump["jump_height"]
     assert res.metrics["took_off"] is True
     assert res.metrics["verdict"] == "pass"
 

@@ -213,3 +213,167 @@ def largest_jump_height(robot: Robot, liftoff_height, stoop_depth, upper, landin
         else:
             hi = mid
     return lo, first
+
+
+#: the lift-off heights the design search tries: from the scaled one down in steps of
+#: this share of it, to at most ``LIFTOFF_SEARCH_LOW`` of it
+LIFTOFF_SEARCH_STEP = 0.01
+LIFTOFF_SEARCH_LOW = 0.75
+#: the stoop's bottom stays this share of the standing height above the lowest COG the
+#: posture search reaches (the stoop's tracking lag goes below its reference)
+BOTTOM_MARGIN = 0.01
+
+
+def lowest_height(robot: Robot, below: float, tol: float = 1e-3) -> float:
+    """The lowest COG height (m) at which ``standing_posture`` finds the robot's posture,
+    searched down from ``below`` (which must be reachable; bisection to ``tol``). The
+    reachable heights form one interval here: a knee bends from straight to its limit."""
+    def ok(h):
+        try:
+            standing_posture(robot, h)
+            return True
+        except PostureError:
+            return False
+
+    lo, hi = 0.2 * below, below
+    if ok(lo):
+        return lo
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    return hi
+
+
+def landing_height_for(bottom: float, touchdown_speed: float, depth: float, omega: float, top: float) -> float:
+    """The standing height after a landing whose Eq. (12) spring stops the COG ``depth``
+    below the touchdown: at the bottom the spring pushes ``m g (1 + v^2 / (g d))``, and the
+    standing impedance (III) of frequency ``omega`` pushes ``m (g + omega^2 (h_l - bottom))``
+    with the COG at rest; equal, the force does not jump when the phase changes:
+    ``h_l = bottom + v^2 / (omega^2 d)``, at most ``top`` (the touchdown height). At the
+    paper's case (z_d = z_H = 0.05 m, omega = 20 rad/s) it is the touchdown height to 1 mm."""
+    return float(min(top, bottom + touchdown_speed ** 2 / (omega * omega * depth)))
+
+
+def settle_time(rise: float, omega: float, zeta: float, tol: float) -> float:
+    """Time (s) for the over-damped standing impedance (III) to bring the COG from rest
+    ``rise`` below its reference to within ``tol`` of it: the slow pole
+    ``s1 = omega (zeta - sqrt(zeta^2 - 1))`` dominates, ``x(t) ~ rise (s2 / (s2 - s1)) e^(-s1 t)``."""
+    r = math.sqrt(zeta * zeta - 1.0)
+    s1, s2 = omega * (zeta - r), omega * (zeta + r)
+    return max(0.0, math.log(max(rise * s2 / (s2 - s1) / tol, 1.0)) / s1)
+
+
+def landing_omega_for(touchdown_speed: float, depth: float, omega: float, zeta: float, budget: float,
+                      tol: float) -> float:
+    """The standing impedance's frequency after a landing (rad/s): the profile's ``omega``,
+    raised (in steps of 0.1 rad/s) until the rise from the spring's bottom to
+    ``landing_height_for`` settles within ``budget`` s (``settle_time``). A stiffer III
+    leaves less to rise (``v^2 / (omega^2 d)``) and rises faster: dynamic similarity
+    (omega ~ 1 / sqrt(size)) would give a big robot more time than the verdict's fixed 1 s."""
+    w = float(omega)
+    while settle_time(touchdown_speed ** 2 / (w * w * depth), w, zeta, tol) > budget and w < 10.0 * omega:
+        w += 0.1
+    return w
+
+
+def searched_jump_design(robot: Robot, design: dict, ground_offset: float = 0.0, tol: float = 1e-3):
+    """When the limits refuse a robot's scaled jump (``design``: the profile's ``[jump]``),
+    the design that allows the largest jump height up to the scaled one: lift-off heights
+    from the scaled one down to ``LIFTOFF_SEARCH_LOW`` of it (a more bent knee trades COG
+    speed for joint speed: ``dz/dq_knee`` grows as the knee bends), each with the deepest
+    stoop down to the scaled depth that keeps the bottom reachable, the landing spring as
+    deep (the softest Eq. (12) landing the posture allows: the landing torque falls with the
+    depth), the landing height from ``landing_height_for`` at the frequency
+    ``landing_omega_for`` gives (the rise after the spring's bottom takes at most half of
+    the verdict's settling time left after the spring's quarter period). Returns (design
+    dict with ``liftoff_height, stoop_depth, jump_height, landing_depth, landing_height,
+    landing_omega``, the refusal
+    of the scaled design), or (None, None) when the scaled design is allowed, or (None,
+    refusal) when no lift-off height leaves room for a stoop. The highest lift-off height
+    wins ties (within ``tol``)."""
+    z0, d0, H = design["liftoff_height"], design["stoop_depth"], design["jump_height"]
+    omega, g = design["landing_omega"], robot.gravity
+    try:  # the scaled design as it is (its landing: the stoop's depth, at the touchdown height)
+        check_jump(robot, z0, d0, H, d0, design["landing_height"], ground_offset)
+        return None, None
+    except InfeasibleMotion as exc:
+        first = exc
+    z_min = lowest_height(robot, z0 - d0 if _reachable(robot, z0 - d0) else z0)
+    best = None
+    k = 0
+    while True:
+        z_lo = z0 * (1.0 - LIFTOFF_SEARCH_STEP * k)
+        k += 1
+        if z_lo < z0 * LIFTOFF_SEARCH_LOW - 1e-12:
+            break
+        z_d = min(d0, z_lo - z_min - BOTTOM_MARGIN * z0)
+        if z_d <= 0.0:
+            break
+        cand = largest_design_at(robot, z_lo, z_d, H, omega, g, ground_offset, tol)
+        if best is None or cand["design"]["jump_height"] > best["jump_height"] + tol:
+            best = cand["design"]
+        if best["jump_height"] >= H:
+            break
+    return best, first
+
+
+def _reachable(robot, h):
+    try:
+        standing_posture(robot, h)
+        return True
+    except PostureError:
+        return False
+
+
+def largest_design_at(robot, z_lo, z_d, upper, omega, g, ground_offset, tol):
+    """The largest allowed jump height of one lift-off height and stoop (bisection)."""
+    from .analysis.jump import SETTLE_TOL_M
+    from .analysis.verdict import SETTLE_S
+    from .schemes.jump import LANDING_ZETA
+
+    def design(z_H):
+        v_td = math.sqrt(2.0 * g * max(z_H - ground_offset, 0.0))
+        w = omega
+        if v_td > 0.0:  # the Eq. (12) spring's quarter period: sqrt(K_Pz) = v / d
+            w = landing_omega_for(v_td, z_d, omega, LANDING_ZETA, 0.5 * (SETTLE_S - 0.5 * math.pi * z_d / v_td),
+                                  SETTLE_TOL_M)
+        return {"liftoff_height": z_lo, "stoop_depth": z_d, "jump_height": z_H, "landing_depth": z_d,
+                "landing_height": landing_height_for(z_lo - z_d, v_td, z_d, w, z_lo), "landing_omega": w}
+
+    def refusal(z_H):
+        d = design(z_H)
+        try:
+            check_jump(robot, z_lo, z_d, z_H, d["landing_depth"], d["landing_height"], ground_offset)
+            return None
+        except InfeasibleMotion as exc:
+            return exc
+
+    top = refusal(upper)
+    if top is None:
+        return {"design": design(upper), "refusal": None}
+    lo, hi = 0.0, float(upper)
+    if refusal(lo) is not None:
+        return {"design": design(0.0), "refusal": top}
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if refusal(mid) is None else (lo, mid)
+    return {"design": design(lo), "refusal": top}
+
+
+def default_jump_design(robot: Robot, ground_offset: float = 0.0) -> dict:
+    """The jump ``viip jump --robot FILE`` runs when no height or depth is given: the
+    profile's scaled design (``robot.profile.jump``) when the limits allow it, else the
+    design of ``searched_jump_design``, else (no lift-off height leaves room for a stoop)
+    the largest jump height at the scaled heights. The dict of ``searched_jump_design``
+    plus ``refused``: the refusal of the scaled design (None when it runs as scaled)."""
+    J = robot.profile.jump
+    D, refused = searched_jump_design(robot, J, ground_offset)
+    if D is None:
+        z_lo, z_d = J["liftoff_height"], J["stoop_depth"]
+        z_H = J["jump_height"]
+        if refused is not None:
+            z_H, _ = largest_jump_height(robot, z_lo, z_d, J["jump_height"], None, J["landing_height"], ground_offset)
+        D = {"liftoff_height": z_lo, "stoop_depth": z_d, "jump_height": z_H,
+             "landing_depth": landing_depth_for(z_d, z_H, J["jump_height"]), "landing_height": J["landing_height"],
+             "landing_omega": J["landing_omega"]}
+    return D | {"refused": refused}

@@ -115,7 +115,10 @@ def cmd_stand(args):
 
 def _jump_design(args, robot):
     """The jump's heights: the options given, the rest from the robot's profile (the paper's
-    case scaled); an unset jump height the limits refuse becomes the largest they allow."""
+    case scaled); an unset jump height the limits refuse becomes the largest they allow --
+    over the lift-off heights of ``feasibility.searched_jump_design`` when no height or depth
+    is given either, else at the heights given. Returns (z_lo, z_d, z_H, landing depth,
+    landing height, landing omega, note)."""
     J = robot.profile.jump
     z_lo = J["liftoff_height"] if args.liftoff_height is None else args.liftoff_height
     z_d = J["stoop_depth"] if args.stoop_depth is None else args.stoop_depth
@@ -129,17 +132,32 @@ def _jump_design(args, robot):
         raise BadInput(f"--landing-depth: got {args.landing_depth:g} m; the COG would end the landing spring "
                        f"{args.landing_depth:g} m below the touchdown height {z_lo:g} m (--liftoff-height), "
                        "under the floor: must be < --liftoff-height")
-    z_H, note = args.jump_height, None
+    z_H, note, omega = args.jump_height, None, J["landing_omega"]
     check_posture(robot, z_lo, "--liftoff-height")
-    from ..feasibility import describe_use, jump_demands, landing_depth_for, largest_jump_height
-    if z_H is None:
+    from ..feasibility import default_jump_design, describe_use, jump_demands, landing_depth_for, largest_jump_height
+    free = all(getattr(args, k) is None for k in ("liftoff_height", "stoop_depth", "landing_height", "landing_depth"))
+    landing_d = args.landing_depth
+    if z_H is None and free:
+        D = default_jump_design(robot, args.ground_offset)
+        z_lo, z_d, z_H, landing_d, landing_h, omega = (D[k] for k in (
+            "liftoff_height", "stoop_depth", "jump_height", "landing_depth", "landing_height", "landing_omega"))
+        if D["refused"] is not None:
+            note = f"jump: the scaled {J['jump_height']:.3f} m is refused ({one_line(D['refused'])}); using {z_H:.3f} m, "
+            if (z_lo, landing_h, omega, landing_d) != (J["liftoff_height"], J["landing_height"], J["landing_omega"],
+                                                        landing_depth_for(z_d, z_H, J["jump_height"])):
+                note += (f"the largest the limits allow, from a lift-off at {z_lo:.3f} m (scaled "
+                         f"{J['liftoff_height']:.3f}), stoop and landing depth {z_d:.3f} m, landing height "
+                         f"{landing_h:.3f} m at {omega:.1f} rad/s (docs/jump.md, 'When the limits refuse')")
+            else:
+                note += "the largest the limits allow"
+    elif z_H is None:
         z_H, refused = largest_jump_height(robot, z_lo, z_d, J["jump_height"], args.landing_depth, landing_h,
                                            args.ground_offset)
         if refused is not None:
             note = (f"jump height: the scaled {J['jump_height']:.3f} m is refused ({one_line(refused)}); "
                     f"using {z_H:.3f} m, the largest the limits allow")
-    # Eq. (12) at the design's landing frequency (the stoop depth at the design height)
-    landing_d = landing_depth_for(z_d, z_H, J["jump_height"]) if args.landing_depth is None else args.landing_depth
+    if landing_d is None:  # Eq. (12) at the design's landing frequency (the stoop depth at the design height)
+        landing_d = landing_depth_for(z_d, z_H, J["jump_height"])
     if note is not None:
         try:
             d = jump_demands(robot, z_lo, z_d, z_H, landing_d, args.ground_offset)
@@ -150,7 +168,7 @@ def _jump_design(args, robot):
             note += f" (binding: {uses[0]['joint']} {'speed' if uses[0]['kind'] == 'rad/s' else 'torque'})"
         except ValueError:
             pass
-    return z_lo, z_d, z_H, landing_d, landing_h, note
+    return z_lo, z_d, z_H, landing_d, landing_h, omega, note
 
 
 #: the floor offsets hoap1's jump survives (m; docs/robustness.md), scaled with the robot's size
@@ -184,7 +202,7 @@ def cmd_jump(args):
     sim_model = sim_model_option(args)
     out, robot = prepare(args, "jump")
     _check_ground_offset(args, robot)
-    z_lo, z_d, z_H, landing_depth, landing_height, note = _jump_design(args, robot)
+    z_lo, z_d, z_H, landing_depth, landing_height, landing_omega, note = _jump_design(args, robot)
     _check_ground_offset(args, robot, z_H)
     from ..errors import InfeasibleMotion
     from ..feasibility import check_jump
@@ -200,7 +218,7 @@ def cmd_jump(args):
     extra = extra_config(robot, "viip jump")
     extra["plan"] = plan
     prof = robot.profile
-    timing = {k: prof.jump[k] for k in ("stoop_time", "stand_omega", "landing_omega")}
+    timing = {k: prof.jump[k] for k in ("stoop_time", "stand_omega")} | {"landing_omega": landing_omega}
 
     def go(out):
         res = run_jump(robot, out, liftoff_height=z_lo, stoop_depth=z_d, jump_height=z_H, landing_depth=landing_depth,

@@ -31,6 +31,8 @@ from ..wbc.gains import Gains
 from .base import Scheme, TaskGains
 
 STOOP, LIFTOFF, AERIAL, LANDING, STAND = range(5)
+#: the damping ratio of the standing impedance after a landing (III: over-damped, > 1)
+LANDING_ZETA = 1.1
 
 
 class JumpScheme(Scheme):
@@ -65,7 +67,7 @@ class JumpScheme(Scheme):
                  landing_height=0.22, stoop_time=0.6, online_gain=True, touchdown_force_ratio=0.15,
                  airborne_force_ratio=0.05, touchdown_ticks=1,
                  aerial_gains: Gains | None = None, tasks: TaskGains | None = None,
-                 use_ang_mom=True, stand_omega=12.0, stand_zeta=1.2, landing_omega=20.0, landing_zeta=1.1,
+                 use_ang_mom=True, stand_omega=12.0, stand_zeta=1.2, landing_omega=20.0, landing_zeta=LANDING_ZETA,
                  momentum_priority=("stoop", "liftoff", "landing"), momentum_weights=(1e-4, 1.0),
                  max_steps: int = 0, stepping=None, **kw):
         super().__init__(tasks, **kw)
