@@ -309,7 +309,13 @@ def searched_jump_design(robot: Robot, design: dict, ground_offset: float = 0.0,
         z_d = min(d0, z_lo - z_min - BOTTOM_MARGIN * z0)
         if z_d <= 0.0:
             break
-        cand = largest_design_at(robot, z_lo, z_d, H, omega, g, ground_offset, tol)
+        lower = 0.0
+        if best is not None:  # bisect only above the best, and only where it is beaten by tol
+            lower = min(best["jump_height"] + tol, H)
+            if largest_design_at(robot, z_lo, z_d, lower, omega, g, ground_offset, tol,
+                                 only_top=True)["refusal"] is not None:
+                continue
+        cand = largest_design_at(robot, z_lo, z_d, H, omega, g, ground_offset, tol, lower=lower)
         if best is None or cand["design"]["jump_height"] > best["jump_height"] + tol:
             best = cand["design"]
         if best["jump_height"] >= H:
@@ -325,8 +331,11 @@ def _reachable(robot, h):
         return False
 
 
-def largest_design_at(robot, z_lo, z_d, upper, omega, g, ground_offset, tol):
-    """The largest allowed jump height of one lift-off height and stoop (bisection)."""
+def largest_design_at(robot, z_lo, z_d, upper, omega, g, ground_offset, tol, only_top=False, lower=0.0):
+    """The largest allowed jump height of one lift-off height and stoop (bisection from
+    ``lower``, which the caller knows allowed when > 0), as ``{"design", "refusal"}`` (the
+    refusal of ``upper``, None when it is allowed); with ``only_top`` just whether
+    ``upper`` is allowed."""
     from .analysis.jump import SETTLE_TOL_M
     from .analysis.verdict import SETTLE_S
     from .schemes.jump import LANDING_ZETA
@@ -349,10 +358,10 @@ def largest_design_at(robot, z_lo, z_d, upper, omega, g, ground_offset, tol):
             return exc
 
     top = refusal(upper)
-    if top is None:
-        return {"design": design(upper), "refusal": None}
-    lo, hi = 0.0, float(upper)
-    if refusal(lo) is not None:
+    if top is None or only_top:
+        return {"design": design(upper), "refusal": top}
+    lo, hi = float(lower), float(upper)
+    if lo == 0.0 and refusal(lo) is not None:
         return {"design": design(0.0), "refusal": top}
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
