@@ -75,6 +75,26 @@ def test_state_update_matches_python_path(robot):
     np.testing.assert_allclose(a.J_foot["left"], ref["J_left"], atol=1e-12)
 
 
+def test_centroidal_map_after_the_update_is_pinocchios_to_the_bit(robot):
+    """The core's A_g reuses the update's kinematics pass when q is unchanged: the same bits
+    as the core's pinocchio computeCentroidalMap with its own pass (``full``), which is
+    pinocchio's Python binding's to rounding (the core is built for this machine, FMA
+    included); after q changed without an update it runs the full pass again."""
+    import pinocchio as pin
+    rng = np.random.default_rng(11)
+    st = RobotState(robot, core=True)
+    data = robot.model.createData()
+    for i in range(20):
+        st.update(random_measurement(robot, rng, quat_scale=1.0 if i % 3 else 1.2))
+        fast = st.centroidal_map().copy()
+        st.core.centroidal_map(True)
+        assert np.array_equal(fast, st.Ag), i
+        np.testing.assert_allclose(fast, pin.computeCentroidalMap(robot.model, data, st.q), rtol=0, atol=1e-13)
+    st.q[7:] += 0.1  # the buffer moved behind the core's back: no stale kinematics
+    np.testing.assert_allclose(st.centroidal_map(), pin.computeCentroidalMap(robot.model, data, st.q), rtol=0,
+                               atol=1e-13)
+
+
 def test_state_arrays_keep_their_identity(robot):
     st = RobotState(robot, core=True)
     ids = {f: id(getattr(st, f)) for f in STATE_FIELDS}

@@ -78,7 +78,7 @@ def test_a_heavier_simulated_robot_presses_the_floor_harder(robot, tmp_path):
     (["step", "--model", "pointmass", "--sim-mass-scale", "1.1"], "--sim-mass-scale: got 1.1; the point-mass"),
     (["jump", "--ground-offset", "0.08"], "--ground-offset: got 0.08 m; must be within -0.07 … 0.07 m"),
     (["jump", "--ground-offset", "0.03", "--jump-height", "0.03"], "the floor would rise into the soles"),
-    (["jump", "--ground-offset", "-0.05"], "the robot's limits allow no jump onto a floor 0.05 m lower"),
+    (["jump", "--ground-offset", "0.06"], "--ground-offset: got 0.06 m; the floor would rise into the soles"),
 ])
 def test_bad_model_error_and_floor_options_are_one_line(tmp_path, capsys, argv, needle):
     assert main(argv + ["--out", str(tmp_path / "r")]) == 2
@@ -88,6 +88,7 @@ def test_bad_model_error_and_floor_options_are_one_line(tmp_path, capsys, argv, 
 
 
 @pytest.mark.parametrize("argv", [["--ground-offset", "0.045"], ["--ground-offset", "-0.03"],
+                                  ["--ground-offset", "-0.05"],  # the design search: a 0.029 m jump lands it
                                   ["--ground-offset", "-0.05", "--jump-height", "0.02", "--landing-depth", "0.06"],
                                   ["--sim-mass-scale", "0.8", "--sim-friction", "0.4", "--sim-com-offset", "0.005,0,0"]])
 def test_what_the_robot_survives_is_allowed(tmp_path, capsys, argv):

@@ -392,6 +392,7 @@ class Core {
     // one kinematics pass
     pin::computeJointJacobians(model_, data_, qmap);
     pin::jacobianCenterOfMass(model_, data_, false);
+    kin_q_ = qmap;  // the configuration data_'s placements and joint data are of (centroidal_map)
     MapVec3(com_.p) = data_.com[0];
     MapRMatX Jcom(Jcom_.p, 3, nv_);
     Jcom = data_.Jcom;
@@ -418,8 +419,27 @@ class Core {
     return contacts(aw.data(), oMf, floor_z);
   }
 
-  void centroidal_map() {
-    pin::computeCentroidalMap(model_, data_, MapVecX(q_.p, nq_));
+  // A_g at q_: pinocchio's computeCentroidalMap, without its forward kinematics when this
+  // tick's update already placed the joints at exactly this q (the same oMi and joint data
+  // that pass would compute again, so A_g is the same to the bit: tests/test_core.py);
+  // ``full`` runs the whole of computeCentroidalMap (the test's reference).
+  void centroidal_map(bool full = false) {
+    const MapVecX q(q_.p, nq_);
+    if (full || kin_q_.size() != nq_ || !(kin_q_.array() == q.array()).all()) {
+      pin::computeCentroidalMap(model_, data_, q);
+    } else {
+      data_.oYcrb[0].setZero();
+      for (pin::JointIndex i = 1; i < static_cast<pin::JointIndex>(model_.njoints); ++i)
+        data_.oYcrb[i] = data_.oMi[i].act(model_.inertias[i]);
+      data_.Ag.setZero();
+      typedef pin::impl::CcrbaBackwardStep<double, 0, pin::JointCollectionDefaultTpl> Backward;
+      for (pin::JointIndex i = static_cast<pin::JointIndex>(model_.njoints - 1); i > 0; --i)
+        Backward::run(model_.joints[i], data_.joints[i], Backward::ArgsType(model_, data_));
+      data_.com[0] = data_.oYcrb[0].lever();  // about the COG, as computeCentroidalMap ends
+      auto Ag_lin = data_.Ag.middleRows<3>(pin::Force::LINEAR);
+      auto Ag_ang = data_.Ag.middleRows<3>(pin::Force::ANGULAR);
+      for (long i = 0; i < nv_; ++i) Ag_ang.col(i) += Ag_lin.col(i).cross(data_.com[0]);
+    }
     MapRMatX(Ag_.p, 6, nv_) = data_.Ag;
   }
 
@@ -747,6 +767,7 @@ class Core {
   pin::Data data_;
   pin::JointIndex frame_joint_[4];
   pin::SE3 frame_place_[4];
+  Eigen::VectorXd kin_q_;  // q of the last update's kinematics pass (empty before the first)
   int nq_ = 0, nv_ = 0, n_ = 0;
   double mass_ = 0, threshold_ = 0;
   HorizontalConstants hc_;
@@ -800,7 +821,7 @@ PYBIND11_MODULE(_core, mod) {
       .def("attach_solver", &Core::attach_solver)
       .def("run", &Core::run)
       .def("update", &Core::update, py::arg("m"), py::arg("floor_z"), py::arg("checked") = false)
-      .def("centroidal_map", &Core::centroidal_map)
+      .def("centroidal_map", &Core::centroidal_map, py::arg("full") = false)
       .def("write_blocks", &Core::write_blocks)
       .def("horizontal", &Core::horizontal)
       .def("bind_contact", &Core::bind_contact)
