@@ -75,12 +75,16 @@ class ReactiveStepping:
         the noise of a measured velocity (0.1 m/s white is 15 mm of capture point on hoap1)
         takes it out for a tick or two: with 0.002 (three ticks at 1 kHz) such noise starts
         no step (docs/step.md, "Measured velocity noise").
+    restance : float or None
+        This long (s) after a touchdown the stance is taken again where the soles are then
+        (its polygon, the COG reference at their midpoint, the sole held): a sole that slid or
+        turned in the landing moved the midpoint the COG must end over (None: never).
     """
 
     def __init__(self, max_steps: int = 4, design: PlacedStepDesign | None = None, reach: StepReach | None = None,
                  step_margin: float = 0.004, touchdown_force_ratio: float = 0.1, dwell: float = 0.02,
                  kick_time: float = 0.03, use_ang_mom: bool = True, single_support_margin: float = 0.016,
-                 replan: float = 0.01, confirm: float = 0.0):
+                 replan: float = 0.01, confirm: float = 0.0, restance: float | None = 0.3):
         self.max_steps = int(max_steps)
         self.design = design or PlacedStepDesign()
         self.reach = reach or StepReach()
@@ -93,6 +97,7 @@ class ReactiveStepping:
         self.w_ang_mom = None
         self.replan = float(replan)
         self.confirm = float(confirm)
+        self.restance = None if restance is None else float(restance)
         self.steps: list[dict] = []
         self.xi = (math.nan, math.nan)
 
@@ -101,7 +106,7 @@ class ReactiveStepping:
                 "step_margin": self.step_margin, "touchdown_force_ratio": self.touchdown_force_ratio,
                 "dwell": self.dwell, "kick_time": self.kick_time, "use_ang_mom": self.use_ang_mom,
                 "single_support_margin": self.single_support_margin, "replan": self.replan,
-                "confirm": self.confirm}
+                "confirm": self.confirm, "restance": self.restance}
 
     # -- set-up ----------------------------------------------------------------------------
     def reset(self, host, st, plan) -> None:
@@ -118,6 +123,7 @@ class ReactiveStepping:
         self.active = False
         self.kick = self.support = None
         self.t_touchdown = -math.inf
+        self._t_restance = math.inf
         self.t_outside = math.inf
         self._acc = np.zeros(3)
         self._F = np.zeros(3)
@@ -182,6 +188,9 @@ class ReactiveStepping:
         """Standing: start a step when the capture point has left the capture region (and
         stayed out for ``confirm`` s)."""
         log = self._log
+        if st.t >= self._t_restance:  # the soles have settled after the touchdown: stand where they are now
+            self._t_restance = math.inf
+            self.new_stance(st, self.stand_support)
         if self.region.depth(self.xi[0], self.xi[1]) >= 0.0:
             self.t_outside = math.inf
         elif self.t_outside == math.inf:
@@ -352,6 +361,8 @@ class ReactiveStepping:
             rec["abandoned"] = True
         else:
             self.t_touchdown = st.t
+            if self.restance is not None:
+                self._t_restance = st.t + self.restance - 1e-9
             rec["touchdown"] = float(st.t)
             rec["target"] = [float(x) for x in self.stepper.landing]
             rec["touched"] = st.foot_pos[self.kick][:2].tolist()
