@@ -217,8 +217,9 @@ class ReactiveStepping:
 
         ch = choose_step(predict, feet, yaws, self.half, self.reach)
         self.start_step(st, ch.kick, ch.landing, ch.yaw, self.xy_ref)
+        self._near = ch.near
         self.steps[-1].update(xi_touchdown=[float(x) for x in ch.xi_touchdown], depth=float(ch.depth),
-                              clipped=bool(ch.clipped))
+                              clipped=bool(ch.clipped), near=bool(ch.near))
 
     def predict(self, st, support_xy, support_yaw: float, xy_ref, T: float):
         """The capture point at a touchdown ``T`` s from now, the COG braked meanwhile by the
@@ -244,6 +245,7 @@ class ReactiveStepping:
         self._R_land[:] = _yaw_matrix(self._yaw_land)
         self._nominal = (float(landing[0]), float(landing[1])) if nominal else None
         self._placement = placement
+        self._near = False
         self.step_xy_ref[:] = (float(xy_ref[0]), float(xy_ref[1]))
         self._hold[:] = st.foot_pos[kick]
         self._R_hold = st.foot_rot[kick].copy()
@@ -351,7 +353,7 @@ class ReactiveStepping:
         xt, zmp = self.predict(st, sxy, syaw, self.step_xy_ref, T)
         nominal = self._nominal if self._placement is None else self._placement(xt)
         lx, ly, _ = landing_point(xt, zmp, sxy, syaw, self._side, self.half, self.reach, nominal=nominal,
-                                  yaw_K=self._yaw_land)
+                                  yaw_K=self._yaw_land, near=self._near)
         ps.retarget(st.t, (lx, ly))
 
     def _end_step(self, st, abandoned: bool) -> None:

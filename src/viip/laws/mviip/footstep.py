@@ -44,6 +44,9 @@ class StepReach:
     margin          the ZMP margin (m) of the polygons the capture point is tested in
     depth           how deep in the new polygon the capture point should end up; a
                     landing point the reach moved that holds it less deep is searched for
+    clear_narrow    the distance across S's heading at least, for a sole that lands clear
+                    ahead of or behind S (its centre ``2 half_x + narrow - 2 half_y`` or
+                    more along it: the soles cannot overlap, whatever the distance across)
     """
 
     forward: float = 0.16
@@ -53,6 +56,7 @@ class StepReach:
     offset: float = 0.010
     margin: float = 0.004
     depth: float = 0.010
+    clear_narrow: float = 0.020
 
     def __post_init__(self):
         for k in ("forward", "back", "narrow", "wide"):
@@ -60,6 +64,9 @@ class StepReach:
         self.offset = nonnegative("step reach offset", self.offset, "m")
         self.depth = nonnegative("step reach depth", self.depth, "m")
         self.margin = nonnegative("step reach margin", self.margin, "m")
+        self.clear_narrow = nonnegative("step reach clear_narrow", self.clear_narrow, "m")
+        if self.clear_narrow > self.narrow:
+            raise ParameterError(f"step reach clear_narrow: got {self.clear_narrow!r} m; must be <= narrow = {self.narrow!r} m")
         if not self.wide > self.narrow:
             raise ParameterError(f"step reach wide: got {self.wide!r} m; must be > narrow = {self.narrow!r} m")
 
@@ -118,7 +125,8 @@ def nearest_in_region(region: CaptureRegion, x: float, y: float) -> tuple[float,
 class StepChoice:
     """A planned step: the swing leg K, the landing sole centre and yaw (world), the
     capture point predicted at the touchdown, and how deep it lies in the new polygon
-    (m, negative: outside, the step cannot stop the COG by itself)."""
+    (m, negative: outside, the step cannot stop the COG by itself); ``near``: the landing
+    may come nearer S's line (:func:`wants_near`), for the step's replanning too."""
 
     kick: str
     support: str
@@ -127,35 +135,34 @@ class StepChoice:
     xi_touchdown: tuple
     depth: float
     clipped: bool
+    near: bool = False
 
 
 def landing_point(xt, zmp, support_xy, support_yaw: float, side: float, half, reach: StepReach,
-                  nominal=None, yaw_K: float | None = None) -> tuple[float, float, bool]:
+                  nominal=None, yaw_K: float | None = None, near: bool = False) -> tuple[float, float, bool]:
     """The landing centre (x, y) for leg K on the ``side`` (+1: K left of S, -1: right)
     of the supporting sole at ``support_xy`` / ``support_yaw`` for the capture point ``xt``
     predicted at the touchdown (with the ZMP near ``zmp`` meanwhile), and whether the
     reach changed it.
 
-    The sole goes ``reach.offset`` beyond ``xt`` (away from ``zmp``), in the reach; when that leaves the capture point less than ``reach.depth`` inside the new
-    polygon (a capture point across S's line, which K cannot reach), the reachable point
-    holding it deepest is taken instead (a grid over the reach, the nearer one on a tie).
-    ``nominal`` (x, y): a planned landing point kept when the step from it still holds the
-    capture point (a walk's footstep), else moved towards the capture point."""
+    The sole goes ``reach.offset`` beyond ``xt`` (away from ``zmp``), in the reach; when
+    that leaves the capture point less than ``reach.depth`` inside the new polygon (a
+    capture point across S's line, which K cannot reach), the reachable point holding it
+    deepest is taken instead (a grid over the reach, the nearer one on a tie).
+    ``near`` (a capture point near S's line, :func:`wants_near`): when the reach's rectangle
+    holds it less than ``reach.depth`` deep, a sole clear ahead of or behind S may land
+    nearer S's line, down to ``reach.clear_narrow``, where that holds it deeper. ``nominal`` (x, y): a planned landing point kept when the step from it
+    still holds the capture point (a walk's footstep), else moved towards the capture point."""
     sx, sy = float(support_xy[0]), float(support_xy[1])
     yaw_K = support_yaw if yaw_K is None else yaw_K
-    zx, zy = float(zmp[0]), float(zmp[1])
-    dx, dy = xt[0] - zx, xt[1] - zy
-    n = math.hypot(dx, dy)
-    ox, oy = (reach.offset * dx / n, reach.offset * dy / n) if n > 1e-9 else (0.0, 0.0)
-    cx, cy = xt[0] + ox, xt[1] + oy
+    cx, cy = _beyond(xt, zmp, reach.offset)
     if nominal is not None:
         cx, cy = _towards_capture(nominal, (cx, cy), xt, sx, sy, support_yaw, half, reach)
     c, s = math.cos(support_yaw), math.sin(support_yaw)
     # into S's frame: a along the heading, b across it towards K's side
     a = c * (cx - sx) + s * (cy - sy)
     b = side * (-s * (cx - sx) + c * (cy - sy))
-    a2 = min(max(a, -reach.back), reach.forward)
-    b2 = min(max(b, reach.narrow), reach.wide)
+    a2, b2 = clip_to_reach(a, b, reach, half)
     clipped = (a2 != a) or (b2 != b)
 
     def world(aa, bb):
@@ -165,24 +172,89 @@ def landing_point(xt, zmp, support_xy, support_yaw: float, side: float, half, re
     px, py = world(a2, b2)
     if clipped and nominal is None:
         S_rect = sole_rectangle(sx, sy, support_yaw, half)
+        x0, y0 = px, py
 
-        def depth(qx, qy):
-            return CaptureRegion(_hull(S_rect + sole_rectangle(qx, qy, yaw_K, half)), reach.margin).depth(*xt)
+        def score(qx, qy):  # (the search's value: depth up to reach.depth, the nearer on a tie; depth)
+            d = CaptureRegion(_hull(S_rect + sole_rectangle(qx, qy, yaw_K, half)), reach.margin).depth(*xt)
+            return min(d, reach.depth) - 1e-3 * math.hypot(qx - x0, qy - y0), d
 
-        best = depth(px, py)
-        if best < reach.depth:
-            best, cand = best - 1e-9, None
-            for i in range(GRID[0]):
-                aa = -reach.back + (reach.forward + reach.back) * i / (GRID[0] - 1)
-                for j in range(GRID[1]):
-                    bb = reach.narrow + (reach.wide - reach.narrow) * j / (GRID[1] - 1)
-                    qx, qy = world(aa, bb)
-                    dq = min(depth(qx, qy), reach.depth) - 1e-3 * math.hypot(qx - px, qy - py)
-                    if dq > best:
-                        best, cand = dq, (qx, qy)
-            if cand is not None:
-                px, py = cand
+        best, d_best = score(px, py)
+        if d_best < reach.depth:
+            best -= 1e-9
+            for aa, bb in _reach_grid(reach, half, near=False):
+                qx, qy = world(aa, bb)
+                v, d = score(qx, qy)
+                if v > best:
+                    best, d_best, px, py = v, d, qx, qy
+        if near and d_best < reach.depth:
+            an, bn = clip_to_reach(a, b, reach, half, near=True)
+            for aa, bb in ([(an, bn)] if bn < reach.narrow else []) + list(_reach_grid(reach, half, near=True)):
+                qx, qy = world(aa, bb)
+                v, d = score(qx, qy)
+                if v > best:
+                    best, d_best, px, py = v, d, qx, qy
     return px, py, clipped
+
+
+def _beyond(xt, zmp, offset: float) -> tuple[float, float]:
+    """The point ``offset`` beyond the capture point ``xt``, away from ``zmp``."""
+    dx, dy = xt[0] - float(zmp[0]), xt[1] - float(zmp[1])
+    n = math.hypot(dx, dy)
+    if n <= 1e-9:
+        return xt[0], xt[1]
+    return xt[0] + offset * dx / n, xt[1] + offset * dy / n
+
+
+def wants_near(xt, zmp, support_xy, support_yaw: float, side: float, half, reach: StepReach) -> bool:
+    """Whether the point beyond the capture point ``xt`` lies across S's heading between
+    ``reach.narrow`` on K's side and S's outer edge (``half[1]`` on the far side): a push
+    towards S's side and ahead or behind (45 deg, 135 deg), which only a sole landing in front
+    of or behind S, nearer its line, can hold. Beyond S's outer edge no landing of K holds it
+    and none nearer S's line is tried."""
+    cx, cy = _beyond(xt, zmp, reach.offset)
+    c, s = math.cos(support_yaw), math.sin(support_yaw)
+    b = side * (-s * (cx - float(support_xy[0])) + c * (cy - float(support_xy[1])))
+    return -float(half[1]) < b < reach.narrow
+
+
+def clip_to_reach(a: float, b: float, reach: StepReach, half, near: bool = False) -> tuple[float, float]:
+    """The reachable point nearest (a, b) (S's frame: ``a`` along its heading, ``b`` across
+    towards K's side): ``a`` in [-back, forward], ``b`` in [narrow, wide]; with ``near``
+    also ``b`` down to ``clear_narrow`` where the sole is clear ahead or behind
+    (``|a| >= clear_length``)."""
+    a2 = min(max(a, -reach.back), reach.forward)
+    b2 = min(max(b, reach.narrow), reach.wide)
+    if not near or b >= reach.narrow or reach.clear_narrow >= reach.narrow:
+        return a2, b2
+    L = clear_length(reach, half)
+    bc = min(max(b, reach.clear_narrow), reach.wide)
+    if abs(a2) >= L:
+        return a2, bc
+    best = (a2, b2)
+    for ac in (L, -L):
+        if -reach.back <= ac <= reach.forward and (ac - a) ** 2 + (bc - b) ** 2 < (best[0] - a) ** 2 + (best[1] - b) ** 2:
+            best = (ac, bc)
+    return best
+
+
+def _reach_grid(reach: StepReach, half, near: bool):
+    """The grid's points (a, b) in S's frame: ``near=False`` over the reach's rectangle
+    (``b`` from ``narrow``), ``near=True`` the points ``b`` in [clear_narrow, narrow) of a sole
+    clear ahead of or behind S (``|a| >= clear_length``)."""
+    L = clear_length(reach, half)
+    b_lo, b_hi = (reach.clear_narrow, reach.narrow) if near else (reach.narrow, reach.wide)
+    for i in range(GRID[0]):
+        aa = -reach.back + (reach.forward + reach.back) * i / (GRID[0] - 1)
+        if near and abs(aa) < L:
+            continue
+        for j in range(GRID[1] - 1 if near else GRID[1]):
+            yield aa, b_lo + (b_hi - b_lo) * j / (GRID[1] - 1)
+
+
+def clear_length(reach: StepReach, half) -> float:
+    """How far along S's heading (m) K's sole centre must be to be clear ahead of or behind
+    S's sole (the soles' length plus the gap ``narrow`` leaves across)."""
+    return 2.0 * float(half[0]) + reach.narrow - 2.0 * float(half[1])
 
 
 #: the grid (along S's heading x across it) searched for a landing point that holds the
@@ -230,9 +302,11 @@ def choose_step(predict, feet: dict, yaws: dict, half, reach: StepReach, heading
     for kick, support, side in (("left", "right", 1.0), ("right", "left", -1.0)):
         yaw_K = yaws[kick] if heading is None else heading
         xt, zmp = predict(kick, support)
-        lx, ly, clipped = landing_point(xt, zmp, feet[support], yaws[support], side, half, reach, yaw_K=yaw_K)
+        near = wants_near(xt, zmp, feet[support], yaws[support], side, half, reach)
+        lx, ly, clipped = landing_point(xt, zmp, feet[support], yaws[support], side, half, reach, yaw_K=yaw_K,
+                                        near=near)
         depth = capture_depth(xt, feet[support], yaws[support], (lx, ly), yaw_K, half, reach.margin)
-        choice = StepChoice(kick, support, (lx, ly), yaw_K, xt, depth, clipped)
+        choice = StepChoice(kick, support, (lx, ly), yaw_K, xt, depth, clipped, near)
         if best is None or depth > best.depth:
             best = choice
     return best
