@@ -79,12 +79,16 @@ class ReactiveStepping:
         This long (s) after a touchdown the stance is taken again where the soles are then
         (its polygon, the COG reference at their midpoint, the sole held): a sole that slid or
         turned in the landing moved the midpoint the COG must end over (None: never).
+    k_swing : float or None
+        The swing foot's gain (1/s) towards its target while it swings (None: the host's
+        ``k_foot``): the landing point is a few mm nearer with the foot held stiffer.
     """
 
     def __init__(self, max_steps: int = 4, design: PlacedStepDesign | None = None, reach: StepReach | None = None,
                  step_margin: float = 0.004, touchdown_force_ratio: float = 0.1, dwell: float = 0.02,
                  kick_time: float = 0.03, use_ang_mom: bool = True, single_support_margin: float = 0.016,
-                 replan: float = 0.01, confirm: float = 0.0, restance: float | None = 0.3):
+                 replan: float = 0.01, confirm: float = 0.0, restance: float | None = 0.3,
+                 k_swing: float | None = 40.0):
         self.max_steps = int(max_steps)
         self.design = design or PlacedStepDesign()
         self.reach = reach or StepReach()
@@ -98,6 +102,7 @@ class ReactiveStepping:
         self.replan = float(replan)
         self.confirm = float(confirm)
         self.restance = None if restance is None else float(restance)
+        self.k_swing = None if k_swing is None else float(k_swing)
         self.steps: list[dict] = []
         self.xi = (math.nan, math.nan)
 
@@ -106,7 +111,7 @@ class ReactiveStepping:
                 "step_margin": self.step_margin, "touchdown_force_ratio": self.touchdown_force_ratio,
                 "dwell": self.dwell, "kick_time": self.kick_time, "use_ang_mom": self.use_ang_mom,
                 "single_support_margin": self.single_support_margin, "replan": self.replan,
-                "confirm": self.confirm, "restance": self.restance}
+                "confirm": self.confirm, "restance": self.restance, "k_swing": self.k_swing}
 
     # -- set-up ----------------------------------------------------------------------------
     def reset(self, host, st, plan) -> None:
@@ -127,6 +132,7 @@ class ReactiveStepping:
         self.t_outside = math.inf
         self._acc = np.zeros(3)
         self._F = np.zeros(3)
+        self._twist_S = np.zeros(6)
         self.step_xy_ref = np.zeros(2)
         self._hold = np.zeros(3)
         self._R_land = np.eye(3)
@@ -306,7 +312,20 @@ class ReactiveStepping:
         Rs = st.foot_rot[S]
         if ph == SWING:
             pos, vel = ps.swing_target(st.t)
-            sole.v_ff[:] = vel
+            if self._nominal is None:  # a reactive step (a walk's steps keep their own tuning)
+                if self.k_swing is not None:
+                    sole.gain[0] = self.k_swing
+                # the target is fixed in the world, the block's velocity relative to S's sole: S
+                # turning on a corner of its sole (its ZMP there, no friction torque) would carry the
+                # foot with it, so its measured twist is fed forward, v_ff = v - v_S - w_S x (p - p_S)
+                tw = self._twist_S
+                np.matmul(st.J_foot[S], st.v, out=tw)
+                vx, vy, vz, wx, wy, wz = tw.tolist()
+                rx, ry, rz = pos[0] - pS[0], pos[1] - pS[1], pos[2] - pS[2]
+                sole.v_ff[:] = (vel[0] - vx - (wy * rz - wz * ry), vel[1] - vy - (wz * rx - wx * rz),
+                                vel[2] - vz - (wx * ry - wy * rx))
+            else:
+                sole.v_ff[:] = vel
             target = pos
         else:
             sole.v_ff[:] = 0.0
@@ -357,6 +376,7 @@ class ReactiveStepping:
         ps.retarget(st.t, (lx, ly))
 
     def _end_step(self, st, abandoned: bool) -> None:
+        self.host.sole_target.gain[0] = self.host.tasks.k_foot
         rec = self.steps[-1]
         self.active = False
         if abandoned:  # the kick did not lift the foot: stand again where the feet are
