@@ -9,7 +9,8 @@ import pytest
 from viip.errors import ParameterError
 from viip.laws.mviip.capture import (CaptureRegion, box_zmp_law, capture_point, pendulum_rate,
                                      predict_capture_point, rollout_capture_point)
-from viip.laws.mviip.footstep import StepReach, capture_depth, choose_step, landing_point, sole_rectangle
+from viip.laws.mviip.footstep import (StepReach, capture_depth, choose_step, clear_length, clip_to_reach, landing_point,
+                                      sole_rectangle, wants_near)
 from viip.laws.mviip.placed_step import KICK, SWING, PlacedStep, PlacedStepDesign
 from viip.laws.mviip.walk_plan import path_point, plan_walk
 
@@ -96,6 +97,60 @@ def test_clipped_landing_searches_the_deepest_capture():
     assert clipped
     assert capture_depth(xt, S, 0.0, (lx, ly), 0.0, HALF, reach.margin) > \
         capture_depth(xt, S, 0.0, plain, 0.0, HALF, reach.margin)
+
+
+def _overlap(a, b):
+    """Whether two convex rectangles (corner lists) intersect (separating axes)."""
+    for poly in (a, b):
+        for i in range(4):
+            (x0, y0), (x1, y1) = poly[i], poly[(i + 1) % 4]
+            nx, ny = y0 - y1, x1 - x0
+            pa = [nx * x + ny * y for x, y in a]
+            pb = [nx * x + ny * y for x, y in b]
+            if max(pa) <= min(pb) or max(pb) <= min(pa):
+                return False
+    return True
+
+
+def test_the_reach_nearer_s_line_only_clear_ahead_or_behind():
+    """``near``: b may go down to clear_narrow where the sole is clear ahead of or behind S
+    (|a| >= clear_length), else to narrow as without it; the clip takes the nearer of both."""
+    reach = StepReach()
+    L = clear_length(reach, HALF)
+    assert L == pytest.approx(2 * HALF[0] + reach.narrow - 2 * HALF[1])
+    assert clip_to_reach(0.13, 0.01, reach, HALF) == (0.13, reach.narrow)  # the rectangle
+    assert clip_to_reach(0.13, 0.01, reach, HALF, near=True) == (0.13, reach.clear_narrow)
+    assert clip_to_reach(0.13, 0.04, reach, HALF, near=True) == (0.13, 0.04)
+    assert clip_to_reach(0.02, 0.04, reach, HALF, near=True) == (0.02, reach.narrow)  # beside S
+    assert clip_to_reach(0.09, 0.03, reach, HALF, near=True) == pytest.approx((L, 0.03))  # nearer ahead
+    assert clip_to_reach(-0.2, 0.0, reach, HALF, near=True) == (-reach.back, reach.clear_narrow)
+    for a in np.linspace(-reach.back, reach.forward, 41):
+        for b in np.linspace(-0.05, 0.2, 26):
+            aa, bb = clip_to_reach(a, b, reach, HALF, near=True)  # S at the origin, K on its left
+            assert not _overlap(sole_rectangle(0.0, 0.0, 0.0, HALF), sole_rectangle(aa, bb, 0.0, HALF))
+
+
+def test_a_capture_point_near_s_line_ahead_is_held_by_a_sole_in_front_of_s():
+    """45 deg: S = the loaded left sole, K = the right leg. The capture point (as predicted
+    mid-swing on hoap1) lies within S's width ahead of it: no landing 0.07 m across holds it
+    4 mm deep; with ``near`` the sole lands ahead of S, nearer its line, and holds it 10 mm
+    deep, without overlapping S. 60 deg (the capture point beyond S's outer edge) and a
+    forward push do not ask for it."""
+    reach = StepReach()
+    S = (0.01, 0.039)
+    xt, zmp = (0.09, 0.05), (0.0416, 0.0541)
+    assert wants_near(xt, zmp, S, 0.0, -1.0, HALF, reach)
+    assert not wants_near((0.056, 0.088), (0.04, 0.054), S, 0.0, -1.0, HALF, reach)  # beyond S's outer edge
+    assert not wants_near((0.0893, 0.0613), (0.03, 0.0), (0.01, -0.039), 0.0, 1.0, HALF, reach)  # forward
+    far = landing_point(xt, zmp, S, 0.0, -1.0, HALF, reach)
+    lx, ly, clipped = landing_point(xt, zmp, S, 0.0, -1.0, HALF, reach, near=True)
+    assert clipped and S[1] - ly < reach.narrow and lx - S[0] >= clear_length(reach, HALF) - 1e-12
+    assert capture_depth(xt, S, 0.0, (lx, ly), 0.0, HALF, reach.margin) > \
+        capture_depth(xt, S, 0.0, far[:2], 0.0, HALF, reach.margin) + 0.005
+    assert not _overlap(sole_rectangle(*S, 0.0, HALF), sole_rectangle(lx, ly, 0.0, HALF))
+    feet, yaws = {"left": S, "right": (0.01, -0.039)}, {"left": 0.0, "right": 0.0}
+    ch = choose_step(lambda k, s: (xt, zmp) if k == "right" else ((0.3, 0.3), (0.01, -0.02)), feet, yaws, HALF, reach)
+    assert ch.kick == "right" and ch.near
 
 
 def test_choose_step_takes_the_leg_that_captures():

@@ -5,7 +5,8 @@ Stand, 10 ms pushes at the torso 1 s in: a push standing can stop takes no step 
 sideways, <= 1.2 N s fore-aft) and up to 1.0 N s sideways no sole unloads; 3.0 N s forward
 and backward end standing after steps (the COG within 2 mm of its reference over the final
 soles 2 s after the last touchdown, no sole sliding 5 mm, every landing within 10 mm of
-the point chosen), where the same stand without steps falls. Walk: 10 steps of 0.03 m
+the point chosen), where the same stand without steps falls; so do 3.0 N s at 45 and 135 deg
+(the free right leg steps in front of / behind the loaded left sole). Walk: 10 steps of 0.03 m
 with every target of the walk's verdict; a 1.5 N s push in the fifth step's single
 support is absorbed. A jump whose stand after the landing is pushed forward steps.
 """
@@ -104,6 +105,28 @@ def test_a_large_fore_aft_push_is_caught_by_a_step(stepped):
     # the decision is logged: stepping with that leg towards the landing point chosen
     k = 0 if first["leg"] == "left" else 1
     assert np.any((log.step_decision == 1.0) & (log.swing_leg == k))
+
+
+@pytest.mark.parametrize("direction", [45.0, 135.0])
+def test_a_diagonal_push_is_caught_by_a_step_in_front_of_or_behind_the_loaded_sole(robot, tmp_path, direction):
+    """3.0 N s at 45 / 135 deg loads the left sole; the free right leg lands ahead of / behind
+    it, nearer its line than the soles' width (StepReach.clear_narrow, docs/step.md) and
+    catches it in one step: standing at the end, the COG within 2 mm of its reference 2 s
+    after the touchdown (measured 0.35 / 0.25 mm), no sole sliding 5 mm (4.1 / 4.6 mm), the
+    landing within 10 mm of the point chosen (4.0 / 8.8 mm). Before, the right leg's first
+    step left the capture point 3-5 mm outside and it fell."""
+    res, log = _stand(robot, tmp_path, 3.0, str(direction))
+    m = res.metrics
+    assert res.status == "ok", res.reason
+    assert m["verdict"] == "pass", m["targets"]
+    assert m["steps_taken"] >= 1
+    assert m["final_com_error_m"] <= 2e-3 and m["sole_slip_max_m"] <= 5e-3 and m["landing_error_max_m"] <= 0.010
+    first, plan = m["steps"][0], log.config["step_log"][0]
+    assert first["leg"] == "right" and plan["support"] == "left" and plan["near"]
+    ahead = math.copysign(1.0, math.cos(math.radians(direction)))
+    left_sole = np.asarray(log.sole_pos)[0, 0, :2]
+    # clear of the left sole along x and nearer its line than the soles' width plus the gap
+    assert (first["landed"][0] - left_sole[0]) * ahead >= 0.10 and left_sole[1] - first["landed"][1] < 0.07
 
 
 def test_without_steps_the_same_push_falls(robot, tmp_path):
