@@ -10,9 +10,12 @@ sole, between its centre and S) -- if the leg can reach it:
 * **reach**: the landing centre, in S's frame (x along S's heading, y' across it towards
   K's side), must lie in ``x in [-back, forward]``, ``y' in [narrow, wide]``
   (:class:`StepReach`). ``narrow`` keeps the soles apart (their width plus ``gap``); a
-  landing point nearer S's line is moved out to it. No crossover: K never lands on the
-  far side of S, the swing leg's hip roll range does not reach past the other leg with
-  the body over it (docs/step.md measures what that costs sideways).
+  landing point nearer S's line is moved out to it -- except where the sole is clear
+  ahead of or behind S (``|x| >= clear_length``) and the capture point lies within S's
+  width or towards K (:func:`wants_near`, a push at 45/135 deg towards the loaded sole):
+  there ``y'`` may go down to ``clear_narrow``. No crossover: K never lands on the far
+  side of S, the swing leg's hip roll range does not reach past the other leg with the
+  body over it (docs/step.md measures what that costs sideways).
 * **the leg**: each leg is tried as K with the other as S; the one whose landing, after
   the reach clip, leaves the capture point deepest inside the new support polygon wins
   (a loaded leg first pays the kick's time; a leg towards which the capture point runs
