@@ -44,6 +44,10 @@ def test_bench_quick_writes_every_number(quick):
     r, text = quick
     for phase in TIMED_PHASES:
         _timed(r["viip_tick_us"]["hoap1"][phase])
+    # the reactive-step decision's cost a tick: the stand with steps allowed minus without
+    d = r["stepping_decision_us"]
+    assert d == r["viip_tick_us"]["hoap1"]["stand_steps"]["median"] - r["viip_tick_us"]["hoap1"]["stand"]["median"]
+    assert "reactive-step decision (hoap1 stand_steps - stand)" in text
     for key in ("cog_jacobian_us", "pinocchio_constrained_jcom_us", "kinematics_pass_us"):
         _timed(r[key])
     bd = r["tick_breakdown_us"]

@@ -97,6 +97,9 @@ def format_report(res: dict, sizes: tuple[int, int]) -> str:
         L.append(f"  {peer:50s} {why}")
     for robot, why in res.get("robots_missing", {}).items():
         L.append(f"  {robot:50s} {why}")
+    if "stepping_decision_us" in res:
+        L.append(_line("reactive-step decision (hoap1 stand_steps - stand)",
+                       res["stepping_decision_us"]))
     for peer in ALL_PEERS:
         for robot, r in res.get(f"ratio_{peer}_over_viip", {}).items():
             L.append(_line(f"{peer} step / viip tick ({robot} stand, medians)", r))

@@ -124,6 +124,9 @@ def run_bench(quick: bool = False) -> dict:
         robot, phase = key
         res["viip_tick_us"].setdefault(robot, {})[phase] = stats_us(timed[("viip", key)])
         check_case(case)
+    h = res["viip_tick_us"].get("hoap1", {})
+    if "stand" in h and "stand_steps" in h:  # the decision's cost a tick (docs/step.md: <= 5 us)
+        res["stepping_decision_us"] = h["stand_steps"]["median"] - h["stand"]["median"]
     peers = (*PEERS, *REMOTE)
     for peer, robot in (*local, *remote):
         res.setdefault(f"{peer}_step_us", {})[robot] = stats_us(timed[(peer, robot)])

@@ -26,8 +26,9 @@ TALOS_SOLE_HALF_EXTENTS = (0.1, 0.065)
 TALOS_URDF = "robots/talos_data/robots/talos_reduced.urdf"
 TALOS_SRDF = "robots/talos_data/srdf/talos.srdf"
 TALOS_FEET = {"left": "left_sole_link", "right": "right_sole_link"}
-#: hoap1's phases in the tick table (standing, and the jump's lift-off and aerial phases)
-TIMED_PHASES = ("stand", "liftoff", "aerial")
+#: hoap1's phases in the tick table (standing, the jump's lift-off and aerial phases, and standing
+#: with reactive steps allowed)
+TIMED_PHASES = ("stand", "liftoff", "aerial", "stand_steps")
 #: ticks dropped at the end of a recorded jump phase (the switch to the next phase is near)
 PHASE_TAIL = 5
 
@@ -109,9 +110,12 @@ def _hoap1():
     return load_robot("hoap1")
 
 
-def setup_hoap1_stand() -> CaseSetup:
+def setup_hoap1_stand(max_steps: int = 0) -> CaseSetup:
     """hoap1 standing (StandScheme at 0.22 m), as ``viip stand`` sets it up; 50 measurements
-    evenly spaced over 0.1 s of closed loop in MuJoCo."""
+    evenly spaced over 0.1 s of closed loop in MuJoCo. ``max_steps`` > 0: with reactive
+    steps allowed (``viip stand --max-steps N``): standing quietly, the decision runs every
+    tick (capture point, region test) and never steps -- the row beside the stand's is the
+    decision's cost (docs/step.md)."""
     from ..wbc.controller import Controller
     from ..model.posture import standing_posture
     from ..schemes.stand import StandScheme
@@ -120,7 +124,7 @@ def setup_hoap1_stand() -> CaseSetup:
     robot = _hoap1()
     sim = MujocoSim(robot)
     sim.set_state(standing_posture(robot, STAND_HEIGHT))
-    ctrl = Controller(robot, StandScheme(height=STAND_HEIGHT), dt=0.001)
+    ctrl = Controller(robot, StandScheme(height=STAND_HEIGHT, max_steps=max_steps), dt=0.001)
     ctrl.reset(sim.measure())
     ms = _closed_loop(ctrl, sim, int(round(RECORD_S / ctrl.dt)))
     return CaseSetup(robot=robot, ctrl=ctrl, measurements=_spread(ms, N_MEASUREMENTS), support="left",
@@ -255,5 +259,6 @@ CASES: dict[tuple[str, str], Callable[[], CaseSetup | None]] = {
     ("hoap1", "liftoff"): partial(setup_hoap1_jump, "liftoff"),
     ("hoap1", "aerial"): partial(setup_hoap1_jump, "aerial"),
     ("talos", "stand"): setup_talos_stand,
+    ("hoap1", "stand_steps"): partial(setup_hoap1_stand, 4),
 }
 
