@@ -34,6 +34,7 @@ import pytest
 from viip.bench.estimator import readings
 from viip.estimation import BaseEstimator, EstimatorParams, Flag, make_estimator
 from viip.estimation import compiled as C
+from viip.estimation.params import FOOTHOLD_CREEP_MUJOCO
 from viip.estimation.synthetic import PHASES, make_run
 from viip.model.loading import load_robot
 from viip.model.posture import standing_posture
@@ -126,11 +127,11 @@ def _pair(robot, params, imu_placement=None):
 
 
 def _drive(robot, run, model, seed=0, params=None, faults=(), contact=None, tamper=None, imu_placement=None,
-           guess=True, truth_tamper=None, watch=None):
+           guess=True, truth_tamper=None, watch=None, forces=False):
     """Both estimators on the same sensor readings of ``run``; compared after every tick.
     ``tamper(i, args)`` may rewrite the update's arguments (a list: t, q, v, gyro, acc,
-    contact, fz) of tick i; ``truth_tamper(i, truth)`` the true signals; ``watch(i, py, cc)``
-    sees both after each tick."""
+    contact, fz[, forces]) of tick i; ``truth_tamper(i, truth)`` the true signals; ``watch(i, py, cc)``
+    sees both after each tick; ``forces``: the ankle forces (2, 3) are passed too (the creep)."""
     suite = SensorSuite(model, robot, run.dt, seed)
     for f in faults:
         suite.add_fault(*f)
@@ -154,6 +155,8 @@ def _drive(robot, run, model, seed=0, params=None, faults=(), contact=None, tamp
             c = (True, True) if contact is None else contact[i]
             args = [run.t[i], r.q, r.v, r.gyro if r.imu_valid else None, r.acc if r.imu_valid else None, c,
                     r.wrench[:, 2]]
+            if forces:
+                args.append(r.wrench[:, 0:3])  # a strided view: the twin reads it in place
             if tamper is not None:
                 tamper(i, args)
             ep = py.update(*[a.copy() if isinstance(a, np.ndarray) else a for a in args])
@@ -197,6 +200,33 @@ def test_realistic_nees_parameters(robot, run):
     m = SensorModel.realistic()
     par = EstimatorParams.from_sensor_model(m, fk_std=0.0, foothold_rw=1e-6, p0_std=1e-5, yaw0_std=1e-5)
     _drive(robot, run, m, seed=3, params=par)
+
+
+def test_foothold_creep(robot, run):
+    """The creep (viip.estimation.creep) with tangential loads on both soles, the offsets'
+    calibration, a non-finite force (no creep that tick) and a short force array refused."""
+    m = SensorModel.realistic()
+    par = EstimatorParams.from_sensor_model(m, foothold_creep=FOOTHOLD_CREEP_MUJOCO)
+    fy = 6.0 * np.sin(np.linspace(0.0, 12.0, len(run.t)))
+    fy[:700] = 0.0  # none while it calibrates (standing still, the tangential loads relax to zero)
+
+    def load(i, tr):
+        tr.wrench[:, 0] = (0.5 * fy[i], -0.2 * fy[i])
+        tr.wrench[:, 1] = (fy[i], -fy[i])
+
+    def nan_force(i, args):
+        if i == 900:
+            args[7] = args[7].copy()
+            args[7][1, 0] = np.nan
+
+    seen = []
+    py, cc, _ = _drive(robot, run, m, seed=2, params=par, forces=True, truth_tamper=load, tamper=nan_force,
+                       watch=lambda i, p, c: seen.append(float(np.abs(p.creep_v).max())))
+    assert max(seen) > 2e-3 and seen[900] == 0.0  # it crept (6 N: 2.8 mm/s), not on the NaN tick
+    np.testing.assert_allclose(py.ft_offset[:, 0:2], SensorSuite(m, robot, run.dt, 2).ft_offset[:, 0:2], atol=0.1)
+    with pytest.raises(ValueError, match="ankle_force"):
+        cc.update(run.t[-1] + run.dt, run.q_joints[-1], run.v_joints[-1], run.gyro[-1], run.acc[-1], (True, True),
+                  run.fz[-1], np.zeros((2, 2)))
 
 
 def test_caller_contact_flags(robot, run):

@@ -3,6 +3,10 @@
 
     .venv/bin/python tools/estimation_runs.py [--out runs/estimation] [--seeds 10] [--jobs 2]
         [--cases stand,push,jump,floor+20,floor-20,step] [--sensor-model realistic]
+        [--param foothold_creep=4.7e-4 ...]
+
+``--param KEY=VALUE`` overrides a field of the estimator's ``EstimatorParams`` (the runs build
+it from the sensor model: ``EstimatorParams.from_sensor_model(model, KEY=VALUE)``).
 """
 
 from __future__ import annotations
@@ -20,10 +24,41 @@ CASES = {"stand": ("stand", {}), "push": ("stand", {"push": 0.3}), "jump": ("jum
          "step": ("step", {})}
 
 
+_OVERRIDDEN: list = []
+
+
+def _override_params(overrides: dict) -> None:
+    """Every EstimatorParams the runs build from a sensor model gets ``overrides`` (once per
+    worker process)."""
+    if not overrides or _OVERRIDDEN:
+        return
+    _OVERRIDDEN.append(overrides)
+    from viip.estimation.params import EstimatorParams
+
+    base = EstimatorParams.from_sensor_model.__func__
+
+    def from_sensor_model(cls, model, **kw):
+        return base(cls, model, **{**overrides, **kw})
+
+    EstimatorParams.from_sensor_model = classmethod(from_sensor_model)
+
+
+def _parse_params(items) -> dict:
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--param: got {item!r}; must be KEY=VALUE")
+        out[key] = json.loads(value)
+    return out
+
+
 def one(job):
-    case, seed, out, sensor_model = job
+    case, seed, out, sensor_model, overrides = job
     from viip import load_robot
     from viip.sim import scenarios as S
+
+    _override_params(overrides)
 
     motion, kw = CASES[case]
     fn = {"stand": S.run_stand, "jump": S.run_jump, "step": S.run_step}[motion]
@@ -56,9 +91,12 @@ def main(argv=None):
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--sensor-model", default="realistic")
+    ap.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                    help="an EstimatorParams field for every run (repeatable), e.g. foothold_creep=4.7e-4")
     a = ap.parse_args(argv)
     cases = a.cases.split(",")
-    jobs = [(c, s, a.out, a.sensor_model) for c in cases for s in range(a.seeds)]
+    overrides = _parse_params(a.param)
+    jobs = [(c, s, a.out, a.sensor_model, overrides) for c in cases for s in range(a.seeds)]
     rows = []
     with ProcessPoolExecutor(a.jobs) as ex:
         for row in ex.map(one, jobs):

@@ -221,6 +221,28 @@ void read_doubles(py::handle h, py::ssize_t n, double* out, const char* name) {
   std::copy(a.data(), a.data() + n, out);
 }
 
+// a (2, 3) array-like of doubles (the ankle forces, rows left, right) into out[6], row-major:
+// a float64 numpy array of any strides is read in place, anything else converted once
+void read_forces(py::handle h, double out[6]) {
+  if (py::array_t<double>::check_(h)) {
+    auto* a = py::detail::array_proxy(h.ptr());
+    if (a->nd == 2 && a->dimensions[0] == 2 && a->dimensions[1] == 3) {
+      for (int k = 0; k < 2; ++k)
+        for (int i = 0; i < 3; ++i)
+          out[3 * k + i] = *reinterpret_cast<const double*>(a->data + k * a->strides[0] + i * a->strides[1]);
+      return;
+    }
+  }
+  Arr a = Arr::ensure(h);
+  if (!a) {
+    PyErr_Clear();
+    throw py::type_error("ankle_force: must be a (2, 3) array of floats");
+  }
+  if (a.ndim() != 2 || a.shape(0) != 2 || a.shape(1) != 3)
+    throw py::value_error("ankle_force: must have shape (2, 3) (left, right) x (fx, fy, fz)");
+  std::copy(a.data(), a.data() + 6, out);
+}
+
 // two truth values: bool(contact[k]) as the Python side reads them
 void read_contact(py::handle h, bool out[2]) {
   PyObject* o = h.ptr();
@@ -323,6 +345,7 @@ using viip::kJointTypes;  // core/joints.hpp
 struct Params {
   double gyro_noise, gyro_bias_rw, gyro_bias_spread, acc_noise, acc_bias_rw, acc_bias_bound, acc_range;
   double encoder_std, fk_std, foothold_rw, foothold_init_std, touchdown_window;
+  double foothold_creep, creep_rel_std, creep_support_time, ft_force_std;
   double td_fk_h, td_fk_v, td_speed_h, td_speed_v;
   double slip_speed, slip_foot_speed, slip_filter_tau, gate;
   long n_on, n_off;
@@ -347,6 +370,8 @@ Params params_from(py::dict d) {
   p.acc_range = num(d, "acc_range"); p.encoder_std = num(d, "encoder_std"); p.fk_std = num(d, "fk_std");
   p.foothold_rw = num(d, "foothold_rw"); p.foothold_init_std = num(d, "foothold_init_std");
   p.touchdown_window = num(d, "touchdown_window");
+  p.foothold_creep = num(d, "foothold_creep"); p.creep_rel_std = num(d, "creep_rel_std");
+  p.creep_support_time = num(d, "creep_support_time"); p.ft_force_std = num(d, "ft_force_std");
   p.td_fk_h = num(d, "touchdown_fk_std_h"); p.td_fk_v = num(d, "touchdown_fk_std_v");
   p.td_speed_h = num(d, "touchdown_foot_speed_h"); p.td_speed_v = num(d, "touchdown_foot_speed_v");
   p.slip_speed = num(d, "slip_speed"); p.slip_foot_speed = num(d, "slip_foot_speed");
@@ -483,6 +508,11 @@ class Estimator {
     sum_g_.setZero();
     sum_a_.setZero();
     n_cal_ = 0;
+    for (int k = 0; k < 2; ++k) {
+      sum_f_[k].setZero();
+      ft_offset_[k].setZero();
+      creep_v_[k].setZero();
+    }
     calib_motion_ = false;
     calib_motion_flag_ = false;
     cal_ticks_ = 0;
@@ -514,7 +544,7 @@ class Estimator {
 
   // -- the tick (BaseEstimator.update) -----------------------------------------------------
   py::object update(double t, py::handle q_joints, py::handle v_joints, py::handle gyro, py::handle acc,
-                    py::handle contact, py::handle ankle_fz) {
+                    py::handle contact, py::handle ankle_fz, py::handle ankle_force = py::none()) {
     if (!reset_called_) throw std::runtime_error("BaseEstimator.update before reset");
     // read (and check the shapes of) every input before any state changes
     double* qj = qj_in_.data();
@@ -529,6 +559,10 @@ class Estimator {
     read_contact(contact, cin);
     double fz[2];
     read_doubles(ankle_fz, 2, fz, "ankle_fz");
+    double fvec[6];
+    const bool f_given = !ankle_force.is_none();
+    if (f_given) read_forces(ankle_force, fvec);
+    const bool force_ok = f_given && finite_sum(fvec, 6);
 
     const Params& p = p_;
     long flags = 0;
@@ -593,11 +627,20 @@ class Estimator {
     if (calibrating_) {
       if (imu_ok && stance_[0] && stance_[1]) {
         accumulate(gyro_s, acc_s);
+        if (force_ok)
+          for (int k = 0; k < 2; ++k) sum_f_[k] += Vec3(fvec[3 * k], fvec[3 * k + 1], fvec[3 * k + 2]);
         cal_ticks_ += 1;
       }
       const double avg_time = cal_ticks_ * std::max(dt, 0.0);
       if (avg_time >= p.calib_time - 1e-9 || t_ - t0_ >= p.calib_timeout - 1e-9) {
         const double n = static_cast<double>(std::max(n_cal_, 1L));
+        for (int k = 0; k < 2; ++k) {  // creep.calibrated_offset: the tangential mean
+          ft_offset_[k].setZero();
+          if (n_cal_ > 0) {
+            ft_offset_[k][0] = sum_f_[k][0] / static_cast<double>(n_cal_);
+            ft_offset_[k][1] = sum_f_[k][1] / static_cast<double>(n_cal_);
+          }
+        }
         calib_motion_flag_ = calib_motion_;
         if (n_cal_) start_filter(sum_a_ / n, sum_g_ / n, avg_time);
         else start_filter(acc_s, gyro_s, 0.0);
@@ -631,7 +674,9 @@ class Estimator {
         foot_var[k].setZero();
       }
     }
+    creep(force_ok ? fvec : nullptr, dt, foot_var);
     propagate(gyro_s, acc_s, dt, acc_var, gyro_var, foot_var);
+    for (int k = 0; k < 2; ++k) d_[k] += creep_v_[k] * std::max(dt, 0.0);
     // contacts: drop, anchor, correct
     const Vec3 w_imu = gyro_s - bg_;
     const double a_lp = std::min(1.0, std::max(dt, 0.0) / p.slip_filter_tau);
@@ -921,7 +966,8 @@ class Estimator {
       const Vec3 pf = op_[jf] + oR_[jf] * foot_place_[k].translation();
       y_[k].noalias() = R_ib_ * (pf - p_bi_);
       // the sole's z axis and its angular velocity Jacobian (IMU frame): the level start's tilt
-      sole_up_[k].noalias() = R_ib_ * (oR_[jf] * foot_place_[k].rotation().col(2));
+      sole_R_[k].noalias() = R_ib_ * (oR_[jf] * foot_place_[k].rotation());
+      sole_up_[k] = sole_R_[k].col(2);
       Mat3 S = Mat3::Zero();
       for (int j : chain_[k]) {
         const Vec3 a = oR_[j] * jaxis_[j - 1];
@@ -994,6 +1040,8 @@ class Estimator {
         calib_motion_ = true;
         sum_g_.setZero();
         sum_a_.setZero();
+        sum_f_[0].setZero();
+        sum_f_[1].setZero();
         n_cal_ = 0;
         cal_ticks_ = 0;
       }
@@ -1001,6 +1049,34 @@ class Estimator {
     sum_g_ += gyro;
     sum_a_ += acc;
     n_cal_ += 1;
+  }
+
+  // The active footholds' creep velocities (BaseEstimator._creep, viip.estimation.creep):
+  // u = -c_t (I - e_z e_z^T) R R_s (f - f_0), and their uncertainty on the horizontal axes of
+  // foot_var, (rel |u|)^2 T_s + (c_t sigma_f)^2 dt.
+  void creep(const double* f, double dt, Vec3 foot_var[2]) {
+    creep_v_[0].setZero();
+    creep_v_[1].setZero();
+    if (f == nullptr || !(p_.foothold_creep > 0.0) || !(dt > 0)) return;
+    for (int k = 0; k < 2; ++k) {
+      if (!active_[k]) continue;
+      const Mat3& Rs = sole_R_[k];
+      const double fx = f[3 * k] - ft_offset_[k][0], fy = f[3 * k + 1] - ft_offset_[k][1],
+                   fz = f[3 * k + 2] - ft_offset_[k][2];
+      Vec3& out = creep_v_[k];
+      for (int i = 0; i < 2; ++i) {
+        const double a = R_(i, 0) * Rs(0, 0) + R_(i, 1) * Rs(1, 0) + R_(i, 2) * Rs(2, 0);
+        const double b = R_(i, 0) * Rs(0, 1) + R_(i, 1) * Rs(1, 1) + R_(i, 2) * Rs(2, 1);
+        const double c = R_(i, 0) * Rs(0, 2) + R_(i, 1) * Rs(1, 2) + R_(i, 2) * Rs(2, 2);
+        out[i] = -p_.foothold_creep * (a * fx + b * fy + c * fz);
+      }
+      out[2] = 0.0;
+      const double u = std::sqrt(out[0] * out[0] + out[1] * out[1]);
+      const double sr = p_.creep_rel_std * u, w = p_.foothold_creep * p_.ft_force_std;
+      const double q = sr * sr * p_.creep_support_time + w * w * dt;
+      foot_var[k][0] += q;
+      foot_var[k][1] += q;
+    }
   }
 
   // IMU rotation (world <- IMU) with its z axis along f and the given base heading
@@ -1351,6 +1427,7 @@ class Estimator {
   Mat3X Jy_[2];
   Mat3X Jw_[2];   // the soles' angular velocity Jacobians (IMU frame, joint columns)
   Vec3 sole_up_[2];
+  Mat3 sole_R_[2];  // IMU <- sole
   Vec3 com_b_ = Vec3::Zero();
   Mat3X Jcom_;
   std::vector<JKind> jkind_;        // joints 1..njoints-1
@@ -1371,6 +1448,9 @@ class Estimator {
   bool has_guess_ = false;
   Vec3 pos_guess_ = Vec3::Zero();
   Vec3 sum_g_ = Vec3::Zero(), sum_a_ = Vec3::Zero();
+  Vec3 sum_f_[2] = {Vec3::Zero(), Vec3::Zero()};      // the ankle forces summed in the calibration
+  Vec3 ft_offset_[2] = {Vec3::Zero(), Vec3::Zero()};  // their tangential offsets
+  Vec3 creep_v_[2] = {Vec3::Zero(), Vec3::Zero()};    // the footholds' creep velocities (world)
   long n_cal_ = 0, cal_ticks_ = 0;
   bool calib_motion_ = false, calib_motion_flag_ = false, calibrating_ = false, reset_called_ = false;
   bool stance_[2] = {false, false};
@@ -1395,16 +1475,19 @@ PyObject* g_linalg_error = nullptr;  // numpy.linalg.LinAlgError (a reference ke
 // every call; this entry point allocates nothing (and saves ~0.3 us), which is what the
 // per-tick path (CompiledEstimator.update) calls. Errors are raised as pybind11 would.
 PyObject* fast_update(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
-  if (nargs != 8) {
+  if (nargs != 8 && nargs != 9) {
     PyErr_SetString(PyExc_TypeError,
-                    "update(estimator, t, q_joints, v_joints, gyro, acc, contact, ankle_fz): 8 arguments");
+                    "update(estimator, t, q_joints, v_joints, gyro, acc, contact, ankle_fz[, ankle_force]): 8 or 9 "
+                    "arguments");
     return nullptr;
   }
   try {
     Estimator* e = py::cast<Estimator*>(py::handle(args[0]));
     const double t = PyFloat_AsDouble(args[1]);
     if (t == -1.0 && PyErr_Occurred()) return nullptr;
-    return e->update(t, args[2], args[3], args[4], args[5], args[6], args[7]).release().ptr();
+    return e->update(t, args[2], args[3], args[4], args[5], args[6], args[7], nargs == 9 ? py::handle(args[8]) : py::handle(Py_None))
+        .release()
+        .ptr();
   } catch (py::error_already_set& x) {
     x.restore();
   } catch (const py::builtin_exception& x) {
@@ -1449,7 +1532,7 @@ PYBIND11_MODULE(_estimator, mod) {
       .def("reset", &Estimator::reset, py::arg("q_joints"), py::arg("acc"), py::arg("gyro"), py::arg("t"),
            py::arg("base_pos_guess"), py::arg("yaw"))
       .def("update", &Estimator::update, py::arg("t"), py::arg("q_joints"), py::arg("v_joints"), py::arg("gyro"),
-           py::arg("acc"), py::arg("contact"), py::arg("ankle_fz"))
+           py::arg("acc"), py::arg("contact"), py::arg("ankle_fz"), py::arg("ankle_force") = py::none())
       .def("state", &Estimator::state)
       .def("rv_covariance", &Estimator::rv_covariance, py::arg("out"))
       .def("check_kinematics", &Estimator::check_kinematics, py::arg("q_joints"))

@@ -55,6 +55,7 @@ class StateEstimator:
                                base_quat=np.array([0.0, 0.0, 0.0, 1.0]), base_linvel=np.zeros(3),
                                base_angvel=np.zeros(3), ankle_wrench=np.zeros((2, 6)))
         self._fz = np.zeros(2)
+        self._force = np.zeros((2, 3))   # the ankle forces (sole frames: the F/T sites are aligned)
         self.started = False
 
     @property
@@ -81,7 +82,8 @@ class StateEstimator:
         w = m.ankle_wrench
         self._fz[0] = w[0, 2]
         self._fz[1] = w[1, 2]
-        self.filter.update(m.t, m.q_joints, m.v_joints, gyro, acc, (True, True), self._fz)
+        self._force[:] = w[:, 0:3]
+        self.filter.update(m.t, m.q_joints, m.v_joints, gyro, acc, (True, True), self._fz, self._force)
         return self._fill(m)
 
     def log(self, B: dict, i: int):

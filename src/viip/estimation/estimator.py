@@ -13,6 +13,8 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from .contact import debounce
+from .creep import calibrated_offset, creep_variance, creep_velocity
 from .ekf import BA_, BG_, P_, R_, InvariantEKF
 from .lie import cross3, quat_xyzw_from_matrix, rot_z, skew, yaw_of
 from .params import ANCHOR, CONTACT, SLIP, Estimate, EstimatorParams, Flag
@@ -65,6 +67,9 @@ class BaseEstimator:
         self.Jy = np.zeros((2, 3, self.n))     # foot position Jacobians, IMU frame, joint columns
         self.com_b = np.zeros(3)               # COG, base frame
         self.sole_up = np.zeros((2, 3))        # the soles' z axes, IMU frame
+        self.sole_R = np.zeros((2, 3, 3))      # IMU <- sole
+        self.ft_offset = np.zeros((2, 3))      # the ankle forces' tangential offsets (calibration)
+        self.creep_v = np.zeros((2, 3))        # the footholds' creep velocities (world)
         self.Jw = np.zeros((2, 3, self.n))     # the soles' angular velocity Jacobians, IMU frame
         self.Jcom = self.data.Jcom
         self._gyro_good = np.zeros(3)
@@ -87,7 +92,8 @@ class BaseEstimator:
         for k, fid in enumerate(self.fids):
             pb = d.oMf[fid].translation
             self.y[k] = self.R_ib @ (pb - self.p_bi)
-            np.matmul(self.R_ib, d.oMf[fid].rotation[:, 2], out=self.sole_up[k])
+            np.matmul(self.R_ib, d.oMf[fid].rotation, out=self.sole_R[k])
+            self.sole_up[k] = self.sole_R[k][:, 2]
             J = pin.getFrameJacobian(m, d, fid, _LWA)
             np.matmul(self.R_ib, J[:3, 6:], out=self.Jy[k])
             np.matmul(self.R_ib, J[3:, 6:], out=self.Jw[k])
@@ -115,6 +121,9 @@ class BaseEstimator:
         self._y_reset = self.y.copy()   # the soles at reset define the world (with the guess)
         self._sum_g = np.zeros(3)
         self._sum_a = np.zeros(3)
+        self._sum_f = np.zeros((2, 3))
+        self.ft_offset[:] = 0.0
+        self.creep_v[:] = 0.0
         self._n_cal = 0
         self._calib_motion = False
         self._calib_motion_flag = False
@@ -155,6 +164,7 @@ class BaseEstimator:
                 self._calib_motion = True
                 self._sum_g[:] = 0.0
                 self._sum_a[:] = 0.0
+                self._sum_f[:] = 0.0
                 self._n_cal = 0
                 self._cal_ticks = 0
         self._sum_g += gyro
@@ -284,10 +294,12 @@ class BaseEstimator:
         return 1e-3
 
     # -- the tick ------------------------------------------------------------------------
-    def update(self, t, q_joints, v_joints, gyro, acc, contact, ankle_fz) -> Estimate:
+    def update(self, t, q_joints, v_joints, gyro, acc, contact, ankle_fz, ankle_force=None) -> Estimate:
         """One control tick. ``gyro`` (rad/s), ``acc`` (m/s^2, specific force) in the IMU frame,
         the mean over the period ending at t; ``contact`` (2,) bool: the caller's contact
-        (ANDed with the estimator's debounced F/T test); ``ankle_fz`` (2,) N."""
+        (ANDed with the estimator's debounced F/T test); ``ankle_fz`` (2,) N; ``ankle_force``
+        (2, 3) N, optional: the ankle F/T forces in the sole frames, for the footholds' creep
+        (``params.foothold_creep``; none without them)."""
         if not self.reset_called:
             raise RuntimeError("BaseEstimator.update before reset")
         p, ekf = self.params, self.ekf
@@ -302,6 +314,7 @@ class BaseEstimator:
         else:
             flags |= Flag.IMU_FAULT
         gyro, acc = self._gyro_good, self._acc_good
+        force = None if ankle_force is None or not math.isfinite(float(np.sum(ankle_force))) else ankle_force
         if math.isfinite(sum(np.asarray(q_joints).tolist())) and math.isfinite(sum(np.asarray(ankle_fz).tolist())):
             self._kinematics(q_joints)
         else:
@@ -313,39 +326,19 @@ class BaseEstimator:
         # contact: debounced on the F/T force (ANDed with the caller's flag)
         new_contact = [False, False]
         usable = [False, False]
-        for k in range(2):
-            fz = float(ankle_fz[k])
-            want = bool(contact[k]) and fz > self.fz_on
-            below = (not bool(contact[k])) or fz < self.fz_off
-            if self._stance[k]:
-                if below:
-                    self._off_count[k] += 1
-                    if self._off_count[k] >= p.n_off:
-                        self._stance[k] = False
-                        self._on_count[k] = 0
-                    else:
-                        flags |= Flag.CONTACT_GLITCH
-                else:
-                    self._off_count[k] = 0
-                    usable[k] = True
-            else:
-                if want:
-                    self._on_count[k] += 1
-                    if self._on_count[k] >= p.n_on:
-                        self._stance[k] = True
-                        self._off_count[k] = 0
-                        new_contact[k] = True
-                    else:
-                        flags |= Flag.CONTACT_GLITCH
-                else:
-                    self._on_count[k] = 0
+        flags |= debounce(self._stance, self._on_count, self._off_count, contact, ankle_fz, self.fz_on, self.fz_off,
+                          p.n_on, p.n_off, new_contact, usable)
         if self.calibrating:
             if imu_ok and self._stance.all():
                 self._accumulate(gyro, acc)
+                if force is not None:
+                    self._sum_f += force
                 self._cal_ticks += 1
             avg_time = self._cal_ticks * max(dt, 0.0)
             if avg_time >= p.calib_time - 1e-9 or self.t - self.t0 >= p.calib_timeout - 1e-9:
                 n = max(self._n_cal, 1)
+                for k in range(2):
+                    calibrated_offset(self._sum_f[k], self._n_cal, self.ft_offset[k])
                 self._calib_motion_flag = self._calib_motion
                 self._start_filter(self._sum_a / n if self._n_cal else acc, self._sum_g / n if self._n_cal else gyro,
                                    averaged_time=avg_time if self._n_cal else 0.0)
@@ -371,7 +364,9 @@ class BaseEstimator:
             elif settling[k]:
                 h, v = p.touchdown_foot_speed
                 foot_var[k] = (h * h * max(dt, 1e-6), h * h * max(dt, 1e-6), v * v * max(dt, 1e-6))
+        self._creep(force, dt, foot_var)
         ekf.propagate(gyro, acc, dt, acc_var, gyro_var, foot_var)
+        ekf.s.d += self.creep_v * max(dt, 0.0)
         # contacts: drop, anchor, correct
         s = ekf.s
         w_imu = gyro - s.bg
@@ -418,6 +413,21 @@ class BaseEstimator:
             self._calib_motion_flag = False
         self._output(gyro, v_joints, flags)
         return self.est
+
+    def _creep(self, force, dt, foot_var):
+        """The active footholds' creep velocities (``viip.estimation.creep``) into ``creep_v``
+        and their uncertainty into ``foot_var`` (horizontal axes)."""
+        p = self.params
+        self.creep_v[:] = 0.0
+        if force is None or p.foothold_creep <= 0.0 or not dt > 0:
+            return
+        for k in range(2):
+            if self.ekf.active[k]:
+                u = creep_velocity(self.ekf.s.R, self.sole_R[k], force[k], self.ft_offset[k], p.foothold_creep,
+                                   self.creep_v[k])
+                q = creep_variance(u, p.foothold_creep, p.creep_rel_std, p.creep_support_time, p.ft_force_std, dt)
+                foot_var[k, 0] += q
+                foot_var[k, 1] += q
 
     def covariance(self) -> np.ndarray:
         """The filter's covariance (21, 21), ``viip.estimation.ekf`` error order (a view)."""

@@ -11,6 +11,11 @@ import numpy as np
 
 from .ekf import CHI2_3_999
 
+#: m/s/N: the creep compliance of a sole in viip's MuJoCo scenes (solref (0.01, 1), condim 3),
+#: measured on hoap1: the support sole's slide velocity against its tangential load in single
+#: support, 10 step runs (docs/estimation.md, "Foothold creep")
+FOOTHOLD_CREEP_MUJOCO = 4.7e-4
+
 
 class Flag(IntFlag):
     """Bits of ``Estimate.flags``."""
@@ -54,6 +59,12 @@ class EstimatorParams:
     fk_std: float = 2e-4            # m: foot position model error (sole compliance, rolling)
     foothold_rw: float = 1e-4       # m/sqrt(s): random walk of a foothold in contact
     foothold_init_std: float = 2e-3  # m: extra uncertainty of a new foothold
+    foothold_creep: float = 0.0     # m/s/N: creep compliance c_t, a foothold slides at -c_t f_t
+    #                                 (0: off. MuJoCo's soft friction in viip's scenes: 4.7e-4,
+    #                                 FOOTHOLD_CREEP_MUJOCO; used when update() is given the forces)
+    creep_rel_std: float = 0.2      # relative error of c_t (the measured creep's scatter)
+    creep_support_time: float = 0.3  # s: a support over which that error persists
+    ft_force_std: float = 0.5       # N per sample: the ankle F/T's tangential white noise
     touchdown_window: float = 0.06  # s after an anchoring: the sole settles (compliance, rocking)
     touchdown_fk_std: tuple = (3e-4, 2e-3)  # m (horizontal, vertical): sole position model error then
     touchdown_foot_speed: tuple = (5e-3, 0.05)  # m/s (horizontal, vertical): foothold motion then
@@ -90,7 +101,8 @@ class EstimatorParams:
                   gyro_bias_spread=model.gyro_bias_spread, acc_noise=model.acc_noise_density,
                   acc_bias_rw=model.acc_bias_rw, acc_bias_bound=model.acc_bias_bound,
                   acc_range=model.acc_range,
-                  encoder_std=math.sqrt(step * step / 12.0 + model.encoder_noise ** 2))
+                  encoder_std=math.sqrt(step * step / 12.0 + model.encoder_noise ** 2),
+                  ft_force_std=model.ft_noise_fraction * float(max(model.ft_full_scale[0:2])))
         # a filter needs some noise: floors well below any real sensor
         kw["gyro_noise"] = max(kw["gyro_noise"], 1e-5)
         kw["acc_noise"] = max(kw["acc_noise"], 1e-4)
