@@ -78,8 +78,9 @@ class EstimatorParams:
     n_off: int = 2                  # ticks below fz_off before a foothold is dropped
     level_start: bool = True        # the robot starts with both soles flat on a level floor:
     #                                 its tilt from the leg kinematics, the whole accelerometer bias
-    level_tilt_std: float = 2.5e-4  # rad: the soles' flatness on the floor then (sole compliance,
-    #                                 link flexibility; the encoders' part is added from their noise)
+    level_tilt_std: float = 5e-5    # rad: the soles' flatness on the floor then (MuJoCo: 17 urad rms,
+    #                                 32 max; rubber soles on a real floor want ~1e-3; the encoders'
+    #                                 part is added from their noise)
     calib_time: float = 0.5         # s of still samples averaged at the start (0: no calibration)
     calib_timeout: float = 1.5      # s: the filter starts then with what it has
     calib_min_time: float = 0.05    # s: the shortest average that is used (else the priors)
