@@ -168,6 +168,16 @@ MUTANTS = (
            "    if True:\n        return h\n    hi = h",
            ("test_profile.py::test_the_standing_height_is_one_the_robot_stands_at",),
            "the seed posture's COG height as the standing height even where no posture reaches it"),
+    Mutant("landing-height-force-jump", "feasibility.py",
+           "return float(min(top, bottom + touchdown_speed ** 2 / (omega * omega * depth)))",
+           "return float(min(top, bottom + touchdown_speed ** 2 / (omega * depth)))",
+           ("test_feasibility.py::test_the_landing_height_keeps_the_force_continuous",),
+           "the searched landing's standing height with a force jump at the spring's bottom"),
+    Mutant("search-keeps-the-liftoff-height", "feasibility.py",
+           "LIFTOFF_SEARCH_LOW = 0.75\n",
+           "LIFTOFF_SEARCH_LOW = 1.0\n",
+           ("test_robots.py::test_talos_jumps_half_its_scaled_height_from_a_deeper_liftoff",),
+           "the design search never moves the lift-off height (Talos back to 0.15 of its scaled jump)"),
 )
 
 
