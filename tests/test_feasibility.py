@@ -95,6 +95,7 @@ def test_the_landing_frequency_is_the_lowest_that_settles_in_the_budget():
     assert settle_time(v * v / (w * w * d), w, zeta, 2e-3) <= budget
     assert settle_time(v * v / ((w - 0.1) ** 2 * d), w - 0.1, zeta, 2e-3) > budget
     assert landing_omega_for(v, d, 40.0, zeta, budget, 2e-3) == 40.0  # already fast enough: kept
+    assert landing_omega_for(0.1, d, 10.0, zeta, -0.5, 2e-3) == 10.0  # no budget: no stiffness helps, kept
 
 
 def test_lowest_height_is_the_edge_of_the_posture_search(robot):

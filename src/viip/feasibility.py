@@ -269,8 +269,12 @@ def landing_omega_for(touchdown_speed: float, depth: float, omega: float, zeta: 
     raised (in steps of 0.1 rad/s) until the rise from the spring's bottom to
     ``landing_height_for`` settles within ``budget`` s (``settle_time``). A stiffer III
     leaves less to rise (``v^2 / (omega^2 d)``) and rises faster: dynamic similarity
-    (omega ~ 1 / sqrt(size)) would give a big robot more time than the verdict's fixed 1 s."""
+    (omega ~ 1 / sqrt(size)) would give a big robot more time than the verdict's fixed 1 s.
+    No budget (``budget <= 0``: a slow spring's compression alone takes the verdict's
+    time, a tiny jump onto a deep spring) keeps ``omega``: no stiffness would help."""
     w = float(omega)
+    if not budget > 0.0:
+        return w
     while settle_time(touchdown_speed ** 2 / (w * w * depth), w, zeta, tol) > budget and w < 10.0 * omega:
         w += 0.1
     return w
