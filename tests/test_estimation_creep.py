@@ -14,21 +14,11 @@ from viip.estimation import BaseEstimator, EstimatorParams
 from viip.estimation.creep import calibrated_offset, creep_variance, creep_velocity
 from viip.estimation.lie import so3_exp
 from viip.estimation.params import FOOTHOLD_CREEP_MUJOCO
-from viip.estimation.synthetic import make_run
-from viip.model.posture import standing_posture
 from viip.sim.sensors import SensorModel, SensorSuite, SensorTruth
 
+from test_estimation import robot, run  # noqa: F401  (fixtures: the same hoap1 and synthetic run)
+
 C = FOOTHOLD_CREEP_MUJOCO
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot("hoap1")
-
-
-@pytest.fixture(scope="module")
-def run(robot):
-    return make_run(robot.model, robot.foot_frame_ids, standing_posture(robot, 0.20))
 
 
 def test_creep_velocity_is_the_horizontal_load_through_the_compliance():
