@@ -156,16 +156,28 @@ def _stepping_stand(robot, twin, ticks=1800, push_tick=100, dv=0.55):
         scheme.contact_twin_for = lambda *a, **k: None
     ctrl = Controller(robot, scheme, core=True)
     ctrl.reset(sim.measure())
-    qpos, polygons = [], set()
+    polygons = set()
+
+    def each():
+        if scheme.contact_twin is not None and scheme._twin_key is not None:
+            polygons.add(id(scheme._twin_key[1]))
+
+    qpos = _pushed_loop(sim, ctrl, ticks, push_tick, 0, dv, each)
+    return qpos, scheme, polygons
+
+
+def _pushed_loop(sim, ctrl, ticks, push_tick, axis, dv, each):
+    """The closed loop for ``ticks``, the base's velocity along ``axis`` raised by dv (m/s)
+    at push_tick, ``each()`` after every step; the qpos of every tick."""
+    qpos = []
     for i in range(ticks):
         if i == push_tick:
-            sim.data.qvel[0] += dv
+            sim.data.qvel[axis] += dv
         sim.apply(ctrl.tick(sim.measure()))
         sim.step(ctrl.dt)
         qpos.append(sim.data.qpos.copy())
-        if scheme.contact_twin is not None and scheme._twin_key is not None:
-            polygons.add(id(scheme._twin_key[1]))
-    return np.array(qpos), scheme, polygons
+        each()
+    return np.array(qpos)
 
 
 def test_the_stand_with_steps_is_the_core_path_bit_for_bit(robot):
@@ -187,15 +199,9 @@ def _pushed_stand(robot, twin, ticks=700, push_tick=100, dv=0.3):
     ctrl.reset(sim.measure())
     if not twin:
         ctrl.scheme.contact_twin = None
-    qpos, zmp = [], []
-    for i in range(ticks):
-        if i == push_tick:
-            sim.data.qvel[1] += dv
-        sim.apply(ctrl.tick(sim.measure()))
-        sim.step(ctrl.dt)
-        qpos.append(sim.data.qpos.copy())
-        zmp.append(ctrl.plan.zmp_ref.copy())
-    return np.array(qpos), np.array(zmp), ctrl
+    zmp = []
+    qpos = _pushed_loop(sim, ctrl, ticks, push_tick, 1, dv, lambda: zmp.append(ctrl.plan.zmp_ref.copy()))
+    return qpos, np.array(zmp), ctrl
 
 
 def test_closed_loop_with_a_push_is_the_core_path_bit_for_bit(robot):
