@@ -203,16 +203,18 @@ def largest_jump_height(robot: Robot, liftoff_height, stoop_depth, upper, landin
     first = refusal(upper)
     if first is None:
         return float(upper), None
-    lo, hi = 0.0, float(upper)
-    if refusal(lo) is not None:
-        return 0.0, first
+    return _largest_allowed(refusal, 0.0, float(upper), tol), first
+
+
+def _largest_allowed(refusal, lo: float, hi: float, tol: float) -> float:
+    """Bisection to ``tol`` for the largest height in [lo, hi) that ``refusal`` allows (None),
+    ``hi`` refused; ``lo`` > 0 is known allowed, 0 is tested (0.0 when even it is refused)."""
+    if lo == 0.0 and refusal(lo) is not None:
+        return 0.0
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
-        if refusal(mid) is None:
-            lo = mid
-        else:
-            hi = mid
-    return lo, first
+        lo, hi = (mid, hi) if refusal(mid) is None else (lo, mid)
+    return lo
 
 
 #: the lift-off heights the design search tries: from the scaled one down in steps of
@@ -228,19 +230,12 @@ def lowest_height(robot: Robot, below: float, tol: float = 1e-3) -> float:
     """The lowest COG height (m) at which ``standing_posture`` finds the robot's posture,
     searched down from ``below`` (which must be reachable; bisection to ``tol``). The
     reachable heights form one interval here: a knee bends from straight to its limit."""
-    def ok(h):
-        try:
-            standing_posture(robot, h)
-            return True
-        except PostureError:
-            return False
-
     lo, hi = 0.2 * below, below
-    if ok(lo):
+    if _reachable(robot, lo):
         return lo
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+        lo, hi = (lo, mid) if _reachable(robot, mid) else (mid, hi)
     return hi
 
 
@@ -364,13 +359,7 @@ def largest_design_at(robot, z_lo, z_d, upper, omega, g, ground_offset, tol, onl
     top = refusal(upper)
     if top is None or only_top:
         return {"design": design(upper), "refusal": top}
-    lo, hi = float(lower), float(upper)
-    if lo == 0.0 and refusal(lo) is not None:
-        return {"design": design(0.0), "refusal": top}
-    while hi - lo > tol:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if refusal(mid) is None else (lo, mid)
-    return {"design": design(lo), "refusal": top}
+    return {"design": design(_largest_allowed(refusal, float(lower), float(upper), tol)), "refusal": top}
 
 
 def default_jump_design(robot: Robot, ground_offset: float = 0.0) -> dict:
