@@ -14,6 +14,7 @@ import pytest
 from viip.feasibility import check_jump, default_jump_design
 from viip.model.profile import load_with_profile
 from viip.sim.scenarios import run_jump, run_stand, run_step
+from viip.sim.trials import margins_missed, trial_limit, tried_default_jump
 
 pytestmark = pytest.mark.closed_loop
 
@@ -68,18 +69,21 @@ def test_recovers_from_a_scaled_push(name, tmp_path):
 
 
 def _scaled_jump(robot, out):
-    """The CLI's default jump (``default_jump_design``): the profile's heights, or where the
-    limits refuse them the searched design with the largest jump they allow."""
+    """The CLI's default jump: the profile's heights, or where the limits refuse them the
+    searched design with the largest jump they allow (``default_jump_design``), tried first
+    and, where it does not land, the largest that does (``viip.sim.trials``)."""
     prof, J = robot.profile, robot.profile.jump
-    D = default_jump_design(robot)
+    timing = {"stoop_time": J["stoop_time"], "stand_omega": J["stand_omega"]}
+    kw = dict(gains=prof.joint_gains("contact"), aerial_gains=prof.joint_gains("aerial"), tasks=prof.task_gains())
+    D = tried_default_jump(robot, default_jump_design(robot), kw | {"scheme_kwargs": timing})
     plan = check_jump(robot, D["liftoff_height"], D["stoop_depth"], D["jump_height"], D["landing_depth"],
                       D["landing_height"])
+    if trial_limit(D) is not None:
+        plan["trial"] = trial_limit(D)
     res = run_jump(robot, out, liftoff_height=D["liftoff_height"], stoop_depth=D["stoop_depth"],
                    jump_height=D["jump_height"], landing_depth=D["landing_depth"], landing_height=D["landing_height"],
-                   gains=prof.joint_gains("contact"), aerial_gains=prof.joint_gains("aerial"),
-                   tasks=prof.task_gains(), plots=False, progress=False, config_extra={"plan": plan},
-                   scheme_kwargs={"stoop_time": J["stoop_time"], "stand_omega": J["stand_omega"],
-                                  "landing_omega": D["landing_omega"]})
+                   plots=False, progress=False, config_extra={"plan": plan},
+                   scheme_kwargs=timing | {"landing_omega": D["landing_omega"]}, **kw)
     return D, plan, res
 
 
@@ -87,12 +91,13 @@ def _scaled_jump(robot, out):
 def test_talos_jumps_half_its_scaled_height_from_a_deeper_liftoff(tmp_path):
     """The scaled 0.199 m needs 2.3x the knee's 7 rad/s at the scaled lift-off height. From a
     lower lift-off (a more bent knee: more COG speed per knee speed) the limits allow more
-    than half of it; that jump lands with every target met, and the run nears the knee
-    speed limit that refused the scaled one."""
+    than half of it; that jump lands in its one trial and in the run with every target met,
+    and the run nears the knee speed limit that refused the scaled one."""
     robot = _robot("talos")
     J = robot.profile.jump
     D, plan, res = _scaled_jump(robot, tmp_path)
     assert D["refused"] is not None and "rad/s at leg_left_4_joint" in str(D["refused"])
+    assert D["trials"].simulated == 1 and D["trials"].trials[0]["ok"]
     assert D["jump_height"] >= 0.5 * J["jump_height"]
     assert D["liftoff_height"] < J["liftoff_height"]
     assert D["landing_height"] < D["liftoff_height"]
@@ -105,15 +110,33 @@ def test_talos_jumps_half_its_scaled_height_from_a_deeper_liftoff(tmp_path):
 
 
 @needs_erd
-@pytest.mark.xfail(strict=True, reason="G1's zero-momentum squat leans the torso 25 deg and saturates the 35 N m "
-                                       "waist pitch during the lift-off (docs/robots.md)")
-def test_g1_jumps_the_largest_its_limits_allow(tmp_path):
+def test_g1_jumps_the_largest_design_that_lands_in_its_trials(tmp_path):
+    """G1's limits allow the full scaled 0.155 m from 0.661 m (the knee speed binds above
+    it), but its zero-momentum squat leans the upper body and the 35 N m waist pitch
+    saturates while the lift-off straightens it: that trial faults (docs/robots.md). The
+    trials find the largest design that lands with their margin, more than half the scaled
+    height; the larger one they refuse saturates the waist pitch, and so nearly does the run."""
     robot = _robot("g1")
+    H = robot.profile.jump["jump_height"]
     D, plan, res = _scaled_jump(robot, tmp_path)
     assert D["refused"] is not None and "rad/s at left_knee_joint" in str(D["refused"])
-    assert D["jump_height"] >= 0.5 * robot.profile.jump["jump_height"]
-    assert res.metrics["took_off"] is True
-    assert res.metrics["verdict"] == "pass"
+    first = D["trials"].trials[0]
+    assert not first["ok"] and first["design"]["jump_height"] == pytest.approx(H)
+    assert D["landed"] and D["jump_height"] >= 0.5 * H
+    above = D["trial_refusal"]
+    assert above is not None and above["design"]["jump_height"] > D["jump_height"]
+    assert plan["trial"]["joint"] == "waist_pitch_joint"
+    m = res.metrics
+    assert m["verdict"] == "pass", {k: v for k, v in m["targets"].items() if not v["ok"]}
+    assert m["limits_used"]["trial"]["joint"] == "waist_pitch_joint"
+    assert m["limits_used"]["trial"]["run_peak"] >= 0.8
+    assert _margins_missed(m, D, robot) == {}
+
+
+def _margins_missed(m, D, robot):
+    """What the run misses of the trials' margin (it is the trial that chose it: nothing)."""
+    import numpy as np
+    return margins_missed(m, D["jump_height"], float(np.min(robot.sole_half_extents)))
 
 
 @pytest.mark.parametrize("name", ROBOTS)

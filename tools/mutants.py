@@ -178,6 +178,17 @@ MUTANTS = (
            "LIFTOFF_SEARCH_LOW = 1.0\n",
            ("test_robots.py::test_talos_jumps_half_its_scaled_height_from_a_deeper_liftoff",),
            "the design search never moves the lift-off height (Talos back to 0.15 of its scaled jump)"),
+    # --- the default jump's trials (viip.sim.trials)
+    Mutant("trial-bisection-forgets-the-landing", "sim/trials.py",
+           "                best, a = at(mid), mid\n",
+           "                a = mid\n",
+           ("test_trials.py::test_the_search_finds_the_largest_design_that_lands",),
+           "the trials' bisection narrows on a landing but keeps the lower design"),
+    Mutant("trial-margin-one-sided", "sim/trials.py",
+           "if k in rows and rows[k][\"value\"] is not None and abs(rows[k][\"value\"]) > lim}",
+           "if k in rows and rows[k][\"value\"] is not None and rows[k][\"value\"] > lim}",
+           ("test_trials.py::test_a_trial_lands_only_inside_its_margin",),
+           "the trials' margin reads a signed error: a short lift-off or a low apex lands"),
 )
 
 

@@ -297,17 +297,8 @@ def searched_jump_design(robot: Robot, design: dict, ground_offset: float = 0.0,
         return None, None
     except InfeasibleMotion as exc:
         first = exc
-    z_min = lowest_height(robot, z0 - d0 if _reachable(robot, z0 - d0) else z0)
     best = None
-    k = 0
-    while True:
-        z_lo = z0 * (1.0 - LIFTOFF_SEARCH_STEP * k)
-        k += 1
-        if z_lo < z0 * LIFTOFF_SEARCH_LOW - 1e-12:
-            break
-        z_d = min(d0, z_lo - z_min - BOTTOM_MARGIN * z0)
-        if z_d <= 0.0:
-            break
+    for z_lo, z_d in liftoff_designs(robot, design):
         lower = 0.0
         if best is not None:  # bisect only above the best, and only where it is beaten by tol
             lower = min(best["jump_height"] + tol, H)
@@ -320,6 +311,24 @@ def searched_jump_design(robot: Robot, design: dict, ground_offset: float = 0.0,
         if best["jump_height"] >= H:
             break
     return best, first
+
+
+def liftoff_designs(robot: Robot, design: dict, step: float = LIFTOFF_SEARCH_STEP) -> list:
+    """The (lift-off height, stoop depth) pairs the design search tries, highest first: the
+    scaled lift-off height ``design["liftoff_height"]`` and below it in steps of ``step`` of
+    it, down to ``LIFTOFF_SEARCH_LOW`` of it; each with the scaled stoop depth, or less where
+    its bottom would come within ``BOTTOM_MARGIN`` of the standing height of the lowest COG
+    the posture search reaches (the list ends where no stoop is left)."""
+    z0, d0 = design["liftoff_height"], design["stoop_depth"]
+    z_min = lowest_height(robot, z0 - d0 if _reachable(robot, z0 - d0) else z0)
+    out = []
+    for k in range(int(math.floor((1.0 - LIFTOFF_SEARCH_LOW) / step + 1e-9)) + 1):
+        z_lo = z0 * (1.0 - step * k)
+        z_d = min(d0, z_lo - z_min - BOTTOM_MARGIN * z0)
+        if z_d <= 0.0:
+            break
+        out.append((z_lo, z_d))
+    return out
 
 
 def _reachable(robot, h):

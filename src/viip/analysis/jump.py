@@ -309,7 +309,8 @@ def jump_metrics(log: Mapping, config: Mapping | None = None) -> dict[str, Any]:
     out["peak_speed_ratio"], out["peak_speed_joint"] = _m.peak_use(log, "speed")
     plan = config.get("plan") or {}
     used = {}
-    for key in ("liftoff_torque", "liftoff_speed", "landing_torque"):  # viip.feasibility.jump_demands
+    # viip.feasibility.jump_demands, and the limit a larger jump's trial saturated (viip.sim.trials)
+    for key in ("liftoff_torque", "liftoff_speed", "landing_torque", "trial"):
         d = plan.get(key)
         if isinstance(d, Mapping) and "joint" in d:
             kind = "speed" if d.get("kind") == "rad/s" else "torque"

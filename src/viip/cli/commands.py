@@ -4,6 +4,7 @@ the run and its summary); plot, metrics and bench work on a saved run or time th
 from __future__ import annotations
 
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -118,7 +119,8 @@ def _jump_design(args, robot):
     case scaled); an unset jump height the limits refuse becomes the largest they allow --
     over the lift-off heights of ``feasibility.searched_jump_design`` when no height or depth
     is given either, else at the heights given. Returns (z_lo, z_d, z_H, landing depth,
-    landing height, landing omega, note)."""
+    landing height, landing omega, note, the default design's dict when no height or depth
+    was given -- the run tries it first, ``viip.sim.trials`` -- else None)."""
     J = robot.profile.jump
     z_lo = J["liftoff_height"] if args.liftoff_height is None else args.liftoff_height
     z_d = J["stoop_depth"] if args.stoop_depth is None else args.stoop_depth
@@ -134,13 +136,12 @@ def _jump_design(args, robot):
                        "under the floor: must be < --liftoff-height")
     z_H, note, omega = args.jump_height, None, J["landing_omega"]
     check_posture(robot, z_lo, "--liftoff-height")
-    from ..feasibility import default_jump_design, describe_use, jump_demands, landing_depth_for, largest_jump_height
+    from ..feasibility import default_jump_design, landing_depth_for, largest_jump_height
     free = all(getattr(args, k) is None for k in ("liftoff_height", "stoop_depth", "landing_height", "landing_depth"))
-    landing_d = args.landing_depth
+    landing_d, D = args.landing_depth, None
     if z_H is None and free:
         D = default_jump_design(robot, args.ground_offset)
-        z_lo, z_d, z_H, landing_d, landing_h, omega = (D[k] for k in (
-            "liftoff_height", "stoop_depth", "jump_height", "landing_depth", "landing_height", "landing_omega"))
+        z_lo, z_d, z_H, landing_d, landing_h, omega = (D[k] for k in DESIGN_KEYS)
         if D["refused"] is not None:
             note = f"jump: the scaled {J['jump_height']:.3f} m is refused ({one_line(D['refused'])}); using {z_H:.3f} m, "
             if (z_lo, landing_h, omega, landing_d) != (J["liftoff_height"], J["landing_height"], J["landing_omega"],
@@ -158,17 +159,44 @@ def _jump_design(args, robot):
                     f"using {z_H:.3f} m, the largest the limits allow")
     if landing_d is None:  # Eq. (12) at the design's landing frequency (the stoop depth at the design height)
         landing_d = landing_depth_for(z_d, z_H, J["jump_height"])
-    if note is not None:
-        try:
-            d = jump_demands(robot, z_lo, z_d, z_H, landing_d, args.ground_offset)
-            uses = sorted((d[k] for k in ("liftoff_torque", "liftoff_speed", "landing_torque")),
-                          key=lambda u: -u["ratio"])
-            note += "; there it uses " + ", ".join(f"{k}: {describe_use(d[k])}" for k in
-                                                   ("liftoff_speed", "liftoff_torque", "landing_torque"))
-            note += f" (binding: {uses[0]['joint']} {'speed' if uses[0]['kind'] == 'rad/s' else 'torque'})"
-        except ValueError:
-            pass
-    return z_lo, z_d, z_H, landing_d, landing_h, omega, note
+    return z_lo, z_d, z_H, landing_d, landing_h, omega, note, D
+
+
+#: a jump design's heights, in the order of ``_jump_design``'s first six values
+DESIGN_KEYS = ("liftoff_height", "stoop_depth", "jump_height", "landing_depth", "landing_height", "landing_omega")
+
+
+def _uses(robot, args, design, trial=None) -> str:
+    """'; there it uses ...': every limit's use at the design (``feasibility.jump_demands``)
+    and the binding one: the nearest, or ``trial`` (``viip.sim.trials.trial_limit``), the
+    limit a larger jump's trial saturated."""
+    from ..feasibility import describe_use, jump_demands
+    z_lo, z_d, z_H, landing_d = design[:4]
+    try:
+        d = jump_demands(robot, z_lo, z_d, z_H, landing_d, args.ground_offset)
+    except ValueError:
+        return ""
+    uses = sorted((d[k] for k in ("liftoff_torque", "liftoff_speed", "landing_torque")), key=lambda u: -u["ratio"])
+    binding = (f"{uses[0]['joint']} {'speed' if uses[0]['kind'] == 'rad/s' else 'torque'}" if trial is None else
+               f"{trial['joint']} torque, at its limit on {trial['share']:.0%} of the lift-off of the "
+               f"{trial['jump_height']:.3f} m trial")
+    return ("; there it uses " + ", ".join(f"{k}: {describe_use(d[k])}" for k in
+                                           ("liftoff_speed", "liftoff_torque", "landing_torque"))
+            + f" (binding: {binding})")
+
+
+def _checked_jump(args, robot, design):
+    """``feasibility.check_jump`` of the design, its refusal as bad input (the plan)."""
+    from ..errors import InfeasibleMotion
+    from ..feasibility import check_jump
+    z_lo, z_d, z_H, landing_depth, landing_height = design[:5]
+    _check_ground_offset(args, robot, z_H)
+    try:
+        return check_jump(robot, z_lo, z_d, z_H, landing_depth, landing_height, args.ground_offset)
+    except InfeasibleMotion as exc:
+        raise BadInput(f"{exc.param or '--jump-height'}: {one_line(exc)}") from None
+    except ValueError as exc:  # a design's own domain (a ParameterError naming the parameter)
+        raise BadInput(f"jump: {one_line(exc)}") from None
 
 
 #: the floor offsets hoap1's jump survives (m; docs/robustness.md), scaled with the robot's size
@@ -202,23 +230,37 @@ def cmd_jump(args):
     sim_model = sim_model_option(args)
     out, robot = prepare(args, "jump")
     _check_ground_offset(args, robot)
-    z_lo, z_d, z_H, landing_depth, landing_height, landing_omega, note = _jump_design(args, robot)
-    _check_ground_offset(args, robot, z_H)
-    from ..errors import InfeasibleMotion
-    from ..feasibility import check_jump
-    try:
-        plan = check_jump(robot, z_lo, z_d, z_H, landing_depth, landing_height, args.ground_offset)
-    except InfeasibleMotion as exc:
-        raise BadInput(f"{exc.param or '--jump-height'}: {one_line(exc)}") from None
-    except ValueError as exc:  # a design's own domain (a ParameterError naming the parameter)
-        raise BadInput(f"jump: {one_line(exc)}") from None
+    *design, note, default = _jump_design(args, robot)
+    plan = _checked_jump(args, robot, design)
+    prof = robot.profile
+    timing = {k: prof.jump[k] for k in ("stoop_time", "stand_omega")}
+    tried = None
+    if default is not None and not args.check_only:  # the default design: tried before it runs (viip.sim.trials)
+        from ..sim.trials import tried_default_jump, trials_note
+        # a trial is this run without its disturbances (no push, noise, delay or model error),
+        # as long as the verdict needs and without steps: a design that must step does not land
+        trial_kwargs = dict(ground_offset=args.ground_offset, dt=args.dt, physics_dt=args.physics_dt,
+                            gains=prof.joint_gains("contact"), aerial_gains=prof.joint_gains("aerial"),
+                            tasks=prof.task_gains(), scheme_kwargs=timing, fault_policy=args.fault_policy, **sensing)
+        tried = tried_default_jump(robot, default, trial_kwargs,
+                                   None if args.quiet else lambda line: print(line, file=sys.stderr))
+        if trials_note(tried) is not None:
+            note = trials_note(tried) if note is None else f"{note}\n{trials_note(tried)}"
+            design = [tried[k] for k in DESIGN_KEYS]
+            plan = _checked_jump(args, robot, design)
     if note:
-        print(note)
+        from ..sim.trials import trial_limit
+        print(note + _uses(robot, args, design, trial_limit(tried) if tried is not None else None))
+    z_lo, z_d, z_H, landing_depth, landing_height, landing_omega = design
     from ..sim.scenarios import run_jump
     extra = extra_config(robot, "viip jump")
     extra["plan"] = plan
-    prof = robot.profile
-    timing = {k: prof.jump[k] for k in ("stoop_time", "stand_omega")} | {"landing_omega": landing_omega}
+    timing = timing | {"landing_omega": landing_omega}
+    if tried is not None:
+        from ..sim.trials import trial_limit, trial_summary
+        extra["design_trials"] = trial_summary(tried["trials"])
+        if trial_limit(tried) is not None:
+            plan["trial"] = trial_limit(tried)
 
     def go(out):
         res = run_jump(robot, out, liftoff_height=z_lo, stoop_depth=z_d, jump_height=z_H, landing_depth=landing_depth,

@@ -112,7 +112,10 @@ def build_parser():
                                    "lift-off height, stoop, lift off (Eq. 10-11), fly, land (Eq. 12), stand (III). "
                                    "All heights are of the COG above the floor. Writes log.npz, config.json, "
                                    "metrics.json, loci.png, grf.png, snapshots.png (and jump.mp4 with --video) "
-                                   "into --out. A jump the robot's limits do not allow is bad input. " + EXITS)
+                                   "into --out. A jump the robot's limits do not allow is bad input. With no "
+                                   "height or depth given, the default design is first tried in simulation "
+                                   "(nothing written) and, where it does not land, the largest design that does "
+                                   "is searched and run (docs/jump.md, 'Trials'; not with --check-only). " + EXITS)
     _add_common(j)
     add_sim_model(j)
     j.add_argument("--liftoff-height", type=finite("m", 0, True), default=None, metavar="M",
@@ -122,7 +125,8 @@ def build_parser():
                    help="z_d: stoop below z_lo, m [default: the paper's 0.05, scaled]")
     j.add_argument("--jump-height", type=finite("m", 0), default=None, metavar="M",
                    help="z_H: planned apex above z_lo, m [default: the paper's 0.05, scaled; if the robot's limits "
-                        "refuse it, the largest they allow]")
+                        "refuse it, the largest they allow; if that does not land in its trial, the largest that "
+                        "does]")
     j.add_argument("--landing-depth", type=finite("m", 0, True), default=None, metavar="M",
                    help="depth of the touchdown spring (Eq. 12) below the touchdown height, m [default: z_d]")
     j.add_argument("--landing-height", type=finite("m", 0, True), default=None, metavar="M",

@@ -95,6 +95,8 @@ class RunResult:
     signal: int | None = None
     stage: str | None = None
     files: list = field(default_factory=list)
+    #: the run's ``Log`` when it ran without a folder (``out_dir=None``), else None
+    log: object = None
 
 
 class Progress:
@@ -192,8 +194,10 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
 
     ``events(sim, ctrl, t)`` is called each tick before sensing (floor moves, etc.);
     ``metrics_fn(log, config) -> dict`` and ``plots_fn(log, out_dir)`` run at the end.
+    ``out_dir=None``: a run that writes nothing (a design trial): the result holds the
+    metrics (with ``status`` and ``reason``) and the ``Log``, no pictures.
     """
-    out_dir = Path(out_dir)
+    out_dir = None if out_dir is None else Path(out_dir)
     robot = ctrl.robot
     dt = ctrl.dt
     names = ctrl.stack.block_names
@@ -226,6 +230,8 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
             config["calibration_s"] = t_cal  # held still before t = 0 while the estimator calibrated
             metrics_fn, plots_fn = _with_estimate(metrics_fn, plots_fn)
         config.update(ctrl.scheme.results())
+        if out_dir is None:
+            return _unsaved(log, extra, config, status, reason, wall, dt, metrics_fn)
         files = {}
         if robot.scene is not None:  # the scene simulated, and the profile the run used
             files["scene.xml"] = robot.scene.to_xml()
@@ -345,6 +351,26 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
     finally:
         prog.close()
     return status, reason, t_cal
+
+
+def _unsaved(log: RunLog, extra: dict, config: dict, status: str, reason: str, wall: float, dt: float,
+             metrics_fn) -> RunResult:
+    """What ``save_run`` computes, without a folder: the metrics (a metrics bug is kept as
+    ``metrics_error``, as there), the wall time, the verdict, ``status`` and ``reason``."""
+    run_log = log.to_log(extra=extra, config=config)
+    metrics = {}
+    if len(log) > 0 and metrics_fn is not None:
+        try:
+            metrics = metrics_fn(run_log, config)
+        except Exception as exc:
+            metrics = {"metrics_error": f"{type(exc).__name__}: {exc}"}
+    metrics["wall_time_s"] = wall
+    metrics["realtime_factor"] = (len(log) * dt) / wall if wall > 0 else None
+    metrics.update(verdict(config.get("motion"), metrics, config, status))
+    metrics.update(status=status, reason=str(reason))
+    sig = interrupts.received()
+    return RunResult(status, reason, None, metrics, wall, len(log) * dt, signal=sig[0] if sig else None,
+                     log=run_log)
 
 
 def save_run(out_dir, log: RunLog, extra: dict, config: dict, status: str, reason: str, wall: float, dt: float,
