@@ -317,6 +317,25 @@ def test_cog_accel_ref_guards():
         cog_accel_ref((0.0, 0.0, 0.2), (0.0, 0.0), 0.0, 1.0, 0.0)
 
 
+def test_the_horizontal_law_refuses_a_cog_at_the_floor_as_a_fall():
+    """A COG at or below the floor (the robot collapsed) is the law's domain error
+    (ParameterError: the runner ends the run as fallen), not a math error from Eq. (19)'s
+    square root (it was a ValueError that escaped the run: iCub's step at a 0.217 m stance)."""
+    from types import SimpleNamespace
+
+    from viip.errors import ParameterError
+    from viip.laws.zmp import HorizontalLaw
+    square = np.array([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]])
+    law = HorizontalLaw()
+    for z in (0.0, -0.01):
+        st = SimpleNamespace(robot=SimpleNamespace(mass=M), floor_z=0.0, com=np.array([0.0, 0.0, z]),
+                             com_vel=np.zeros(3))
+        with pytest.raises(ParameterError, match=r"z_G - z_Z: got"):
+            law.step(st, M * G, square, np.zeros(2))
+    st.com[2] = 0.2
+    assert np.all(np.isfinite(law.step(st, M * G, square, np.zeros(2))))
+
+
 # -- SRV, input of Eq. (20) ----------------------------------------------------------------
 def test_srv_integrator_modes():
     dt = 1e-3

@@ -90,6 +90,14 @@ class ZmpManipulator:
 
 
 # -- external force manipulator, Eq. (16)-(19) ---------------------------------------------
+def _check_pendulum_height(h: float) -> None:
+    if not h >= MIN_PENDULUM_HEIGHT:
+        raise ParameterError(
+            f"pendulum height z_G - z_Z: got {float(h)!r} m; must be >= {MIN_PENDULUM_HEIGHT} m "
+            "(the COG must be above the ZMP plane)"
+        )
+
+
 def cog_accel_ref(
     com,
     zmp_ref_xy,
@@ -143,11 +151,7 @@ def cog_accel_ref(
     """
     xG, yG, zG = com.tolist() if type(com) is _ndarray else (com[0], com[1], com[2])
     h = zG - z_zmp
-    if not h >= MIN_PENDULUM_HEIGHT:
-        raise ParameterError(
-            f"pendulum height z_G - z_Z: got {float(h)!r} m; must be >= {MIN_PENDULUM_HEIGHT} m "
-            "(the COG must be above the ZMP plane)"
-        )
+    _check_pendulum_height(h)
     if not m > 0.0:
         raise ParameterError(f"mass m: got {m!r} kg; must be finite and > 0")
     if not fz_ref >= 0.0:
@@ -228,6 +232,7 @@ class HorizontalLaw:
         m = state.robot.mass
         zf = state.floor_z
         h = state.com[2] - zf
+        _check_pendulum_height(h)  # a COG at the floor: the robot fell (ParameterError, not a math error)
         omega = math.sqrt(max(fz_ref, MIN_OMEGA_FORCE) / (m * h))  # Eq. (19) with the ref force
         zmp[:] = self.manipulator.zmp_ref(state.com[:2], state.com_vel[:2], xy_ref, omega)
         clamp_to_polygon(zmp, polygon, self.margin, out=zmp)
