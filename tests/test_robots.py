@@ -165,3 +165,23 @@ def test_the_walks_ranges_scale_with_the_robot(capsys):
     assert main(["walk", *talos, "--step-width", "0.3", "--step-length", "0.1", "--check-only"]) == 0
     assert main(["walk", *talos, "--step-length", "0.2", "--check-only"]) == 2
     assert "--step-length: got 0.2 m; must be within -0.1" in capsys.readouterr().err
+
+
+@needs_erd
+def test_icub_jumps_and_steps_with_the_designs_its_trials_find(tmp_path, capsys):
+    """A humanoid the profile's scaled designs fail on (iCub: its 30 N m knees; its jump
+    takes off 17 % slow, its step faults): ``viip jump`` and ``viip step`` without a
+    design try the default, then search, and run a design that passes with the trials'
+    margin (docs/jump.md and docs/step.md, "Trials")."""
+    import json
+
+    from viip.cli import main
+    icub = ["--robot", str(ERD / "icub_description/robots/icub_reduced.urdf"), "--sole-size", "0.12,0.05"]
+    for motion in ("jump", "step"):
+        out = tmp_path / motion
+        assert main([motion, *icub, "--out", str(out), "--no-plots", "--quiet"]) == 0, motion
+        cfg = json.loads((out / "config.json").read_text())
+        trials = cfg["design_trials"]
+        assert not trials[0]["ok"] and trials[-1]["ok"] and len(trials) > 1, motion
+        assert json.loads((out / "metrics.json").read_text())["verdict"] == "pass", motion
+    assert "does not" in capsys.readouterr().out

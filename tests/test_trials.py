@@ -64,15 +64,14 @@ class Boundary(T.JumpTrials):
         super().__init__(robot, {})
         self.boundary = boundary
 
-    def try_design(self, design):
-        key = (round(design["liftoff_height"], 9), round(design["jump_height"], 9))
+    def try_design(self, design, margin=True):
+        key = tuple(round(float(design[k]), 9) for k in self.keys)
         if key in self._seen:
-            return self._seen[key]
+            self.last = self._seen[key]
+            return self.last["ok"]
         ok = design["jump_height"] <= self.boundary(design["liftoff_height"])
-        return self._keep({"design": {k: float(design[k]) for k in ("liftoff_height", "stoop_depth", "jump_height",
-                                                                     "landing_depth", "landing_height",
-                                                                     "landing_omega")},
-                           "ok": ok, "status": "ok", "missed": {} if ok else {"apex_error_m": 1.0}, "short": {}})
+        return self._keep(key, {"design": {k: float(design[k]) for k in self.keys}, "ok": ok, "status": "ok",
+                                "missed": {} if ok else {"apex_error_m": 1.0}, "short": {}})
 
 
 def test_the_search_finds_the_largest_design_that_lands(hoap1):
@@ -101,7 +100,7 @@ def test_the_search_finds_the_largest_design_that_lands(hoap1):
     assert best["jump_height"] < above["design"]["jump_height"] <= best["jump_height"] + res + 1e-12
     assert trials.simulated <= T.MAX_TRIALS
     # no design was simulated twice
-    keys = [(t["design"]["liftoff_height"], t["design"]["jump_height"]) for t in trials.trials]
+    keys = [tuple(t["design"][k] for k in trials.keys) for t in trials.trials]
     assert len(keys) == len(set(keys))
 
 
@@ -150,3 +149,57 @@ def test_the_cli_tries_the_default_and_records_it(tmp_path, capsys):
     assert cfg["jump_height"] == cfg["design_trials"][0]["design"]["jump_height"] == pytest.approx(0.05)
     assert main(["jump", "--check-only", "--out", str(tmp_path / "c")]) == 0
     assert "trial" not in capsys.readouterr().err
+
+
+def test_a_step_trial_steps_only_inside_its_margin():
+    """The swing clearance at least the verdict's 2.5 % of the standing height over 0.75,
+    the settling time within 0.75 s, the ZMP 5 % of the half width inside."""
+    h_s, half = 0.48, 0.025
+    rows = {"swing_clearance_m": 0.0161, "settle_time_s": 0.74, "zmp_margin_min_m": 0.0013, "kick_liftoff": True}
+    m = {"targets": {k: {"value": v, "target": "", "ok": True} for k, v in rows.items()}}
+    assert T.step_margins_missed(m, h_s, half) == {}
+    m["targets"]["swing_clearance_m"]["value"] = 0.0159
+    m["targets"]["settle_time_s"]["value"] = 0.76
+    m["targets"]["zmp_margin_min_m"]["value"] = 0.0012
+    assert T.step_margins_missed(m, h_s, half) == {"swing_clearance_m": 0.0159, "settle_time_s": 0.76,
+                                                   "zmp_margin_min_m": 0.0012}
+
+
+class StepRule(T.StepTrials):
+    """A step lands iff ``rule(increment, stance, height)``; a height above ``top`` has no
+    posture (refused, not simulated)."""
+
+    def __init__(self, robot, rule, top=1.0):
+        super().__init__(robot, {})
+        self.rule, self.top = rule, top
+
+    def refusal(self, d):
+        return "no posture" if d["height"] > self.top else None
+
+    def try_design(self, design, margin=True):
+        key = tuple(round(float(design[k]), 9) for k in self.keys)
+        if key in self._seen:
+            self.last = self._seen[key]
+            return self.last["ok"]
+        entry = {"design": {k: float(design[k]) for k in self.keys}}
+        if self.refusal(design):
+            return self._keep(key, entry | {"ok": False, "refused": "no posture"})
+        ok = self.rule(design["increment"], design["stance"], design["height"])
+        return self._keep(key, entry | {"ok": ok, "status": "ok", "missed": {}, "short": {}})
+
+
+def test_the_step_search_takes_the_nearest_design_that_steps(hoap1):
+    """Heights outermost, then stances, then increments, each from the profile's down; a
+    height and stance with no posture is not tried with the other increments."""
+    D = {"increment": 0.02, "stance": 0.1, "height": 0.2}
+    # lands with a kick of at most 60 % at the lower stance height
+    trials = StepRule(hoap1, lambda k, w, h: k <= 0.0121 and h < 0.199)
+    got = T.tried_step_design(D, trials)
+    assert got == pytest.approx({"increment": 0.6 * 0.02, "stance": 0.1, "height": 0.96 * 0.2})
+    assert trials.simulated == 1 + 3 + 4 + 3  # the profile's (also the first candidate), the other kicks, both stances, then three
+    assert T.tried_step_design(D, StepRule(hoap1, lambda k, w, h: True)) == D
+    # no posture at the profile's height nor at 96 % of it, at either stance: one refusal
+    # each (the profile's design is the first), then every kick at both stances at 92 %
+    trials = StepRule(hoap1, lambda k, w, h: False, top=0.19)
+    assert T.tried_step_design(D, trials) is None
+    assert sum(1 for t in trials.trials if t.get("refused")) == 1 + 1 + 2 and trials.simulated == 4 * 2

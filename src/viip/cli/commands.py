@@ -257,8 +257,8 @@ def cmd_jump(args):
     extra["plan"] = plan
     timing = timing | {"landing_omega": landing_omega}
     if tried is not None:
-        from ..sim.trials import trial_limit, trial_summary
-        extra["design_trials"] = trial_summary(tried["trials"])
+        from ..sim.trials import trial_limit
+        extra["design_trials"] = tried["trials"].summary()
         if trial_limit(tried) is not None:
             plan["trial"] = trial_limit(tried)
 
@@ -368,14 +368,27 @@ def _cmd_step_robot(args):
                        f"{stance:g} m apart ({one_line(exc)})") from None
     from ..sim.scenarios import run_step
     extra = extra_config(robot, "viip step")
+    common = dict(srv_tau=P.get("srv_tau", 0.02), increment_leg=args.increment_leg, dt=args.dt,
+                  physics_dt=args.physics_dt, gains=robot.profile.joint_gains("step"),
+                  tasks=robot.profile.task_gains(), design_kwargs=robot.profile.step_design)
+    default = all(getattr(args, k) is None for k in ("increment", "height", "stance")) and args.step_length == 0.0
+    if default and not args.check_only:  # the profile's design: tried before it runs (viip.sim.trials)
+        from ..sim.trials import StepTrials, steps_note, tried_step_design
+        trials = StepTrials(robot, common | {"fault_policy": args.fault_policy, **sensing},
+                            None if args.quiet else lambda line: print(line, file=sys.stderr))
+        design = {"increment": increment, "stance": stance, "height": height}
+        chosen = tried_step_design(design, trials)
+        note = steps_note(design, chosen, trials)
+        if note is not None:
+            print(note)
+        if chosen is not None:
+            increment, stance, height = chosen["increment"], chosen["stance"], chosen["height"]
+        extra["design_trials"] = trials.summary()
     return execute(args, out, f"step ({robot.name})",
                    STEP_SUMMARY + ("zmp_margin_min_m", "com_final_offset_m", "realtime_factor"),
-                   lambda out: run_step(robot, out, increment=increment, increment_leg=args.increment_leg,
-                                        srv_tau=P.get("srv_tau", 0.02),
-                                        stance=stance, height=height, step_length=args.step_length,
-                                        duration=args.duration, dt=args.dt, physics_dt=args.physics_dt,
-                                        gains=robot.profile.joint_gains("step"), tasks=robot.profile.task_gains(),
-                                        design_kwargs=robot.profile.step_design, plots=not args.no_plots,
+                   lambda out: run_step(robot, out, increment=increment, stance=stance, height=height,
+                                        step_length=args.step_length, duration=args.duration, **common,
+                                        plots=not args.no_plots,
                                         snapshots=not args.no_plots, video=args.video, sim_model=sim_model,
                                         **sensing, progress=False if args.quiet else None,
                                         viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
