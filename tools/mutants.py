@@ -185,8 +185,8 @@ MUTANTS = (
            ("test_trials.py::test_the_search_finds_the_largest_design_that_lands",),
            "the trials' bisection narrows on a landing but keeps the lower design"),
     Mutant("trial-margin-one-sided", "sim/trials.py",
-           "if k in rows and rows[k][\"value\"] is not None and abs(rows[k][\"value\"]) > lim}",
-           "if k in rows and rows[k][\"value\"] is not None and rows[k][\"value\"] > lim}",
+           "if _row_value(m, k) is not None and abs(_row_value(m, k)) > lim}",
+           "if _row_value(m, k) is not None and _row_value(m, k) > lim}",
            ("test_trials.py::test_a_trial_lands_only_inside_its_margin",),
            "the trials' margin reads a signed error: a short lift-off or a low apex lands"),
 )
