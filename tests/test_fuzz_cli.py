@@ -66,11 +66,12 @@ MOTIONS = {
     "jump": {**COMMON, "--liftoff-height": numbers(0.18, 0.25), "--stoop-depth": numbers(0.01, 0.08),
              "--jump-height": numbers(0, 0.08), "--landing-depth": numbers(0.01, 0.08),
              "--landing-height": numbers(0.18, 0.25), "--ground-offset": numbers(-0.03, 0.03),
-             "--duration": numbers(0.5, 5), "--video": FLAG},
+             "--duration": numbers(0.5, 5), "--video": FLAG, "--no-trials": FLAG},
     "step": {"--model": st.sampled_from(["hoap1", "pointmass", "robot"]), "--increment": numbers(0, 0.03),
              "--increment-leg": st.sampled_from(["K", "S", "k", ""]), "--stance": numbers(0.05, 0.15),
              "--height": numbers(0.16, 0.24), "--step-length": numbers(-0.06, 0.06), "--duration": numbers(0.1, 3),
              "--fault-policy": COMMON["--fault-policy"], "--overwrite": FLAG, "--viewer": FLAG, "--video": FLAG,
+             "--no-trials": FLAG,
              **{k: COMMON[k] for k in ("--robot", "--feet", "--sole-size", "--estimator", "--sensor-model", "--seed")}},
 }
 MOTIONS["walk"] = {

@@ -203,3 +203,14 @@ def test_the_step_search_takes_the_nearest_design_that_steps(hoap1):
     trials = StepRule(hoap1, lambda k, w, h: False, top=0.19)
     assert T.tried_step_design(D, trials) is None
     assert sum(1 for t in trials.trials if t.get("refused")) == 1 + 1 + 2 and trials.simulated == 4 * 2
+
+
+def test_no_trials_runs_the_default_untried(tmp_path, capsys):
+    """--no-trials: the default design runs as it is, nothing tried, nothing recorded; the
+    point-mass step has no trials and refuses the option in one line."""
+    assert main(["jump", "--no-trials", "--out", str(tmp_path / "r"), "--no-plots"]) == 0
+    assert "trial" not in capsys.readouterr().err
+    assert "design_trials" not in json.loads((tmp_path / "r" / "config.json").read_text())
+    assert main(["step", "--model", "pointmass", "--no-trials", "--out", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("viip step: --no-trials:")

@@ -235,15 +235,16 @@ def cmd_jump(args):
     prof = robot.profile
     timing = {k: prof.jump[k] for k in ("stoop_time", "stand_omega")}
     tried = None
-    if default is not None and not args.check_only:  # the default design: tried before it runs (viip.sim.trials)
+    if default is not None and not (args.check_only or args.no_trials):  # tried before it runs (viip.sim.trials)
         from ..sim.trials import tried_default_jump, trials_note
-        # a trial is this run without its disturbances (no push, noise, delay or model error),
-        # as long as the verdict needs and without steps: a design that must step does not land
-        trial_kwargs = dict(ground_offset=args.ground_offset, dt=args.dt, physics_dt=args.physics_dt,
-                            gains=prof.joint_gains("contact"), aerial_gains=prof.joint_gains("aerial"),
-                            tasks=prof.task_gains(), scheme_kwargs=timing, fault_policy=args.fault_policy, **sensing)
+        # a trial is this run without its disturbances (no push, noise, delay, model error or
+        # floor offset), as long as the verdict needs, without steps: a design that must step does not land
+        trial_kwargs = dict(dt=args.dt, physics_dt=args.physics_dt, gains=prof.joint_gains("contact"),
+                            aerial_gains=prof.joint_gains("aerial"), tasks=prof.task_gains(), scheme_kwargs=timing,
+                            fault_policy=args.fault_policy, **sensing)
         tried = tried_default_jump(robot, default, trial_kwargs,
-                                   None if args.quiet else lambda line: print(line, file=sys.stderr))
+                                   None if args.quiet else lambda line: print(line, file=sys.stderr),
+                                   ground_offset=args.ground_offset)
         if trials_note(tried) is not None:
             note = trials_note(tried) if note is None else f"{note}\n{trials_note(tried)}"
             design = [tried[k] for k in DESIGN_KEYS]
@@ -295,6 +296,9 @@ def cmd_step(args):
         args.height = 0.20
     if args.stance is None:
         args.stance = 0.10
+    if args.no_trials:
+        raise BadInput("--no-trials: the point-mass model's step is the paper's design, run as given; trials are "
+                       "for --model robot")
     if args.step_length != 0.0:
         raise BadInput(f"--step-length: got {args.step_length} m; moving the landing point forward is for "
                        "--model robot only (the point-mass model is planar, in the frontal plane)")
@@ -372,7 +376,7 @@ def _cmd_step_robot(args):
                   physics_dt=args.physics_dt, gains=robot.profile.joint_gains("step"),
                   tasks=robot.profile.task_gains(), design_kwargs=robot.profile.step_design)
     default = all(getattr(args, k) is None for k in ("increment", "height", "stance")) and args.step_length == 0.0
-    if default and not args.check_only:  # the profile's design: tried before it runs (viip.sim.trials)
+    if default and not (args.check_only or args.no_trials):  # the profile's: tried before it runs (viip.sim.trials)
         from ..sim.trials import StepTrials, steps_note, tried_step_design
         trials = StepTrials(robot, common | {"fault_policy": args.fault_policy, **sensing},
                             None if args.quiet else lambda line: print(line, file=sys.stderr))

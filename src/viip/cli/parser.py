@@ -77,6 +77,13 @@ def _add_out(p, default):
                         "[default: off]")
 
 
+def _add_trials_option(p, doc):
+    p.add_argument("--no-trials", action="store_true",
+                   help="with no design option given: run the default design without trying it in simulation "
+                        f"first ({doc}, 'Trials') [default: off: it is tried, and where it fails the search's "
+                        "design runs]")
+
+
 def _add_run_options(p):
     p.add_argument("--fault-policy", choices=["raise", "hold"], default="raise",
                    help="a measurement the controller refuses (NaN, out of range, stale): raise ends the run "
@@ -118,6 +125,7 @@ def build_parser():
                                    "is searched and run (docs/jump.md, 'Trials'; not with --check-only). " + EXITS)
     _add_common(j)
     add_sim_model(j)
+    _add_trials_option(j, "docs/jump.md")
     j.add_argument("--liftoff-height", type=finite("m", 0, True), default=None, metavar="M",
                    help="z_lo: detachment height, the robot starts at rest there, m [default: the paper's 0.22 "
                         "scaled by the robot's standing COG height over hoap1's]")
@@ -178,6 +186,7 @@ def build_parser():
     _add_out(st, "runs/step-<timestamp>[-N]/")
     _add_run_options(st)
     add_sim_model(st)
+    _add_trials_option(st, "docs/step.md")
     st.add_argument("--video", action="store_true", help="write step.mp4 (--model robot only) [default: off]")
     st.add_argument("--viewer", action="store_true",
                     help="MuJoCo's passive viewer (--model robot only) [default: off]")

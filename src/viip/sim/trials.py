@@ -18,8 +18,9 @@ jump height and not below ``TRIAL_FLOOR`` of it. The step (``tried_step_design``
 profile's design with a gentler kick, a lower stance height and narrower feet, nearest
 first (``STEP_INCREMENTS``, ``STEP_HEIGHTS``, ``STEP_STANCES``); the first that steps.
 At most ``MAX_TRIALS`` simulations. A trial is the user's run without its disturbances:
-the same control period, physics, sensors and estimator (and the jump's floor offset), no
-push, noise, delay, model error or reactive step.
+the same control period, physics, sensors and estimator; no push, noise, delay, model
+error, reactive step or floor offset (the jump's limits are checked for the floor it lands
+on, the trial lands on the take-off floor: the offset is unknown to the controller).
 """
 
 from __future__ import annotations
@@ -231,17 +232,24 @@ class Trials:
 
 class JumpTrials(Trials):
     """Trials of jump designs (``feasibility``'s design dicts). ``run_kwargs``: of
-    ``run_jump`` (dt, physics_dt, gains, tasks, estimator, sensor_model, seed,
-    ground_offset, ...); ``scheme_kwargs`` without ``landing_omega``, which each design sets."""
+    ``run_jump`` (dt, physics_dt, gains, tasks, estimator, sensor_model, seed, ...);
+    ``scheme_kwargs`` without ``landing_omega``, which each design sets. ``ground_offset``:
+    the floor the run lands on, which the limits are checked for (``check_jump``); the
+    trial itself lands on the take-off floor: the offset is unknown to the controller, a
+    disturbance like a push."""
 
     motion, phase = "jump", "liftoff"
     keys = ("liftoff_height", "stoop_depth", "jump_height", "landing_depth", "landing_height", "landing_omega")
+
+    def __init__(self, robot, run_kwargs: dict, report=None, max_trials: int = MAX_TRIALS, ground_offset=0.0):
+        super().__init__(robot, run_kwargs, report, max_trials)
+        self.ground_offset = float(ground_offset)
 
     def head(self, d):
         return f"{d['jump_height']:.3f} m from {d['liftoff_height']:.3f} m"
 
     def refusal(self, design):
-        offset = float(self.run_kwargs.get("ground_offset", 0.0))
+        offset = self.ground_offset
         if offset > 0 and not offset < design["jump_height"]:
             return f"the floor {offset:g} m up would rise into the soles"
         try:
@@ -303,7 +311,7 @@ def tried_jump_design(robot, design: dict, trials: JumpTrials, tol: float = 1e-3
         return design, None
     J = robot.profile.jump
     H, omega, g = J["jump_height"], J["landing_omega"], robot.gravity
-    offset = float(trials.run_kwargs.get("ground_offset", 0.0))
+    offset = trials.ground_offset
     res = TRIAL_RESOLUTION * H
     best = None
     for z_lo, z_d in liftoff_designs(robot, J, TRIAL_LIFTOFF_STEP):
@@ -341,13 +349,13 @@ def tried_jump_design(robot, design: dict, trials: JumpTrials, tol: float = 1e-3
     return best, min(above, key=lambda t: t["design"]["jump_height"]) if above else None
 
 
-def tried_default_jump(robot, D: dict, run_kwargs: dict, report=None) -> dict:
+def tried_default_jump(robot, D: dict, run_kwargs: dict, report=None, ground_offset: float = 0.0) -> dict:
     """``D`` (``feasibility.default_jump_design``'s dict: the design, ``refused``: the
     limits' refusal of the scaled design), tried (:func:`tried_jump_design`): that dict for
     the design that landed -- ``D`` itself when it did -- plus ``trials`` (the
     :class:`JumpTrials`), ``trial_refusal`` (the failed trial just above the chosen design,
     or None) and ``landed`` (False: no trial landed; the design is then ``D``'s)."""
-    T = JumpTrials(robot, run_kwargs, report)
+    T = JumpTrials(robot, run_kwargs, report, ground_offset=ground_offset)
     best, above = tried_jump_design(robot, D, T)
     out = (D if best is None else dict(best)) | {"refused": D["refused"]}
     return out | {"trials": T, "trial_refusal": above, "landed": best is not None}
