@@ -120,23 +120,26 @@ def _compare(tick, py, cc):
         assert tuple(st["active"]) == tuple(bool(x) for x in py.ekf.active), f"{where}: active"
 
 
-def _pair(robot, params, imu_placement=None):
-    py = BaseEstimator(robot.model, robot.foot_frame_ids, imu_placement, params)
-    cc = C.CompiledEstimator(robot.model, robot.foot_frame_ids, imu_placement, params)
+def _pair(robot, params, imu_placement=None, soles=False):
+    kw = dict(sensor_frame_ids=robot.sensor_frame_ids, sole_half_extents=robot.sole_half_extents) if soles else {}
+    py = BaseEstimator(robot.model, robot.foot_frame_ids, imu_placement, params, **kw)
+    cc = C.CompiledEstimator(robot.model, robot.foot_frame_ids, imu_placement, params, **kw)
     return py, cc
 
 
 def _drive(robot, run, model, seed=0, params=None, faults=(), contact=None, tamper=None, imu_placement=None,
-           guess=True, truth_tamper=None, watch=None, forces=False):
+           guess=True, truth_tamper=None, watch=None, forces=False, moments=False):
     """Both estimators on the same sensor readings of ``run``; compared after every tick.
     ``tamper(i, args)`` may rewrite the update's arguments (a list: t, q, v, gyro, acc,
     contact, fz[, forces]) of tick i; ``truth_tamper(i, truth)`` the true signals; ``watch(i, py, cc)``
-    sees both after each tick; ``forces``: the ankle forces (2, 3) are passed too (the creep)."""
+    sees both after each tick; ``forces``: the ankle forces (2, 3) are passed too (the creep);
+    ``moments``: and the moments (2, 3), to estimators that know the F/T frames and the soles
+    (the foothold at the centre of pressure)."""
     suite = SensorSuite(model, robot, run.dt, seed)
     for f in faults:
         suite.add_fault(*f)
     params = params or EstimatorParams.from_sensor_model(model)
-    py, cc = _pair(robot, params, imu_placement)
+    py, cc = _pair(robot, params, imu_placement, soles=moments)
     tr = SensorTruth.zeros(robot.n_joints)
     flags = np.zeros(len(run.t), dtype=int)
     for i in range(len(run.t)):
@@ -155,8 +158,10 @@ def _drive(robot, run, model, seed=0, params=None, faults=(), contact=None, tamp
             c = (True, True) if contact is None else contact[i]
             args = [run.t[i], r.q, r.v, r.gyro if r.imu_valid else None, r.acc if r.imu_valid else None, c,
                     r.wrench[:, 2]]
-            if forces:
+            if forces or moments:
                 args.append(r.wrench[:, 0:3])  # a strided view: the twin reads it in place
+            if moments:
+                args.append(r.wrench[:, 3:6])
             if tamper is not None:
                 tamper(i, args)
             ep = py.update(*[a.copy() if isinstance(a, np.ndarray) else a for a in args])
@@ -227,6 +232,36 @@ def test_foothold_creep(robot, run):
     with pytest.raises(ValueError, match="ankle_force"):
         cc.update(run.t[-1] + run.dt, run.q_joints[-1], run.v_joints[-1], run.gyro[-1], run.acc[-1], (True, True),
                   run.fz[-1], np.zeros((2, 2)))
+
+
+def test_foothold_at_the_centre_of_pressure(robot, run):
+    """The foothold at the centre of pressure (viip.estimation.cop) with the creep: the
+    centres of pressure wander over both soles and past their edges (clamped), the F/T sits
+    above the sole (hoap1's sensor frames), the flight's unloaded soles keep their points, a
+    non-finite moment leaves them for that tick, and a short moment array is refused."""
+    m = SensorModel.realistic()
+    par = EstimatorParams.from_sensor_model(m, foothold_creep=FOOTHOLD_CREEP_MUJOCO, foothold_cop=True)
+    s = np.linspace(0.0, 20.0, len(run.t))
+
+    def load(i, tr):
+        tr.wrench[:, 1] = (2.0 * np.sin(s[i]), -1.0)
+        tr.wrench[:, 3] = tr.wrench[:, 2] * (0.04 * np.sin(1.3 * s[i]), -0.02)  # c_y up to 40 mm: clamped
+        tr.wrench[:, 4] = tr.wrench[:, 2] * (-0.03 * np.cos(0.7 * s[i]), 0.01 * np.sin(s[i]))
+
+    def nan_moment(i, args):
+        if i == 900:
+            args[8] = args[8].copy()
+            args[8][0, 1] = np.nan
+
+    seen = []
+    py, cc, _ = _drive(robot, run, m, seed=3, params=par, moments=True, truth_tamper=load, tamper=nan_moment,
+                       watch=lambda i, p, c: seen.append(p.cop.copy()))
+    seen = np.array(seen)
+    assert np.abs(seen[:, :, 1]).max() == pytest.approx(robot.sole_half_extents[1])  # clamped
+    assert (seen[900] == seen[899]).all()
+    with pytest.raises(ValueError, match="ankle_moment"):
+        cc.update(run.t[-1] + run.dt, run.q_joints[-1], run.v_joints[-1], run.gyro[-1], run.acc[-1], (True, True),
+                  run.fz[-1], np.zeros((2, 3)), np.zeros((2, 2)))
 
 
 def test_caller_contact_flags(robot, run):

@@ -17,10 +17,12 @@ from .params import Estimate, EstimatorParams, Flag, flag_names
 
 
 def make_estimator(pin_model, foot_frame_ids: dict, imu_placement=None, params: EstimatorParams | None = None,
-                   compiled: bool | None = None):
+                   compiled: bool | None = None, sensor_frame_ids: dict | None = None, sole_half_extents=None):
     """A base estimator: ``compiled=None`` the compiled one if it is available and rebuilds
     the model's joints, else the Python one; ``True`` the compiled one or an error saying why;
-    ``False`` the Python one (``BaseEstimator``, the reference)."""
+    ``False`` the Python one (``BaseEstimator``, the reference). ``sensor_frame_ids`` and
+    ``sole_half_extents``: the ankle F/T frames and the soles' rectangle, for the foothold at
+    the centre of pressure."""
     from . import compiled as _c  # the module (the argument shadows its name)
 
     if compiled is None:
@@ -28,8 +30,8 @@ def make_estimator(pin_model, foot_frame_ids: dict, imu_placement=None, params: 
     if compiled:
         if not _c.AVAILABLE:
             raise RuntimeError(f"compiled=True: the compiled estimator is not available ({_c.status()})")
-        return CompiledEstimator(pin_model, foot_frame_ids, imu_placement, params)
-    return BaseEstimator(pin_model, foot_frame_ids, imu_placement, params)
+        return CompiledEstimator(pin_model, foot_frame_ids, imu_placement, params, sensor_frame_ids, sole_half_extents)
+    return BaseEstimator(pin_model, foot_frame_ids, imu_placement, params, sensor_frame_ids, sole_half_extents)
 
 
 __all__ = ["BaseEstimator", "CompiledEstimator", "Estimate", "EstimatorParams", "Flag", "flag_names", "InvariantEKF",

@@ -223,7 +223,7 @@ void read_doubles(py::handle h, py::ssize_t n, double* out, const char* name) {
 
 // a (2, 3) array-like of doubles (the ankle forces, rows left, right) into out[6], row-major:
 // a float64 numpy array of any strides is read in place, anything else converted once
-void read_forces(py::handle h, double out[6]) {
+void read_forces(py::handle h, double out[6], const char* name = "ankle_force") {
   if (py::array_t<double>::check_(h)) {
     auto* a = py::detail::array_proxy(h.ptr());
     if (a->nd == 2 && a->dimensions[0] == 2 && a->dimensions[1] == 3) {
@@ -236,10 +236,10 @@ void read_forces(py::handle h, double out[6]) {
   Arr a = Arr::ensure(h);
   if (!a) {
     PyErr_Clear();
-    throw py::type_error("ankle_force: must be a (2, 3) array of floats");
+    throw py::type_error(std::string(name) + ": must be a (2, 3) array of floats");
   }
   if (a.ndim() != 2 || a.shape(0) != 2 || a.shape(1) != 3)
-    throw py::value_error("ankle_force: must have shape (2, 3) (left, right) x (fx, fy, fz)");
+    throw py::value_error(std::string(name) + ": must have shape (2, 3) (left, right) x (x, y, z)");
   std::copy(a.data(), a.data() + 6, out);
 }
 
@@ -346,6 +346,7 @@ struct Params {
   double gyro_noise, gyro_bias_rw, gyro_bias_spread, acc_noise, acc_bias_rw, acc_bias_bound, acc_range;
   double encoder_std, fk_std, foothold_rw, foothold_init_std, touchdown_window;
   double foothold_creep, creep_rel_std, creep_support_time, ft_force_std;
+  bool foothold_cop;
   double td_fk_h, td_fk_v, td_speed_h, td_speed_v;
   double slip_speed, slip_foot_speed, slip_filter_tau, gate;
   long n_on, n_off;
@@ -372,6 +373,7 @@ Params params_from(py::dict d) {
   p.touchdown_window = num(d, "touchdown_window");
   p.foothold_creep = num(d, "foothold_creep"); p.creep_rel_std = num(d, "creep_rel_std");
   p.creep_support_time = num(d, "creep_support_time"); p.ft_force_std = num(d, "ft_force_std");
+  p.foothold_cop = num(d, "foothold_cop") != 0.0;
   p.td_fk_h = num(d, "touchdown_fk_std_h"); p.td_fk_v = num(d, "touchdown_fk_std_v");
   p.td_speed_h = num(d, "touchdown_foot_speed_h"); p.td_speed_v = num(d, "touchdown_foot_speed_v");
   p.slip_speed = num(d, "slip_speed"); p.slip_foot_speed = num(d, "slip_foot_speed");
@@ -399,7 +401,8 @@ class Estimator {
 
   // joints: viip.core.joint_spec's layout, [(pinocchio type name, parent, placement 4x4,
   // axis 3, mass, lever 3, inertia 3x3)] for joints 1..njoints-1; feet: [(parent joint,
-  // placement 4x4)] x 2 (left, right sole frames); R_bi, p_bi: the IMU in the root joint's
+  // placement 4x4[, the F/T frame in the sole frame 4x4, the sole's half extents (2) or None])]
+  // x 2 (left, right sole frames); R_bi, p_bi: the IMU in the root joint's
   // frame; params: EstimatorParams' fields plus the derived constants; out: the Estimate's
   // buffers; d2: the (2,) array of the last innovations' Mahalanobis distances.
   Estimator(py::list joints, py::handle gravity, py::list feet, py::handle R_bi, py::handle p_bi, py::dict params,
@@ -434,6 +437,20 @@ class Estimator {
       if (foot_joint_[k] < 1 || foot_joint_[k] >= static_cast<pin::JointIndex>(model_.njoints))
         throw std::invalid_argument("feet: joint index out of range");
       foot_place_[k] = se3_from(f[1]);
+      if (f.size() != 2 && f.size() != 4)
+        throw std::invalid_argument("feet: entries must be (joint, placement[, sensor placement, half extents])");
+      if (f.size() == 4) {
+        const pin::SE3 M = se3_from(f[2]);
+        ft_R_[k] = M.rotation();
+        ft_r_[k] = M.translation();
+        if (!f[3].is_none()) {
+          double h[2];
+          read_doubles(f[3], 2, h, "half extents");
+          has_half_[k] = true;
+          half_[k][0] = h[0];
+          half_[k][1] = h[1];
+        }
+      }
     }
     R_bi_ = mat3_from(R_bi, "R_bi");
     R_ib_ = R_bi_.transpose();
@@ -450,6 +467,7 @@ class Estimator {
     J6_.setZero(6, nv_);
     for (int k = 0; k < 2; ++k) {
       Jy_[k].setZero(3, n_);
+      Js_[k].setZero(3, n_);
       Jw_[k].setZero(3, n_);
     }
     Jcom_.setZero(3, nv_);
@@ -502,9 +520,13 @@ class Estimator {
     yaw0_ = yaw;
     has_guess_ = has_guess;
     pos_guess_ = guess;
+    for (int k = 0; k < 2; ++k) {
+      cop_[k].setZero();
+      cop_step_[k].setZero();
+    }
     kinematics(qj.data());
-    y_reset_[0] = y_[0];
-    y_reset_[1] = y_[1];
+    y_reset_[0] = ys_[0];
+    y_reset_[1] = ys_[1];
     sum_g_.setZero();
     sum_a_.setZero();
     n_cal_ = 0;
@@ -544,7 +566,8 @@ class Estimator {
 
   // -- the tick (BaseEstimator.update) -----------------------------------------------------
   py::object update(double t, py::handle q_joints, py::handle v_joints, py::handle gyro, py::handle acc,
-                    py::handle contact, py::handle ankle_fz, py::handle ankle_force = py::none()) {
+                    py::handle contact, py::handle ankle_fz, py::handle ankle_force = py::none(),
+                    py::handle ankle_moment = py::none()) {
     if (!reset_called_) throw std::runtime_error("BaseEstimator.update before reset");
     // read (and check the shapes of) every input before any state changes
     double* qj = qj_in_.data();
@@ -563,6 +586,10 @@ class Estimator {
     const bool f_given = !ankle_force.is_none();
     if (f_given) read_forces(ankle_force, fvec);
     const bool force_ok = f_given && finite_sum(fvec, 6);
+    double mvec[6];
+    const bool m_given = !ankle_moment.is_none();
+    if (m_given) read_forces(ankle_moment, mvec, "ankle_moment");
+    const bool moment_ok = m_given && finite_sum(mvec, 6);
 
     const Params& p = p_;
     long flags = 0;
@@ -579,6 +606,7 @@ class Estimator {
     const Vec3 gyro_s = gyro_good_, acc_s = acc_good_;
     const bool fz_ok = finite_sum(fz, 2);
     if (finite_sum(qj, n_) && fz_ok) {
+      if (p.foothold_cop && force_ok && moment_ok) centre_of_pressure(fvec, mvec);
       kinematics(qj);
     } else {
       flags |= BAD_INPUT;
@@ -677,6 +705,10 @@ class Estimator {
     creep(force_ok ? fvec : nullptr, dt, foot_var);
     propagate(gyro_s, acc_s, dt, acc_var, gyro_var, foot_var);
     for (int k = 0; k < 2; ++k) d_[k] += creep_v_[k] * std::max(dt, 0.0);
+    for (int k = 0; k < 2; ++k) {  // a moved centre of pressure: the foothold is another sole point
+      if (active_[k]) d_[k] += R_ * (sole_R_[k] * cop_step_[k]);
+      cop_step_[k].setZero();
+    }
     // contacts: drop, anchor, correct
     const Vec3 w_imu = gyro_s - bg_;
     const double a_lp = std::min(1.0, std::max(dt, 0.0) / p.slip_filter_tau);
@@ -684,6 +716,7 @@ class Estimator {
       if (active_[k] && !stance_[k]) drop_foot(k);
       if (new_contact[k]) {
         anchor_foot(k, y_[k], Sigma_y_[k], p.foothold_init_std * p.foothold_init_std);
+        cop_step_[k].setZero();
         flags |= ANCHOR[k];
         t_anchor_[k] = t_;
         foot_v_[k].setZero();
@@ -964,19 +997,25 @@ class Estimator {
     for (int k = 0; k < 2; ++k) {
       const int jf = static_cast<int>(foot_joint_[k]);
       const Vec3 pf = op_[jf] + oR_[jf] * foot_place_[k].translation();
-      y_[k].noalias() = R_ib_ * (pf - p_bi_);
+      ys_[k].noalias() = R_ib_ * (pf - p_bi_);
       // the sole's z axis and its angular velocity Jacobian (IMU frame): the level start's tilt
       sole_R_[k].noalias() = R_ib_ * (oR_[jf] * foot_place_[k].rotation());
       sole_up_[k] = sole_R_[k].col(2);
+      // the foothold: the sole point cop_[k], y = y_sole + R_s c, J = J_sole - [R_s c x] J_w
+      const Vec3 r = sole_R_[k] * cop_[k];
+      y_[k] = ys_[k] + r;
       Mat3 S = Mat3::Zero();
       for (int j : chain_[k]) {
         const Vec3 a = oR_[j] * jaxis_[j - 1];
         const bool prismatic = jkind_[j - 1] == JKind::Prismatic;
         const Vec3 col = prismatic ? a : Vec3(a.cross(pf - op_[j]));
-        const Vec3 cy = R_ib_ * col;
-        Jy_[k].col(model_.idx_vs[j] - 6) = cy;
-        if (prismatic) Jw_[k].col(model_.idx_vs[j] - 6).setZero();
-        else Jw_[k].col(model_.idx_vs[j] - 6).noalias() = R_ib_ * a;
+        const Vec3 cs = R_ib_ * col;
+        const int c = model_.idx_vs[j] - 6;
+        Js_[k].col(c) = cs;
+        if (prismatic) Jw_[k].col(c).setZero();
+        else Jw_[k].col(c).noalias() = R_ib_ * a;
+        const Vec3 cy = cs - r.cross(Vec3(Jw_[k].col(c)));
+        Jy_[k].col(c) = cy;
         S.noalias() += cy * cy.transpose();
       }
       S *= s2;
@@ -1008,20 +1047,21 @@ class Estimator {
   py::dict check_kinematics(py::handle q_joints) {
     std::vector<double> q(n_);
     read_doubles(q_joints, n_, q.data(), "q_joints");
-    const Vec3 y0[2] = {y_[0], y_[1]}, c0 = com_b_;
+    const Vec3 y0[2] = {y_[0], y_[1]}, ys0[2] = {ys_[0], ys_[1]}, c0 = com_b_;
     const Mat3 S0[2] = {Sigma_y_[0], Sigma_y_[1]};
-    const Mat3X J0[2] = {Jy_[0], Jy_[1]}, Jc0 = Jcom_;
+    const Mat3X J0[2] = {Jy_[0], Jy_[1]}, Js0[2] = {Js_[0], Js_[1]}, Jc0 = Jcom_;
     kinematics(q.data());
     Vec3 y[2], com;
     Mat3X Jy[2], Jcom;
     kinematics_pinocchio(q.data(), y, Jy, com, Jcom);
     py::dict d;
-    d["y"] = std::max((y[0] - y_[0]).cwiseAbs().maxCoeff(), (y[1] - y_[1]).cwiseAbs().maxCoeff());
-    d["Jy"] = std::max((Jy[0] - Jy_[0]).cwiseAbs().maxCoeff(), (Jy[1] - Jy_[1]).cwiseAbs().maxCoeff());
+    d["y"] = std::max((y[0] - ys_[0]).cwiseAbs().maxCoeff(), (y[1] - ys_[1]).cwiseAbs().maxCoeff());
+    d["Jy"] = std::max((Jy[0] - Js_[0]).cwiseAbs().maxCoeff(), (Jy[1] - Js_[1]).cwiseAbs().maxCoeff());
     d["com"] = (com - com_b_).cwiseAbs().maxCoeff();
     d["Jcom"] = (Jcom - Jcom_).cwiseAbs().maxCoeff();
-    y_[0] = y0[0]; y_[1] = y0[1]; com_b_ = c0; Sigma_y_[0] = S0[0]; Sigma_y_[1] = S0[1];
-    Jy_[0] = J0[0]; Jy_[1] = J0[1]; Jcom_ = Jc0;
+    y_[0] = y0[0]; y_[1] = y0[1]; ys_[0] = ys0[0]; ys_[1] = ys0[1]; com_b_ = c0;
+    Sigma_y_[0] = S0[0]; Sigma_y_[1] = S0[1];
+    Jy_[0] = J0[0]; Jy_[1] = J0[1]; Js_[0] = Js0[0]; Js_[1] = Js0[1]; Jcom_ = Jc0;
     return d;
   }
 
@@ -1049,6 +1089,30 @@ class Estimator {
     sum_g_ += gyro;
     sum_a_ += acc;
     n_cal_ += 1;
+  }
+
+  // The footholds' sole points this tick and their change (BaseEstimator._centre_of_pressure,
+  // viip.estimation.cop.sole_cop): the centre of pressure of each sole carrying more than
+  // fz_off, from the F/T wrench (sensor frame, at its origin), clamped into the sole's
+  // rectangle; a sole at or below fz_off keeps its point.
+  void centre_of_pressure(const double* f, const double* m) {
+    for (int k = 0; k < 2; ++k) {
+      if (!(f[3 * k + 2] > p_.fz_off)) continue;
+      const Vec3 fk(f[3 * k], f[3 * k + 1], f[3 * k + 2]), mk(m[3 * k], m[3 * k + 1], m[3 * k + 2]);
+      const Vec3 fs = ft_R_[k] * fk, ns = ft_R_[k] * mk;
+      if (!(fs[2] > 0.0)) continue;
+      const Vec3& r = ft_r_[k];
+      const double mx = ns[0] + r[1] * fs[2] - r[2] * fs[1];
+      const double my = ns[1] + r[2] * fs[0] - r[0] * fs[2];
+      double cx = -my / fs[2], cy = mx / fs[2];
+      if (has_half_[k]) {
+        cx = std::min(std::max(cx, -half_[k][0]), half_[k][0]);
+        cy = std::min(std::max(cy, -half_[k][1]), half_[k][1]);
+      }
+      const Vec3 c(cx, cy, 0.0);
+      cop_step_[k] += c - cop_[k];
+      cop_[k] = c;
+    }
   }
 
   // The active footholds' creep velocities (BaseEstimator._creep, viip.estimation.creep):
@@ -1192,7 +1256,7 @@ class Estimator {
     } else {
       p_reset[2] = -((R.row(2).dot(y_reset_[0]) + R.row(2).dot(y_reset_[1])) / 2.0);
     }
-    p_s_ = p_reset + R * ((y_reset_[0] + y_reset_[1]) / 2.0 - (y_[0] + y_[1]) / 2.0);
+    p_s_ = p_reset + R * ((y_reset_[0] + y_reset_[1]) / 2.0 - (ys_[0] + ys_[1]) / 2.0);
     // the invariant position error xi_p = (p_hat - p) + [p x] xi_R carries the tilt error
     const Mat3 Sp = skew(p_s_);
     const Mat3x21 rowR = P_.middleRows<3>(kR);
@@ -1204,6 +1268,7 @@ class Estimator {
     for (int k = 0; k < 2; ++k) {
       if (stance_[k] || none) {
         anchor_foot(k, y_[k], Sigma_y_[k], p.foothold_init_std * p.foothold_init_std);
+        cop_step_[k].setZero();
         stance_[k] = true;
       }
     }
@@ -1364,7 +1429,7 @@ class Estimator {
       pos = pos_guess_;
     } else {
       pos.setZero();
-      pos[2] = -((R.row(2).dot(y_[0]) + R.row(2).dot(y_[1])) / 2.0) - Rb.row(2).dot(p_bi_);
+      pos[2] = -((R.row(2).dot(ys_[0]) + R.row(2).dot(ys_[1])) / 2.0) - Rb.row(2).dot(p_bi_);
     }
     MapVec3(o_linvel_.p).setZero();
     MapVec3(o_angvel_.p).setZero();
@@ -1422,9 +1487,17 @@ class Estimator {
   // kinematics
   Eigen::VectorXd q_, v_, qj_in_, vj_in_;
   Eigen::Matrix<double, 6, Eigen::Dynamic> J6_;
-  Vec3 y_[2], y_reset_[2];
+  Vec3 y_[2], ys_[2], y_reset_[2];  // the footholds' points, the sole origins (IMU frame)
   Mat3 Sigma_y_[2];
   Mat3X Jy_[2];
+  Mat3X Js_[2];   // the sole origins' position Jacobians (IMU frame, joint columns)
+  // the foothold at the centre of pressure: the F/T frames in the sole frames (sole <- sensor),
+  // the soles' half extents, the sole points in use (sole frame) and their change this tick
+  Mat3 ft_R_[2] = {Mat3::Identity(), Mat3::Identity()};
+  Vec3 ft_r_[2] = {Vec3::Zero(), Vec3::Zero()};
+  bool has_half_[2] = {false, false};
+  double half_[2][2] = {{0.0, 0.0}, {0.0, 0.0}};
+  Vec3 cop_[2] = {Vec3::Zero(), Vec3::Zero()}, cop_step_[2] = {Vec3::Zero(), Vec3::Zero()};
   Mat3X Jw_[2];   // the soles' angular velocity Jacobians (IMU frame, joint columns)
   Vec3 sole_up_[2];
   Mat3 sole_R_[2];  // IMU <- sole
@@ -1475,17 +1548,19 @@ PyObject* g_linalg_error = nullptr;  // numpy.linalg.LinAlgError (a reference ke
 // every call; this entry point allocates nothing (and saves ~0.3 us), which is what the
 // per-tick path (CompiledEstimator.update) calls. Errors are raised as pybind11 would.
 PyObject* fast_update(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
-  if (nargs != 8 && nargs != 9) {
+  if (nargs < 8 || nargs > 10) {
     PyErr_SetString(PyExc_TypeError,
-                    "update(estimator, t, q_joints, v_joints, gyro, acc, contact, ankle_fz[, ankle_force]): 8 or 9 "
-                    "arguments");
+                    "update(estimator, t, q_joints, v_joints, gyro, acc, contact, ankle_fz[, ankle_force[, "
+                    "ankle_moment]]): 8 to 10 arguments");
     return nullptr;
   }
   try {
     Estimator* e = py::cast<Estimator*>(py::handle(args[0]));
     const double t = PyFloat_AsDouble(args[1]);
     if (t == -1.0 && PyErr_Occurred()) return nullptr;
-    return e->update(t, args[2], args[3], args[4], args[5], args[6], args[7], nargs == 9 ? py::handle(args[8]) : py::handle(Py_None))
+    return e->update(t, args[2], args[3], args[4], args[5], args[6], args[7],
+                     nargs >= 9 ? py::handle(args[8]) : py::handle(Py_None),
+                     nargs == 10 ? py::handle(args[9]) : py::handle(Py_None))
         .release()
         .ptr();
   } catch (py::error_already_set& x) {
@@ -1532,7 +1607,8 @@ PYBIND11_MODULE(_estimator, mod) {
       .def("reset", &Estimator::reset, py::arg("q_joints"), py::arg("acc"), py::arg("gyro"), py::arg("t"),
            py::arg("base_pos_guess"), py::arg("yaw"))
       .def("update", &Estimator::update, py::arg("t"), py::arg("q_joints"), py::arg("v_joints"), py::arg("gyro"),
-           py::arg("acc"), py::arg("contact"), py::arg("ankle_fz"), py::arg("ankle_force") = py::none())
+           py::arg("acc"), py::arg("contact"), py::arg("ankle_fz"), py::arg("ankle_force") = py::none(),
+           py::arg("ankle_moment") = py::none())
       .def("state", &Estimator::state)
       .def("rv_covariance", &Estimator::rv_covariance, py::arg("out"))
       .def("check_kinematics", &Estimator::check_kinematics, py::arg("q_joints"))

@@ -56,6 +56,7 @@ class StateEstimator:
                                base_angvel=np.zeros(3), ankle_wrench=np.zeros((2, 6)))
         self._fz = np.zeros(2)
         self._force = np.zeros((2, 3))   # the ankle forces (sole frames: the F/T sites are aligned)
+        self._moment = np.zeros((2, 3))  # the ankle moments at the sensors' origins (sensor frames)
         self.started = False
 
     @property
@@ -83,7 +84,8 @@ class StateEstimator:
         self._fz[0] = w[0, 2]
         self._fz[1] = w[1, 2]
         self._force[:] = w[:, 0:3]
-        self.filter.update(m.t, m.q_joints, m.v_joints, gyro, acc, (True, True), self._fz, self._force)
+        self._moment[:] = w[:, 3:6]
+        self.filter.update(m.t, m.q_joints, m.v_joints, gyro, acc, (True, True), self._fz, self._force, self._moment)
         return self._fill(m)
 
     def log(self, B: dict, i: int):
@@ -123,8 +125,11 @@ def _make_filter(robot, params, compiled):
         raise ParameterError("estimator: the compiled estimator was asked for and is not built "
                              "(pip install -e . builds it; compiled=None falls back to Python)")
     if available and compiled is not False:
-        return comp.CompiledEstimator(robot.model, robot.foot_frame_ids, robot.imu_placement, params)
-    return BaseEstimator(robot.model, robot.foot_frame_ids, robot.imu_placement, params)
+        return comp.CompiledEstimator(robot.model, robot.foot_frame_ids, robot.imu_placement, params,
+                                      sensor_frame_ids=robot.sensor_frame_ids,
+                                      sole_half_extents=robot.sole_half_extents)
+    return BaseEstimator(robot.model, robot.foot_frame_ids, robot.imu_placement, params,
+                         sensor_frame_ids=robot.sensor_frame_ids, sole_half_extents=robot.sole_half_extents)
 
 
 def _require_imu(m: Measurement):

@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..model.kinematics import joint_spec as spec_of
+from .estimator import sensor_in_sole
 from .params import Estimate, EstimatorParams
 
 try:
@@ -86,6 +87,7 @@ def _param_table(pin_model, p: EstimatorParams) -> dict:
     d["sat_var"] = float((p.acc_range if p.sat_acc_std is None else p.sat_acc_std) ** 2)
     d["mass"], d["g_norm"] = mass, g_norm
     d["level_start"], d["level_tilt_std"] = float(bool(p.level_start)), float(p.level_tilt_std)
+    d["foothold_cop"] = float(bool(p.foothold_cop))
     return d
 
 
@@ -94,7 +96,8 @@ class CompiledEstimator:
     ``calibrating``, ``d2``, ``params``). Raises RuntimeError if the extension is not
     available, ValueError if the model has a joint the twin does not rebuild."""
 
-    def __init__(self, pin_model, foot_frame_ids: dict, imu_placement=None, params: EstimatorParams | None = None):
+    def __init__(self, pin_model, foot_frame_ids: dict, imu_placement=None, params: EstimatorParams | None = None,
+                 sensor_frame_ids: dict | None = None, sole_half_extents=None):
         if not AVAILABLE:
             raise RuntimeError(f"CompiledEstimator: {status()}")
         spec = joint_spec(pin_model)
@@ -109,8 +112,13 @@ class CompiledEstimator:
         for fid in self.fids:
             if not 0 <= fid < pin_model.nframes:
                 raise ValueError(f"foot_frame_ids: frame {fid} is not in the model")
+        ft_R, ft_r = sensor_in_sole(pin_model, self.fids, sensor_frame_ids)
+        half = None if sole_half_extents is None else np.asarray(sole_half_extents, dtype=float).reshape(2)
+        for k, fid in enumerate(self.fids):
             f = pin_model.frames[fid]
-            feet.append((int(f.parentJoint), np.asarray(f.placement.homogeneous, dtype=float)))
+            M = np.eye(4)
+            M[:3, :3], M[:3, 3] = ft_R[k], ft_r[k]
+            feet.append((int(f.parentJoint), np.asarray(f.placement.homogeneous, dtype=float), M, half))
         pl = imu_placement if imu_placement is not None else pin.SE3.Identity()
         self.n = pin_model.nv - 6
         table = _param_table(pin_model, p)
@@ -128,9 +136,10 @@ class CompiledEstimator:
         """See ``BaseEstimator.reset``."""
         self._c.reset(q_joints, acc, gyro, float(t), base_pos_guess, float(yaw))
 
-    def update(self, t, q_joints, v_joints, gyro, acc, contact, ankle_fz, ankle_force=None) -> Estimate:
+    def update(self, t, q_joints, v_joints, gyro, acc, contact, ankle_fz, ankle_force=None,
+               ankle_moment=None) -> Estimate:
         """See ``BaseEstimator.update``; returns ``est``, rewritten in place."""
-        return _update(self._c, t, q_joints, v_joints, gyro, acc, contact, ankle_fz, ankle_force)
+        return _update(self._c, t, q_joints, v_joints, gyro, acc, contact, ankle_fz, ankle_force, ankle_moment)
 
     @property
     def calibrating(self) -> bool:

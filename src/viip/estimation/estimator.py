@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from .contact import debounce
+from .cop import sole_cop
 from .creep import calibrated_offset, creep_variance, creep_velocity
 from .ekf import BA_, BG_, P_, R_, InvariantEKF
 from .lie import cross3, quat_xyzw_from_matrix, rot_z, skew, yaw_of
@@ -32,12 +33,18 @@ class BaseEstimator:
     foot_frame_ids : {"left": frame id, "right": frame id} — the sole frames (contact points)
     imu_placement : pinocchio.SE3 — the IMU frame in the root joint's frame
     params : EstimatorParams
+    sensor_frame_ids : {"left": frame id, "right": frame id}, optional — the ankle F/T frames
+        (each rigidly on its sole's body); default: at the sole frames. For the foothold at the
+        centre of pressure (``params.foothold_cop``)
+    sole_half_extents : (2,) optional — the sole rectangle's half length and width (m) about
+        the sole frame: the centre of pressure is clamped into it
 
     ``reset(...)`` then ``update(...)`` every control tick; joint arrays in pinocchio's joint
     order (joints 2 .. njoints-1).
     """
 
-    def __init__(self, pin_model, foot_frame_ids: dict, imu_placement=None, params: EstimatorParams | None = None):
+    def __init__(self, pin_model, foot_frame_ids: dict, imu_placement=None, params: EstimatorParams | None = None,
+                 sensor_frame_ids: dict | None = None, sole_half_extents=None):
         self.model = pin_model
         self.data = pin_model.createData()
         self.params = p = params or EstimatorParams()
@@ -75,6 +82,15 @@ class BaseEstimator:
         self._gyro_good = np.zeros(3)
         self._acc_good = np.array([0.0, 0.0, self.g_norm])
         self._foot_v = np.zeros((2, 3))        # low-passed kinematic foot velocity, world
+        # the foothold at the centre of pressure (viip.estimation.cop): the F/T placements in
+        # the sole frames, the sole's rectangle, the sole points in use and their last change
+        self.ft_R, self.ft_r = sensor_in_sole(pin_model, self.fids, sensor_frame_ids)
+        self.sole_half = None if sole_half_extents is None else np.asarray(sole_half_extents, dtype=float).copy()
+        self.cop = np.zeros((2, 3))            # the footholds' sole points (sole frame)
+        self._cop_new = np.zeros(3)
+        self._cop_step = np.zeros((2, 3))      # this tick's change of cop (sole frame)
+        self.y_sole = np.zeros((2, 3))         # the sole origins, IMU frame
+        self._Jsole = np.zeros((3, self.n))
         self.reset_called = False
 
     # -- kinematics -------------------------------------------------------------------------
@@ -91,12 +107,16 @@ class BaseEstimator:
         f2 = self.params.fk_std ** 2
         for k, fid in enumerate(self.fids):
             pb = d.oMf[fid].translation
-            self.y[k] = self.R_ib @ (pb - self.p_bi)
+            self.y_sole[k] = self.R_ib @ (pb - self.p_bi)
             np.matmul(self.R_ib, d.oMf[fid].rotation, out=self.sole_R[k])
             self.sole_up[k] = self.sole_R[k][:, 2]
             J = pin.getFrameJacobian(m, d, fid, _LWA)
-            np.matmul(self.R_ib, J[:3, 6:], out=self.Jy[k])
+            np.matmul(self.R_ib, J[:3, 6:], out=self._Jsole)
             np.matmul(self.R_ib, J[3:, 6:], out=self.Jw[k])
+            # the foothold: the sole point cop[k], y = y_sole + R_s c, J = J_sole - [R_s c x] J_w
+            r = self.sole_R[k] @ self.cop[k]
+            self.y[k] = self.y_sole[k] + r
+            np.subtract(self._Jsole, skew(r) @ self.Jw[k], out=self.Jy[k])
             S = self.Sigma_y[k]
             np.matmul(self.Jy[k], self.Jy[k].T, out=S)
             S *= s2
@@ -117,8 +137,10 @@ class BaseEstimator:
         self.t0 = float(t)
         self.yaw0 = float(yaw)
         self.pos_guess = None if base_pos_guess is None else np.array(base_pos_guess, dtype=float)
+        self.cop[:] = 0.0
+        self._cop_step[:] = 0.0
         self._kinematics(q_joints)
-        self._y_reset = self.y.copy()   # the soles at reset define the world (with the guess)
+        self._y_reset = self.y_sole.copy()   # the soles at reset define the world (with the guess)
         self._sum_g = np.zeros(3)
         self._sum_a = np.zeros(3)
         self._sum_f = np.zeros((2, 3))
@@ -244,7 +266,7 @@ class BaseEstimator:
         else:
             p_reset = np.zeros(3)
             p_reset[2] = -float(np.mean([(R @ self._y_reset[k])[2] for k in range(2)]))
-        s.p[:] = p_reset + R @ (self._y_reset.mean(axis=0) - self.y.mean(axis=0))
+        s.p[:] = p_reset + R @ (self._y_reset.mean(axis=0) - self.y_sole.mean(axis=0))
         # the invariant position error xi_p = (p_hat - p) + [p x] xi_R: it carries the tilt error
         Sp = skew(s.p)
         P[P_, :] += Sp @ P[R_, :]
@@ -255,6 +277,7 @@ class BaseEstimator:
         for k in range(2):
             if self._stance[k] or none:
                 ekf.anchor_foot(k, self.y[k], self.Sigma_y[k], p.foothold_init_std ** 2)
+                self._cop_step[k] = 0.0
                 self._stance[k] = True
         self.calibrating = False
 
@@ -294,12 +317,15 @@ class BaseEstimator:
         return 1e-3
 
     # -- the tick ------------------------------------------------------------------------
-    def update(self, t, q_joints, v_joints, gyro, acc, contact, ankle_fz, ankle_force=None) -> Estimate:
+    def update(self, t, q_joints, v_joints, gyro, acc, contact, ankle_fz, ankle_force=None,
+               ankle_moment=None) -> Estimate:
         """One control tick. ``gyro`` (rad/s), ``acc`` (m/s^2, specific force) in the IMU frame,
         the mean over the period ending at t; ``contact`` (2,) bool: the caller's contact
         (ANDed with the estimator's debounced F/T test); ``ankle_fz`` (2,) N; ``ankle_force``
         (2, 3) N, optional: the ankle F/T forces in the sole frames, for the footholds' creep
-        (``params.foothold_creep``; none without them)."""
+        (``params.foothold_creep``; none without them); ``ankle_moment`` (2, 3) N m, optional:
+        the F/T moments at the sensors' origins (sensor frames), with ``ankle_force`` for the
+        foothold at the centre of pressure (``params.foothold_cop``; the sole centre without)."""
         if not self.reset_called:
             raise RuntimeError("BaseEstimator.update before reset")
         p, ekf = self.params, self.ekf
@@ -316,6 +342,7 @@ class BaseEstimator:
         gyro, acc = self._gyro_good, self._acc_good
         force = None if ankle_force is None or not math.isfinite(float(np.sum(ankle_force))) else ankle_force
         if math.isfinite(sum(np.asarray(q_joints).tolist())) and math.isfinite(sum(np.asarray(ankle_fz).tolist())):
+            self._centre_of_pressure(force, ankle_moment)
             self._kinematics(q_joints)
         else:
             flags |= Flag.BAD_INPUT
@@ -367,6 +394,10 @@ class BaseEstimator:
         self._creep(force, dt, foot_var)
         ekf.propagate(gyro, acc, dt, acc_var, gyro_var, foot_var)
         ekf.s.d += self.creep_v * max(dt, 0.0)
+        for k in range(2):  # a moved centre of pressure: the foothold is another sole point
+            if ekf.active[k]:
+                ekf.s.d[k] += ekf.s.R @ (self.sole_R[k] @ self._cop_step[k])
+        self._cop_step[:] = 0.0
         # contacts: drop, anchor, correct
         s = ekf.s
         w_imu = gyro - s.bg
@@ -376,6 +407,7 @@ class BaseEstimator:
                 ekf.drop_foot(k)
             if new_contact[k]:
                 ekf.anchor_foot(k, self.y[k], self.Sigma_y[k], p.foothold_init_std ** 2)
+                self._cop_step[k] = 0.0
                 flags |= ANCHOR[k]
                 self._t_anchor[k] = self.t
                 self._foot_v[k] = 0.0
@@ -413,6 +445,19 @@ class BaseEstimator:
             self._calib_motion_flag = False
         self._output(gyro, v_joints, flags)
         return self.est
+
+    def _centre_of_pressure(self, force, moment):
+        """The footholds' sole points this tick (``cop``) and their change (``_cop_step``): the
+        centre of pressure of each sole carrying more than ``fz_off`` (else it keeps its point)."""
+        if not self.params.foothold_cop or force is None or moment is None \
+                or not math.isfinite(float(np.sum(moment))):
+            return
+        c = self._cop_new
+        for k in range(2):
+            if float(force[k][2]) > self.fz_off and sole_cop(force[k], moment[k], self.ft_R[k], self.ft_r[k],
+                                                             self.sole_half, c):
+                self._cop_step[k] += c - self.cop[k]
+                self.cop[k] = c
 
     def _creep(self, force, dt, foot_var):
         """The active footholds' creep velocities (``viip.estimation.creep``) into ``creep_v``
@@ -453,7 +498,7 @@ class BaseEstimator:
             e.base_pos[:] = self.pos_guess
         else:
             e.base_pos[:] = 0.0
-            e.base_pos[2] = -float(np.mean([(R @ self.y[k])[2] for k in range(2)])) - (Rb @ self.p_bi)[2]
+            e.base_pos[2] = -float(np.mean([(R @ self.y_sole[k])[2] for k in range(2)])) - (Rb @ self.p_bi)[2]
         e.base_linvel[:] = 0.0
         e.base_angvel[:] = 0.0
         e.com_pos[:] = e.base_pos + Rb @ self.com_b
@@ -482,6 +527,23 @@ class BaseEstimator:
         e.cov_diag[:] = np.diagonal(self.ekf.P)
         e.contact[:] = self.ekf.active
         e.flags = int(flags)
+
+
+def sensor_in_sole(pin_model, foot_frame_ids, sensor_frame_ids):
+    """(R (2, 3, 3), r (2, 3)): each ankle F/T frame in its sole frame (sole <- sensor); the
+    identity and zero without ``sensor_frame_ids``. The two frames must be on the same joint."""
+    R = np.tile(np.eye(3), (2, 1, 1))
+    r = np.zeros((2, 3))
+    if sensor_frame_ids is None:
+        return R, r
+    for k, s in enumerate(SIDES):
+        fs, ff = pin_model.frames[int(sensor_frame_ids[s])], pin_model.frames[int(foot_frame_ids[k])]
+        if fs.parentJoint != ff.parentJoint:
+            raise ValueError(f"sensor_frame_ids: the {s} F/T frame {fs.name!r} is not on the sole's joint")
+        M = ff.placement.inverse() * fs.placement
+        R[k] = M.rotation
+        r[k] = M.translation
+    return R, r
 
 
 def _finite3(x) -> bool:

@@ -62,6 +62,8 @@ class EstimatorParams:
     foothold_creep: float = 0.0     # m/s/N: creep compliance c_t, a foothold slides at -c_t f_t
     #                                 (0: off. MuJoCo's soft friction in viip's scenes: 4.7e-4,
     #                                 FOOTHOLD_CREEP_MUJOCO; used when update() is given the forces)
+    foothold_cop: bool = False      # the foothold is the sole point under the centre of pressure
+    #                                 (ankle F/T moments given to update()), not the sole centre
     creep_rel_std: float = 0.2      # relative error of c_t (the measured creep's scatter)
     creep_support_time: float = 0.3  # s: a support over which that error persists
     ft_force_std: float = 0.5       # N per sample: the ankle F/T's tangential white noise
