@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..model.kinematics import joint_spec as spec_of
-from .estimator import sensor_in_sole
+from .cop import sensor_in_sole
 from .params import Estimate, EstimatorParams
 
 try:

@@ -21,6 +21,10 @@ is at that edge and the foothold stays put.
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
+
 
 def sole_cop(force, moment, R_fs, r_fs, half_extents, out) -> bool:
     """Write the COP (sole frame, m; z = 0) of the wrench ``force``, ``moment`` (3,) each, the
@@ -45,3 +49,45 @@ def sole_cop(force, moment, R_fs, r_fs, half_extents, out) -> bool:
         cy = min(max(cy, -hy), hy)
     out[0], out[1], out[2] = cx, cy, 0.0
     return True
+
+
+class SolePoints:
+    """The footholds' sole points (``cop`` (2, 3), sole frames) and their change since the
+    filter last moved its footholds (``step``); ``R_fs`` (2, 3, 3), ``r_fs`` (2, 3) the F/T
+    frames in the sole frames, ``half_extents`` (2,) the soles' rectangle or None."""
+
+    def __init__(self, R_fs, r_fs, half_extents=None):
+        self.R_fs, self.r_fs = R_fs, r_fs
+        self.half = None if half_extents is None else np.asarray(half_extents, dtype=float).copy()
+        self.cop = np.zeros((2, 3))
+        self.step = np.zeros((2, 3))
+        self._c = np.zeros(3)
+
+    def update(self, force, moment, fz_min: float) -> None:
+        """Each sole pressing with more than ``fz_min`` (N) takes its COP (``sole_cop``) and adds
+        the change to ``step``; a sole at or below it, or non-finite moments, keep their points.
+        ``force``, ``moment`` (2, 3): the F/T wrenches (sensor frames, at their origins)."""
+        if not math.isfinite(float(np.sum(moment))):
+            return
+        c = self._c
+        for k in range(2):
+            if float(force[k][2]) > fz_min and sole_cop(force[k], moment[k], self.R_fs[k], self.r_fs[k], self.half, c):
+                self.step[k] += c - self.cop[k]
+                self.cop[k] = c
+
+
+def sensor_in_sole(pin_model, foot_frame_ids, sensor_frame_ids):
+    """(R (2, 3, 3), r (2, 3)): each ankle F/T frame in its sole frame (sole <- sensor); the
+    identity and zero without ``sensor_frame_ids``. The two frames must be on the same joint."""
+    R = np.tile(np.eye(3), (2, 1, 1))
+    r = np.zeros((2, 3))
+    if sensor_frame_ids is None:
+        return R, r
+    for k, s in enumerate(("left", "right")):
+        fs, ff = pin_model.frames[int(sensor_frame_ids[s])], pin_model.frames[int(foot_frame_ids[k])]
+        if fs.parentJoint != ff.parentJoint:
+            raise ValueError(f"sensor_frame_ids: the {s} F/T frame {fs.name!r} is not on the sole's joint")
+        M = ff.placement.inverse() * fs.placement
+        R[k] = M.rotation
+        r[k] = M.translation
+    return R, r

@@ -62,3 +62,18 @@ def calibrated_offset(sum_force, n: int, out) -> None:
     out[2] = 0.0
 
 
+def creep_footholds(R, sole_R, force, offset, active, coeff: float, rel_std: float, support_time: float,
+                    force_std: float, dt: float, out, foot_var) -> None:
+    """Every active foothold's creep velocity into ``out`` (2, 3) (zero for the others, and for
+    all without forces, ``coeff`` <= 0 or dt <= 0) and its variance density times dt added to
+    the horizontal axes of ``foot_var`` (2, 3). ``sole_R`` (2, 3, 3) IMU <- sole, ``force``
+    (2, 3) or None, ``offset`` (2, 3), ``active`` (2,) bool."""
+    out[:] = 0.0
+    if force is None or coeff <= 0.0 or not dt > 0:
+        return
+    for k in range(2):
+        if active[k]:
+            u = creep_velocity(R, sole_R[k], force[k], offset[k], coeff, out[k])
+            q = creep_variance(u, coeff, rel_std, support_time, force_std, dt)
+            foot_var[k, 0] += q
+            foot_var[k, 1] += q

@@ -14,10 +14,10 @@ import numpy as np
 import pinocchio as pin
 
 from .contact import debounce
-from .cop import sole_cop
-from .creep import calibrated_offset, creep_variance, creep_velocity
+from .cop import SolePoints, sensor_in_sole
+from .creep import calibrated_offset, creep_footholds
 from .ekf import BA_, BG_, P_, R_, InvariantEKF
-from .lie import cross3, quat_xyzw_from_matrix, rot_z, skew, yaw_of
+from .lie import cross3, quat_xyzw_from_matrix, skew, tilt_rotation
 from .params import ANCHOR, CONTACT, SLIP, Estimate, EstimatorParams, Flag
 
 SIDES = ("left", "right")
@@ -84,11 +84,8 @@ class BaseEstimator:
         self._foot_v = np.zeros((2, 3))        # low-passed kinematic foot velocity, world
         # the foothold at the centre of pressure (viip.estimation.cop): the F/T placements in
         # the sole frames, the sole's rectangle, the sole points in use and their last change
-        self.ft_R, self.ft_r = sensor_in_sole(pin_model, self.fids, sensor_frame_ids)
-        self.sole_half = None if sole_half_extents is None else np.asarray(sole_half_extents, dtype=float).copy()
-        self.cop = np.zeros((2, 3))            # the footholds' sole points (sole frame)
-        self._cop_new = np.zeros(3)
-        self._cop_step = np.zeros((2, 3))      # this tick's change of cop (sole frame)
+        self.soles = SolePoints(*sensor_in_sole(pin_model, self.fids, sensor_frame_ids), sole_half_extents)
+        self.cop, self._cop_step = self.soles.cop, self.soles.step  # (2, 3) each, sole frames
         self.y_sole = np.zeros((2, 3))         # the sole origins, IMU frame
         self._Jsole = np.zeros((3, self.n))
         self.reset_called = False
@@ -194,15 +191,8 @@ class BaseEstimator:
         self._n_cal += 1
 
     def _tilt_rotation(self, f):
-        """IMU rotation (world <- IMU) whose z axis is along the measured specific force f and
-        whose base heading is the given yaw."""
-        fx, fy, fz = (np.asarray(f) / np.linalg.norm(f)).tolist()
-        roll = math.atan2(fy, fz)
-        pitch = math.atan2(-fx, math.hypot(fy, fz))
-        cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-        R = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])  # Ry(pitch) Rx(roll)
-        Rb = R @ self.R_ib
-        return rot_z(self.yaw0 - yaw_of(Rb)) @ R
+        """IMU rotation (world <- IMU) along the specific force f at the given base heading."""
+        return tilt_rotation(f, self.yaw0, self.R_ib)
 
     def _level_up(self):
         """World z in the IMU frame if both soles lie flat on a level floor: their z axes'
@@ -391,7 +381,9 @@ class BaseEstimator:
             elif settling[k]:
                 h, v = p.touchdown_foot_speed
                 foot_var[k] = (h * h * max(dt, 1e-6), h * h * max(dt, 1e-6), v * v * max(dt, 1e-6))
-        self._creep(force, dt, foot_var)
+        # the footholds' creep (viip.estimation.creep): creep_v and its variance on foot_var
+        creep_footholds(ekf.s.R, self.sole_R, force, self.ft_offset, ekf.active, p.foothold_creep, p.creep_rel_std,
+                        p.creep_support_time, p.ft_force_std, dt, self.creep_v, foot_var)
         ekf.propagate(gyro, acc, dt, acc_var, gyro_var, foot_var)
         ekf.s.d += self.creep_v * max(dt, 0.0)
         for k in range(2):  # a moved centre of pressure: the foothold is another sole point
@@ -447,32 +439,9 @@ class BaseEstimator:
         return self.est
 
     def _centre_of_pressure(self, force, moment):
-        """The footholds' sole points this tick (``cop``) and their change (``_cop_step``): the
-        centre of pressure of each sole carrying more than ``fz_off`` (else it keeps its point)."""
-        if not self.params.foothold_cop or force is None or moment is None \
-                or not math.isfinite(float(np.sum(moment))):
-            return
-        c = self._cop_new
-        for k in range(2):
-            if float(force[k][2]) > self.fz_off and sole_cop(force[k], moment[k], self.ft_R[k], self.ft_r[k],
-                                                             self.sole_half, c):
-                self._cop_step[k] += c - self.cop[k]
-                self.cop[k] = c
-
-    def _creep(self, force, dt, foot_var):
-        """The active footholds' creep velocities (``viip.estimation.creep``) into ``creep_v``
-        and their uncertainty into ``foot_var`` (horizontal axes)."""
-        p = self.params
-        self.creep_v[:] = 0.0
-        if force is None or p.foothold_creep <= 0.0 or not dt > 0:
-            return
-        for k in range(2):
-            if self.ekf.active[k]:
-                u = creep_velocity(self.ekf.s.R, self.sole_R[k], force[k], self.ft_offset[k], p.foothold_creep,
-                                   self.creep_v[k])
-                q = creep_variance(u, p.foothold_creep, p.creep_rel_std, p.creep_support_time, p.ft_force_std, dt)
-                foot_var[k, 0] += q
-                foot_var[k, 1] += q
+        """The footholds' sole points this tick (``cop``) and their change (``_cop_step``)."""
+        if self.params.foothold_cop and force is not None and moment is not None:
+            self.soles.update(force, moment, self.fz_off)
 
     def covariance(self) -> np.ndarray:
         """The filter's covariance (21, 21), ``viip.estimation.ekf`` error order (a view)."""
@@ -527,23 +496,6 @@ class BaseEstimator:
         e.cov_diag[:] = np.diagonal(self.ekf.P)
         e.contact[:] = self.ekf.active
         e.flags = int(flags)
-
-
-def sensor_in_sole(pin_model, foot_frame_ids, sensor_frame_ids):
-    """(R (2, 3, 3), r (2, 3)): each ankle F/T frame in its sole frame (sole <- sensor); the
-    identity and zero without ``sensor_frame_ids``. The two frames must be on the same joint."""
-    R = np.tile(np.eye(3), (2, 1, 1))
-    r = np.zeros((2, 3))
-    if sensor_frame_ids is None:
-        return R, r
-    for k, s in enumerate(SIDES):
-        fs, ff = pin_model.frames[int(sensor_frame_ids[s])], pin_model.frames[int(foot_frame_ids[k])]
-        if fs.parentJoint != ff.parentJoint:
-            raise ValueError(f"sensor_frame_ids: the {s} F/T frame {fs.name!r} is not on the sole's joint")
-        M = ff.placement.inverse() * fs.placement
-        R[k] = M.rotation
-        r[k] = M.translation
-    return R, r
 
 
 def _finite3(x) -> bool:

@@ -149,3 +149,14 @@ def inv3(S, out=None) -> np.ndarray:
     o[1, 0], o[1, 1], o[1, 2] = B * r, (a * i - c * g) * r, (c * d - a * f) * r
     o[2, 0], o[2, 1], o[2, 2] = C * r, (b * g - a * h) * r, (a * e - b * d) * r
     return o
+
+
+def tilt_rotation(f, yaw: float, R_ib) -> np.ndarray:
+    """The IMU's rotation (world <- IMU) whose z axis is along the specific force ``f`` (IMU
+    frame; roll and pitch) and whose base (``R_ib``: IMU <- base) has the heading ``yaw``."""
+    fx, fy, fz = (np.asarray(f) / np.linalg.norm(f)).tolist()
+    roll = math.atan2(fy, fz)
+    pitch = math.atan2(-fx, math.hypot(fy, fz))
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    R = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])  # Ry(pitch) Rx(roll)
+    return rot_z(yaw - yaw_of(R @ R_ib)) @ R
