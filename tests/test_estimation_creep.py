@@ -123,14 +123,14 @@ def test_no_forces_or_no_compliance_is_the_filter_without_creep(robot, run):
 
 def test_step_on_the_creeping_foothold(tmp_path, monkeypatch):
     """MuJoCo, the 0.02 m step, seed 0, realistic sensors: with the creep the support sole's
-    sideways slide (0.47 mm/s/N under ~5 N in single support) is in the model. Without it:
-    base velocity RMS 2.0 mm/s, NEES inside 64 % of the ticks; with it 1.3 mm/s and 85 %
-    (tolerances: < 1.6 mm/s, > 75 %)."""
+    sideways slide (0.47 mm/s/N under ~5 N in single support) is in the model. On the sole
+    centres (foothold_cop off: the creep alone), without it: base velocity RMS 2.0 mm/s, NEES
+    inside 64 % of the ticks; with it 1.3 mm/s and 85 % (tolerances: < 1.6 mm/s, > 75 %)."""
     from viip.sim.scenarios import run_step
 
     base = EstimatorParams.from_sensor_model.__func__
-    monkeypatch.setattr(EstimatorParams, "from_sensor_model",
-                        classmethod(lambda cls, model, **kw: base(cls, model, **{"foothold_creep": C, **kw})))
+    monkeypatch.setattr(EstimatorParams, "from_sensor_model", classmethod(
+        lambda cls, model, **kw: base(cls, model, **{"foothold_creep": C, "foothold_cop": False, **kw})))
     r = run_step(load_robot("hoap1"), tmp_path / "step", estimator="ekf", seed=0, plots=False, progress=False)
     e = r.metrics["estimate"]
     assert e["base_vel_err_rms"]["contact"] < 1.6e-3

@@ -3,7 +3,7 @@
 
     .venv/bin/python tools/estimation_runs.py [--out runs/estimation] [--seeds 10] [--jobs 2]
         [--cases stand,push,jump,floor+20,floor-20,step] [--sensor-model realistic]
-        [--param foothold_creep=4.7e-4 ...]
+        [--param foothold_cop=false ...]
 
 ``--param KEY=VALUE`` overrides a field of the estimator's ``EstimatorParams`` (the runs build
 it from the sensor model: ``EstimatorParams.from_sensor_model(model, KEY=VALUE)``).
@@ -92,7 +92,7 @@ def main(argv=None):
     ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--sensor-model", default="realistic")
     ap.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
-                    help="an EstimatorParams field for every run (repeatable), e.g. foothold_creep=4.7e-4")
+                    help="an EstimatorParams field for every run (repeatable), e.g. foothold_creep=0")
     a = ap.parse_args(argv)
     cases = a.cases.split(",")
     overrides = _parse_params(a.param)

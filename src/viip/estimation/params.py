@@ -59,11 +59,11 @@ class EstimatorParams:
     fk_std: float = 2e-4            # m: foot position model error (sole compliance, rolling)
     foothold_rw: float = 1e-4       # m/sqrt(s): random walk of a foothold in contact
     foothold_init_std: float = 2e-3  # m: extra uncertainty of a new foothold
-    foothold_creep: float = 0.0     # m/s/N: creep compliance c_t, a foothold slides at -c_t f_t
-    #                                 (0: off. MuJoCo's soft friction in viip's scenes: 4.7e-4,
-    #                                 FOOTHOLD_CREEP_MUJOCO; used when update() is given the forces)
-    foothold_cop: bool = False      # the foothold is the sole point under the centre of pressure
-    #                                 (ankle F/T moments given to update()), not the sole centre
+    foothold_creep: float = FOOTHOLD_CREEP_MUJOCO  # m/s/N: creep compliance c_t, a foothold slides
+    #                                 at -c_t f_t (MuJoCo's soft friction in viip's scenes; 0: off;
+    #                                 a real sole's own; used when update() is given the forces)
+    foothold_cop: bool = True       # the foothold is the sole point under the centre of pressure
+    #                                 (used when update() is given the ankle moments), not the sole centre
     creep_rel_std: float = 0.2      # relative error of c_t (the measured creep's scatter)
     creep_support_time: float = 0.3  # s: a support over which that error persists
     ft_force_std: float = 0.5       # N per sample: the ankle F/T's tangential white noise
