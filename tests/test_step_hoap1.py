@@ -132,3 +132,18 @@ def test_cli_step_hoap1_bad_input(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "--step-length" in err[0]
     assert not (tmp_path / "s").exists()
+
+
+def test_both_soles_stay_flat_after_the_landing(robot, tmp_path):
+    """From the touchdown on leg K's sole is held at its pose relative to S's sole at the
+    touchdown: the two soles move as one. Held at a pose fixed in the world instead, S's sole
+    was free to roll under the body: it rolled onto its inner edge, -116 mrad by 3 s, its
+    centre 3.2 mm up, lifted at ~2.7 s. Now the roll stays under 2 mrad (tolerance: the
+    centre within 0.5 mm of its height at the touchdown, S never lifted, on a 3 s run)."""
+    res = run_step(robot, tmp_path / "s", duration=3.0, plots=False, progress=False)
+    log = load_log(tmp_path / "s")
+    m = res.metrics
+    assert m["support_foot_lifted"] is False and m["verdict"] == "pass"
+    td = int(np.searchsorted(log.t, m["touchdown_time_s"] + log.config["increment_time"] - 1e-9))
+    z = np.asarray(log.sole_pos)[:, 1, 2]
+    assert np.abs(z[td:] - z[td]).max() < 0.5e-3

@@ -7,6 +7,7 @@ the ankle force sensors as the contact state. Its referential COG acceleration (
 
     kicking sole in contact   -> 'foot_rel' holds it where it is (relative to S)
     kicking sole in the air   -> 'foot_rel' carries it along the stepper's swing target
+    kicking sole landed       -> 'foot_rel' holds its pose relative to S at the touchdown
     always                    -> COG SRV, torso attitude, upper-body posture
 
 The law is planar (frontal plane); the sagittal direction (x) is kept by ZMP manipulation
@@ -17,7 +18,10 @@ Leg K's contact flag: in contact before the swing (it leaves the floor when its 
 reaches zero, Eq. 25), from the ankle sensor during the swing, and latched in contact from
 the touchdown on (design II starts at zero force: reading the unloaded sole as 'in the
 air' would keep f_K at zero and the robot fell over K). At the touchdown the sagittal
-ZMP target moves to the landing stance. The commanded leg forces and lengths go into
+ZMP target moves to the landing stance, and leg K's sole is held from then on at its pose
+relative to S's sole at the touchdown (both on the floor, the two soles move as one: held
+at a pose fixed in the world instead, S's sole was free to roll under the body, and it did,
+onto its inner edge, lifting it 0.5-1.3 s after the touchdown). The commanded leg forces and lengths go into
 the run log every tick (``log_fields``). Measured numbers: docs/step.md, "hoap1".
 """
 
@@ -85,6 +89,8 @@ class StepScheme(Scheme):
         self.phase = plan.phase = 0
         self._k_idx = 0 if self.kick == "left" else 1
         self._landed = False
+        self._rel_p = np.zeros(3)  # leg K's sole in S's sole frame from the touchdown on
+        self._rel_R = np.eye(3)
         self._acc = np.zeros(3)
         plan.log = {name: np.full(shape, np.nan) for name, shape in self.log_fields.items()}
 
@@ -128,15 +134,20 @@ class StepScheme(Scheme):
         self.plan_contact(st, a, self.support)
         sole = self._sole
         Rs = st.foot_rot[self.support]
-        if swing and cmd.swing_pos is not None:
-            target = cmd.swing_pos
-            sole.v_ff[:] = cmd.swing_vel
-            self.hold_pos = cmd.swing_pos.copy()
-        else:  # on the floor: hold the start point, from the touchdown the touchdown point
-            target = self.hold_pos
+        if self._landed:  # both soles down: K where it landed, relative to S
             sole.v_ff[:] = 0.0
-        sole.p[:] = Rs.T @ (target - pS)
-        sole.R[:] = Rs.T @ self.R_kick
+            sole.p[:] = self._rel_p
+            sole.R[:] = self._rel_R
+        else:
+            if swing and cmd.swing_pos is not None:
+                target = cmd.swing_pos
+                sole.v_ff[:] = cmd.swing_vel
+                self.hold_pos = cmd.swing_pos.copy()
+            else:  # on the floor before the kick: hold the start point
+                target = self.hold_pos
+                sole.v_ff[:] = 0.0
+            sole.p[:] = Rs.T @ (target - pS)
+            sole.R[:] = Rs.T @ self.R_kick
         # ---- feed-forward: the leg forces at the ZMP they imply
         fKv = cmd.f_K * sp.d_K
         fSv = cmd.f_S * sp.d_S
@@ -159,6 +170,9 @@ class StepScheme(Scheme):
         sp = self.stepper
         pK, pS = st.foot_pos[self.kick], st.foot_pos[self.support]
         self.hold_pos = pK.copy()
+        Rs = st.foot_rot[self.support]
+        self._rel_p[:] = Rs.T @ (pK - pS)
+        self._rel_R[:] = Rs.T @ self.R_kick
         try:
             p_land = stance_point(pS, pK, sp.l_ref_S, sp.design_values["l_land"])
             self.xy_ref = p_land[:2].copy()
