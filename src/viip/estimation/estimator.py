@@ -14,9 +14,10 @@ import numpy as np
 import pinocchio as pin
 
 from .contact import debounce
-from .creep import calibrated_offset, creep_variance, creep_velocity
+from .cop import SolePoints, sensor_in_sole
+from .creep import calibrated_offset, creep_footholds
 from .ekf import BA_, BG_, P_, R_, InvariantEKF
-from .lie import cross3, quat_xyzw_from_matrix, rot_z, skew, yaw_of
+from .lie import cross3, quat_xyzw_from_matrix, skew, tilt_rotation
 from .params import ANCHOR, CONTACT, SLIP, Estimate, EstimatorParams, Flag
 
 SIDES = ("left", "right")
@@ -32,12 +33,18 @@ class BaseEstimator:
     foot_frame_ids : {"left": frame id, "right": frame id} — the sole frames (contact points)
     imu_placement : pinocchio.SE3 — the IMU frame in the root joint's frame
     params : EstimatorParams
+    sensor_frame_ids : {"left": frame id, "right": frame id}, optional — the ankle F/T frames
+        (each rigidly on its sole's body); default: at the sole frames. For the foothold at the
+        centre of pressure (``params.foothold_cop``)
+    sole_half_extents : (2,) optional — the sole rectangle's half length and width (m) about
+        the sole frame: the centre of pressure is clamped into it
 
     ``reset(...)`` then ``update(...)`` every control tick; joint arrays in pinocchio's joint
     order (joints 2 .. njoints-1).
     """
 
-    def __init__(self, pin_model, foot_frame_ids: dict, imu_placement=None, params: EstimatorParams | None = None):
+    def __init__(self, pin_model, foot_frame_ids: dict, imu_placement=None, params: EstimatorParams | None = None,
+                 sensor_frame_ids: dict | None = None, sole_half_extents=None):
         self.model = pin_model
         self.data = pin_model.createData()
         self.params = p = params or EstimatorParams()
@@ -75,6 +82,12 @@ class BaseEstimator:
         self._gyro_good = np.zeros(3)
         self._acc_good = np.array([0.0, 0.0, self.g_norm])
         self._foot_v = np.zeros((2, 3))        # low-passed kinematic foot velocity, world
+        # the foothold at the centre of pressure (viip.estimation.cop): the F/T placements in
+        # the sole frames, the sole's rectangle, the sole points in use and their last change
+        self.soles = SolePoints(*sensor_in_sole(pin_model, self.fids, sensor_frame_ids), sole_half_extents)
+        self.cop, self._cop_step = self.soles.cop, self.soles.step  # (2, 3) each, sole frames
+        self.y_sole = np.zeros((2, 3))         # the sole origins, IMU frame
+        self._Jsole = np.zeros((3, self.n))
         self.reset_called = False
 
     # -- kinematics -------------------------------------------------------------------------
@@ -91,12 +104,16 @@ class BaseEstimator:
         f2 = self.params.fk_std ** 2
         for k, fid in enumerate(self.fids):
             pb = d.oMf[fid].translation
-            self.y[k] = self.R_ib @ (pb - self.p_bi)
+            self.y_sole[k] = self.R_ib @ (pb - self.p_bi)
             np.matmul(self.R_ib, d.oMf[fid].rotation, out=self.sole_R[k])
             self.sole_up[k] = self.sole_R[k][:, 2]
             J = pin.getFrameJacobian(m, d, fid, _LWA)
-            np.matmul(self.R_ib, J[:3, 6:], out=self.Jy[k])
+            np.matmul(self.R_ib, J[:3, 6:], out=self._Jsole)
             np.matmul(self.R_ib, J[3:, 6:], out=self.Jw[k])
+            # the foothold: the sole point cop[k], y = y_sole + R_s c, J = J_sole - [R_s c x] J_w
+            r = self.sole_R[k] @ self.cop[k]
+            self.y[k] = self.y_sole[k] + r
+            np.subtract(self._Jsole, skew(r) @ self.Jw[k], out=self.Jy[k])
             S = self.Sigma_y[k]
             np.matmul(self.Jy[k], self.Jy[k].T, out=S)
             S *= s2
@@ -117,8 +134,10 @@ class BaseEstimator:
         self.t0 = float(t)
         self.yaw0 = float(yaw)
         self.pos_guess = None if base_pos_guess is None else np.array(base_pos_guess, dtype=float)
+        self.cop[:] = 0.0
+        self._cop_step[:] = 0.0
         self._kinematics(q_joints)
-        self._y_reset = self.y.copy()   # the soles at reset define the world (with the guess)
+        self._y_reset = self.y_sole.copy()   # the soles at reset define the world (with the guess)
         self._sum_g = np.zeros(3)
         self._sum_a = np.zeros(3)
         self._sum_f = np.zeros((2, 3))
@@ -172,15 +191,8 @@ class BaseEstimator:
         self._n_cal += 1
 
     def _tilt_rotation(self, f):
-        """IMU rotation (world <- IMU) whose z axis is along the measured specific force f and
-        whose base heading is the given yaw."""
-        fx, fy, fz = (np.asarray(f) / np.linalg.norm(f)).tolist()
-        roll = math.atan2(fy, fz)
-        pitch = math.atan2(-fx, math.hypot(fy, fz))
-        cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-        R = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])  # Ry(pitch) Rx(roll)
-        Rb = R @ self.R_ib
-        return rot_z(self.yaw0 - yaw_of(Rb)) @ R
+        """IMU rotation (world <- IMU) along the specific force f at the given base heading."""
+        return tilt_rotation(f, self.yaw0, self.R_ib)
 
     def _level_up(self):
         """World z in the IMU frame if both soles lie flat on a level floor: their z axes'
@@ -244,7 +256,7 @@ class BaseEstimator:
         else:
             p_reset = np.zeros(3)
             p_reset[2] = -float(np.mean([(R @ self._y_reset[k])[2] for k in range(2)]))
-        s.p[:] = p_reset + R @ (self._y_reset.mean(axis=0) - self.y.mean(axis=0))
+        s.p[:] = p_reset + R @ (self._y_reset.mean(axis=0) - self.y_sole.mean(axis=0))
         # the invariant position error xi_p = (p_hat - p) + [p x] xi_R: it carries the tilt error
         Sp = skew(s.p)
         P[P_, :] += Sp @ P[R_, :]
@@ -255,6 +267,7 @@ class BaseEstimator:
         for k in range(2):
             if self._stance[k] or none:
                 ekf.anchor_foot(k, self.y[k], self.Sigma_y[k], p.foothold_init_std ** 2)
+                self._cop_step[k] = 0.0
                 self._stance[k] = True
         self.calibrating = False
 
@@ -294,12 +307,15 @@ class BaseEstimator:
         return 1e-3
 
     # -- the tick ------------------------------------------------------------------------
-    def update(self, t, q_joints, v_joints, gyro, acc, contact, ankle_fz, ankle_force=None) -> Estimate:
+    def update(self, t, q_joints, v_joints, gyro, acc, contact, ankle_fz, ankle_force=None,
+               ankle_moment=None) -> Estimate:
         """One control tick. ``gyro`` (rad/s), ``acc`` (m/s^2, specific force) in the IMU frame,
         the mean over the period ending at t; ``contact`` (2,) bool: the caller's contact
         (ANDed with the estimator's debounced F/T test); ``ankle_fz`` (2,) N; ``ankle_force``
         (2, 3) N, optional: the ankle F/T forces in the sole frames, for the footholds' creep
-        (``params.foothold_creep``; none without them)."""
+        (``params.foothold_creep``; none without them); ``ankle_moment`` (2, 3) N m, optional:
+        the F/T moments at the sensors' origins (sensor frames), with ``ankle_force`` for the
+        foothold at the centre of pressure (``params.foothold_cop``; the sole centre without)."""
         if not self.reset_called:
             raise RuntimeError("BaseEstimator.update before reset")
         p, ekf = self.params, self.ekf
@@ -316,6 +332,7 @@ class BaseEstimator:
         gyro, acc = self._gyro_good, self._acc_good
         force = None if ankle_force is None or not math.isfinite(float(np.sum(ankle_force))) else ankle_force
         if math.isfinite(sum(np.asarray(q_joints).tolist())) and math.isfinite(sum(np.asarray(ankle_fz).tolist())):
+            self._centre_of_pressure(force, ankle_moment)
             self._kinematics(q_joints)
         else:
             flags |= Flag.BAD_INPUT
@@ -364,9 +381,15 @@ class BaseEstimator:
             elif settling[k]:
                 h, v = p.touchdown_foot_speed
                 foot_var[k] = (h * h * max(dt, 1e-6), h * h * max(dt, 1e-6), v * v * max(dt, 1e-6))
-        self._creep(force, dt, foot_var)
+        # the footholds' creep (viip.estimation.creep): creep_v and its variance on foot_var
+        creep_footholds(ekf.s.R, self.sole_R, force, self.ft_offset, ekf.active, p.foothold_creep, p.creep_rel_std,
+                        p.creep_support_time, p.ft_force_std, dt, self.creep_v, foot_var)
         ekf.propagate(gyro, acc, dt, acc_var, gyro_var, foot_var)
         ekf.s.d += self.creep_v * max(dt, 0.0)
+        for k in range(2):  # a moved centre of pressure: the foothold is another sole point
+            if ekf.active[k]:
+                ekf.s.d[k] += ekf.s.R @ (self.sole_R[k] @ self._cop_step[k])
+        self._cop_step[:] = 0.0
         # contacts: drop, anchor, correct
         s = ekf.s
         w_imu = gyro - s.bg
@@ -376,6 +399,7 @@ class BaseEstimator:
                 ekf.drop_foot(k)
             if new_contact[k]:
                 ekf.anchor_foot(k, self.y[k], self.Sigma_y[k], p.foothold_init_std ** 2)
+                self._cop_step[k] = 0.0
                 flags |= ANCHOR[k]
                 self._t_anchor[k] = self.t
                 self._foot_v[k] = 0.0
@@ -414,20 +438,10 @@ class BaseEstimator:
         self._output(gyro, v_joints, flags)
         return self.est
 
-    def _creep(self, force, dt, foot_var):
-        """The active footholds' creep velocities (``viip.estimation.creep``) into ``creep_v``
-        and their uncertainty into ``foot_var`` (horizontal axes)."""
-        p = self.params
-        self.creep_v[:] = 0.0
-        if force is None or p.foothold_creep <= 0.0 or not dt > 0:
-            return
-        for k in range(2):
-            if self.ekf.active[k]:
-                u = creep_velocity(self.ekf.s.R, self.sole_R[k], force[k], self.ft_offset[k], p.foothold_creep,
-                                   self.creep_v[k])
-                q = creep_variance(u, p.foothold_creep, p.creep_rel_std, p.creep_support_time, p.ft_force_std, dt)
-                foot_var[k, 0] += q
-                foot_var[k, 1] += q
+    def _centre_of_pressure(self, force, moment):
+        """The footholds' sole points this tick (``cop``) and their change (``_cop_step``)."""
+        if self.params.foothold_cop and force is not None and moment is not None:
+            self.soles.update(force, moment, self.fz_off)
 
     def covariance(self) -> np.ndarray:
         """The filter's covariance (21, 21), ``viip.estimation.ekf`` error order (a view)."""
@@ -453,7 +467,7 @@ class BaseEstimator:
             e.base_pos[:] = self.pos_guess
         else:
             e.base_pos[:] = 0.0
-            e.base_pos[2] = -float(np.mean([(R @ self.y[k])[2] for k in range(2)])) - (Rb @ self.p_bi)[2]
+            e.base_pos[2] = -float(np.mean([(R @ self.y_sole[k])[2] for k in range(2)])) - (Rb @ self.p_bi)[2]
         e.base_linvel[:] = 0.0
         e.base_angvel[:] = 0.0
         e.com_pos[:] = e.base_pos + Rb @ self.com_b
