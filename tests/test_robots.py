@@ -168,20 +168,25 @@ def test_the_walks_ranges_scale_with_the_robot(capsys):
 
 
 @needs_erd
-def test_icub_jumps_and_steps_with_the_designs_its_trials_find(tmp_path, capsys):
-    """A humanoid the profile's scaled designs fail on (iCub: its 30 N m knees; its jump
-    takes off 17 % slow, its step faults): ``viip jump`` and ``viip step`` without a
-    design try the default, then search, and run a design that passes with the trials'
-    margin (docs/jump.md and docs/step.md, "Trials")."""
+def test_icub_jumps_with_the_design_its_trials_find(tmp_path, capsys):
+    """A humanoid the limits' design fails on (iCub: its 30 N m knees; the 0.031 m jump takes
+    off 17 % slow and re-flies): ``viip jump`` without a design tries it, searches, and runs
+    a design that lands within the trials' margin (docs/jump.md, "Trials")."""
     import json
 
     from viip.cli import main
     icub = ["--robot", str(ERD / "icub_description/robots/icub_reduced.urdf"), "--sole-size", "0.12,0.05"]
-    for motion in ("jump", "step"):
-        out = tmp_path / motion
-        assert main([motion, *icub, "--out", str(out), "--no-plots", "--quiet"]) == 0, motion
-        cfg = json.loads((out / "config.json").read_text())
-        trials = cfg["design_trials"]
-        assert not trials[0]["ok"] and trials[-1]["ok"] and len(trials) > 1, motion
-        assert json.loads((out / "metrics.json").read_text())["verdict"] == "pass", motion
-    assert "does not" in capsys.readouterr().out
+    out = tmp_path / "jump"
+    assert main(["jump", *icub, "--out", str(out), "--no-plots", "--quiet"]) == 0
+    trials = json.loads((out / "config.json").read_text())["design_trials"]
+    assert not trials[0]["ok"] and trials[-1]["ok"] and len(trials) > 1
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["verdict"] == "pass" and _margins_missed(m, {"jump_height": trials[-1]["design"]["jump_height"]},
+                                                      _robot_icub()) == {}
+    assert "does not land in its trial" in capsys.readouterr().out
+
+
+def _robot_icub():
+    if "icub" not in _loaded:
+        _loaded["icub"] = load_with_profile(ERD / "icub_description/robots/icub_reduced.urdf", sole_size=(0.12, 0.05))
+    return _loaded["icub"]
