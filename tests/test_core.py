@@ -196,6 +196,44 @@ def test_solver_matches_python_path(rows, weights):
         np.testing.assert_allclose(out[0].residual_array(), out[1].residual_array(), rtol=1e-8, atol=1e-12)
 
 
+@pytest.mark.parametrize("weights", [False, True])
+def test_solver_with_selection_rows_matches_python_path(weights):
+    """The wide solve eliminates the rows with one non-zero entry (a posture block's) in
+    closed form: the same θ̇ as the reference's full system, also when two such rows share
+    a column (demanding the same rate), when every row is one, when a row of another block
+    has a single non-zero entry, and at Talos' and hoap1's sizes (n = 32, 12 rows and 20
+    selection rows; n = 20, 12 and 8)."""
+    rng = np.random.default_rng(11)
+    for n, dense, cols in ((10, 3, (4, 7, 9)), (10, 2, (1, 1, 5, 6)), (10, 0, (0, 3, 8)), (32, 12, tuple(range(12, 32))),
+                           (20, 12, (12, 13, 14, 15, 16, 17, 18, 19))):
+        blocks = {"a": max(dense, 1), "p": len(cols)}
+        stacks = [_random_stack(np.random.default_rng(5), n, blocks, weights) for _ in (True, False)]
+        sel = np.zeros((len(cols), n))
+        sel[np.arange(len(cols)), cols] = 1.0
+        for trial in range(6):
+            Ja, va = rng.normal(size=(blocks["a"], n)), rng.normal(size=blocks["a"])
+            if trial == 1 and dense:  # a row of the other block with a single non-zero entry
+                Ja[0] = 0.0
+                Ja[0, min(set(range(n)) - set(cols))] = 2.0
+            vp = 0.1 * rng.normal(size=len(cols))
+            vp[1:][np.diff(cols) == 0] = vp[:-1][np.diff(cols) == 0]  # two rows on one column agree
+            out = []
+            for S, core in zip(stacks, (True, False)):
+                S.J("a")[:] = Ja
+                S.v("a")[:] = va
+                S.J("p")[:] = sel
+                S.v("p")[:] = vp
+                if weights:
+                    S.set_task_weight("p", 0.5 + trial)
+                S.set_active(("a", "p") if dense else ("p",))
+                out.append(damped_solve(S, core=core))
+            assert out[0].native is not None and out[1].native is None
+            scale = max(1.0, float(np.abs(out[1].theta_dot).max()))  # random square blocks: rates up to ~100
+            np.testing.assert_allclose(out[0].theta_dot, out[1].theta_dot, rtol=1e-10, atol=1e-12 * scale)
+            assert out[0].damping == pytest.approx(out[1].damping, rel=1e-12)
+            np.testing.assert_allclose(out[0].residual_array(), out[1].residual_array(), rtol=1e-8, atol=1e-12 * scale)
+
+
 def test_solver_special_cases_follow_python_path():
     n = 6
     for core in (True, False):

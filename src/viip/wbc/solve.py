@@ -88,7 +88,12 @@ scaling multiply, one Gram product (it yields ĴᵀĴ, Ĵᵀv̂ and v̂ᵀv̂ at
 one SPD solve and one output scaling -- about 7.5 µs for n = 20, 26 rows on the Python
 path (``bench/bench_resolver.py``). The SPD solve is LAPACK ``dposv`` (:mod:`.lapack`)
 when available, else numpy's LU. With the compiled core (``core=True``) the same steps
-run in ``viip.core`` on the same buffers. Residuals are computed lazily from the
+run in ``viip.core`` on the same buffers; for m ≤ n it solves the same system with the
+rows that have a single non-zero entry (a posture block's selection rows, Ĵ_i = d_i e_cᵀ on
+columns of their own) eliminated in closed form (the Schur complement: with
+ω_c = λ/(d_i² + λ) and y0_c = d_i v̂_i/(d_i² + λ), (A Ω Aᵀ + λI) u_A = v̂_A − A y0 and
+y = Ω Aᵀ u_A + y0 for the other rows A), which leaves Talos' stand a 12-row system
+instead of 32 rows (src/viip/core/solver.hpp; equal to this path in tests/test_core.py). Residuals are computed lazily from the
 gathered copy when :meth:`Workspace.residual_array` is read, so they always describe the
 last solve even if blocks were rewritten since.
 """
