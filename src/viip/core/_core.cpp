@@ -45,6 +45,9 @@
 #include <stdexcept>
 #include <string>
 #include <vector>
+#if defined(__AVX__)
+#include <immintrin.h>
+#endif
 
 namespace py = pybind11;
 namespace pin = pinocchio;
@@ -112,6 +115,17 @@ inline Mat3 skew(const Vec3& a) {
   Mat3 S;
   S << 0.0, -a.z(), a.y(), a.z(), 0.0, -a.x(), -a.y(), a.x(), 0.0;
   return S;
+}
+
+// pinocchio::log3, entered with the vector registers' upper halves clean: log3 calls glibc's
+// atan2 and acos, whose entry points are legacy SSE code, and after Eigen's 512-bit code (a
+// block's rows) every SSE instruction there would pay the AVX-SSE transition (about 1 µs a
+// call measured here). The same result.
+inline Vec3 log3(const Mat3& R) {
+#if defined(__AVX__)
+  _mm256_zeroupper();
+#endif
+  return pin::log3(R);
 }
 
 inline pin::SE3 se3_from(py::handle h) {
@@ -640,13 +654,13 @@ class Core {
         const Mat3 Rrel = MapRMat3(r.a.p);
         const Vec3 prel = MapVec3(r.b.p);
         const Vec3 e = k * (ps + Rs * prel - po);
-        const Vec3 w = k * pin::log3(Mat3((Rs * Rrel) * Ro.transpose()));
+        const Vec3 w = k * log3(Mat3((Rs * Rrel) * Ro.transpose()));
         for (int i = 0; i < 3; ++i) { M(r0 + i, n_) = r.c.p[i] + e[i]; M(r0 + 3 + i, n_) = w[i]; }
         break;
       }
       case Kind::Attitude: {  // base attitude, Eq. (39): omega_0 = -J_wF theta_dot
+        const Vec3 e = r.gain.p[0] * log3(Mat3(MapRMat3(r.a.p) * MapRMat3(R_base_.p).transpose()));
         M.block(r0, 0, 3, n_) = -JA(s);
-        const Vec3 e = r.gain.p[0] * pin::log3(Mat3(MapRMat3(r.a.p) * MapRMat3(R_base_.p).transpose()));
         for (int i = 0; i < 3; ++i) M(r0 + i, n_) = e[i];
         break;
       }
@@ -684,7 +698,7 @@ class Core {
         const Vec3 p = MapVec3(foot_pos_.p + 3 * k), d = MapVec3(r.b.p);
         const Vec3 lin = cv + kf * (c + d - p) - vb - w.cross(p - b);
         const Mat3 Rt = MapRMat3(r.a.p), Rk = MapRMat3(foot_rot_.p + 9 * k);
-        const Vec3 ang = kf * pin::log3(Mat3(Rt * Rk.transpose())) - w;
+        const Vec3 ang = kf * log3(Mat3(Rt * Rk.transpose())) - w;
         for (int i = 0; i < 3; ++i) { M(r0 + i, n_) = lin[i]; M(r0 + 3 + i, n_) = ang[i]; }
         break;
       }
