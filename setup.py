@@ -49,7 +49,8 @@ _FLAGS = ["-O3"] + ([] if os.environ.get("VIIP_PORTABLE", "") not in ("", "0") e
 core = Pybind11Extension(
     "viip.core._core",
     ["src/viip/core/_core.cpp"],
-    depends=["src/viip/core/buffers.hpp", "src/viip/core/contact.hpp", "src/viip/core/joints.hpp",
+    depends=["src/viip/core/buffers.hpp", "src/viip/core/contact.hpp", "src/viip/core/fastcall.hpp",
+             "src/viip/core/joints.hpp",
              "src/viip/core/solver.hpp"],
     include_dirs=_cmeel_include(),
     cxx_std=17,

@@ -110,6 +110,30 @@ def test_bad_measurement_is_a_clear_error(robot):
         st.update(m)
 
 
+def test_tick_calls_bound_without_the_generic_dispatch(robot):
+    """Core.update, Core.contact and Core.run (bound as fast method descriptors) take their
+    positional arguments, update's ``checked`` defaulting to False, and refuse and raise as
+    pybind11's bindings do: a wrong count or type is a TypeError, the core's own refusals
+    keep their types (MeasurementFault is a ValueError, a missing field an AttributeError)."""
+    ctrl, _ = _settled_controller(robot, StandScheme(0.22), True, ticks=3)
+    core, st = ctrl.core, ctrl.state
+    m = random_measurement(robot, np.random.default_rng(3))
+    assert core.update(m, 0.0) == core.update(m, 0.0, False)
+    for call, args in ((core.update, (m,)), (core.contact, (0.0, 0.2, 0.0)), (core.run, (0, 0.0, 0.0, True)),
+                       (core.contact, ("x", 0.2, 0.0, 1.0)), (core.run, (0.5, 0.0, 0.0, True, 0.001))):
+        with pytest.raises(TypeError):
+            call(*args)
+    with pytest.raises(AttributeError, match="base_pos"):
+        core.update(object(), 0.0)
+    m.q_joints = m.q_joints.copy()
+    m.q_joints[0] = 1e3
+    with pytest.raises(viip_core._core.MeasurementFault) as err:
+        core.update(m, st.floor_z, True)
+    assert isinstance(err.value, ValueError)
+    with pytest.raises(ValueError, match="bad handle"):
+        core.run(10 ** 6, 0.0, 0.0, True, 0.001)
+
+
 def _settled_controller(robot, scheme, core, ticks=50):
     sim = MujocoSim(robot)
     sim.set_state(standing_posture(robot, 0.22))

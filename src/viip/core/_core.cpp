@@ -38,6 +38,7 @@
 
 #include "buffers.hpp"
 #include "contact.hpp"
+#include "fastcall.hpp"
 #include "joints.hpp"
 #include "solver.hpp"
 
@@ -820,7 +821,8 @@ PYBIND11_MODULE(_core, mod) {
   mod.def("joint_types", []() { return kJointTypes; }, "pinocchio joint type names the core rebuilds");
   mod.def("writers", &writer_names, "names of the compiled block writers");
   py::register_exception<MeasurementFault>(mod, "MeasurementFault", PyExc_ValueError);
-  py::class_<Core>(mod, "Core")
+  py::class_<Core> core_cls(mod, "Core");
+  core_cls
       .def(py::init<py::list, Arr, py::list, double, double, py::dict>(), py::arg("joints"), py::arg("gravity"),
            py::arg("frames"), py::arg("mass"), py::arg("contact_threshold"), py::arg("constants"))
       .def_property_readonly("nq", &Core::nq)
@@ -841,6 +843,17 @@ PYBIND11_MODULE(_core, mod) {
       .def("bind_contact", &Core::bind_contact)
       .def("contact", &Core::contact, py::arg("floor_z"), py::arg("z_ref"), py::arg("zd_ref"), py::arg("K_Pz"))
       .def("finish", &Core::finish);
+  // the three calls of every tick, without pybind11's generic dispatch (fastcall.hpp): the
+  // same members, positional arguments and results as the bindings above, which they replace
+  static PyMethodDef tick_calls[] = {
+      {"update", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Core::update, true>)),
+       METH_FASTCALL, "update(m, floor_z, checked=False) -> float: the state (RobotState.update); positional"},
+      {"contact", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Core::contact>)),
+       METH_FASTCALL, "contact(floor_z, z_ref, zd_ref, K_Pz) -> float: the scheme's contact tick; positional"},
+      {"run", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Core::run>)),
+       METH_FASTCALL, "run(handle, floor, gain, unit_scale, dt) -> float: blocks, solve, finish; positional"},
+  };
+  for (PyMethodDef& def : tick_calls) viip::fastcall::bind(core_cls, &def);
   py::class_<Solver>(mod, "Solver")
       .def(py::init<py::object, py::object, py::object, py::object, py::object, py::object, py::object,
                     py::object, py::object, int, double>())
