@@ -183,8 +183,11 @@ class JumpScheme(Scheme):
             if r.steps_taken:
                 self.polygon, self.xy_ref = r.polygon, r.xy_ref
                 self._support = r.standing_support(st)
-        h = st.com[2] - st.floor_z
-        zd = st.com_vel[2]
+        # floats, not numpy scalars: the laws below do scalar arithmetic (the same IEEE
+        # operations; numpy's per-operation cost doubled the lift-off's online gain)
+        floor_z = st.floor_z
+        h = st.com.item(2) - floor_z
+        zd = st.com_vel.item(2)
         t = st.t - self.t0
         if self.phase == STOOP:
             s, sd = _min_jerk(t / self.stoop_time)
@@ -221,7 +224,7 @@ class JumpScheme(Scheme):
         elif self.phase == LANDING:
             if zd >= 0.0:  # the compression stopped
                 self._enter(st, STAND)
-        self._write(st)
+        self._write(st, h, zd)
         self.plan.phase = self.phase
         return self.plan
 
@@ -264,16 +267,18 @@ class JumpScheme(Scheme):
         if phase != AERIAL:  # a new impedance (and, landing, a new polygon and reference)
             self._bind_twin(st)
 
-    def _write(self, st):
+    def _write(self, st, h, zd):
+        """The phase's plan; ``h``, ``zd``: the COG's height above the floor and vertical
+        speed (floats) of this tick."""
         m, g = self.m, self.g
-        if self.phase == AERIAL:
+        phase = self.phase
+        if phase == AERIAL:
             self.plan_aerial()
             return
         imp = self.impedance
-        if self.phase == LIFTOFF and self.online_gain:
+        if phase == LIFTOFF and self.online_gain:
             # Eq. (11) re-derived from the measured state over the remaining distance
-            imp.K_Pz = liftoff_gain_online(st.com[2] - st.floor_z, st.com_vel[2], self.z_lo, self.z_H, g,
-                                           z_d=self.z_d)
+            imp.K_Pz = liftoff_gain_online(h, zd, self.z_lo, self.z_H, g, z_d=self.z_d)
         twin = self.contact_twin if self.stepping is None else self.contact_twin_for(st, imp, self._support)
         if twin is not None:  # the four lines below in one call (NaN: outside its domain)
             fz = twin.contact(st.floor_z, imp.z_ref, imp.zd_ref, imp.K_Pz)
