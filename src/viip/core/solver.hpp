@@ -16,8 +16,8 @@ using SRMatX = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowM
 using SMapRMatX = Eigen::Map<SRMatX>;
 using SMapVecX = Eigen::Map<Eigen::VectorXd>;
 
-// a · b over n entries: eight partial sums, which the compiler vectorizes without
-// reassociating anything (so the result does not depend on the instruction set's width)
+// a · b over n entries: eight partial sums in a fixed order, which the compiler vectorizes
+// without reassociating anything (the order does not depend on the vector width)
 inline double dot_n(const double* a, const double* b, int n) {
   double acc[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
   int j = 0;
