@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test mutants venv bench bench-peers clean
 
-$(STAMP): pyproject.toml setup.py src/viip/core/_core.cpp src/viip/core/buffers.hpp src/viip/core/contact.hpp src/viip/core/solver.hpp \
+$(STAMP): pyproject.toml setup.py src/viip/core/_core.cpp src/viip/core/buffers.hpp src/viip/core/contact.hpp src/viip/core/solver.hpp src/viip/core/fastcall.hpp \
 		src/viip/sim/_harness.cpp src/viip/estimation/_estimator.cpp
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
