@@ -207,6 +207,15 @@ def test_realistic_nees_parameters(robot, run):
     _drive(robot, run, m, seed=3, params=par)
 
 
+
+def _nan_at(tick, k, index):
+    """A tamper of ``_drive``: update argument ``k`` gets a NaN at ``index`` on ``tick``."""
+    def tamper(i, args):
+        if i == tick:
+            args[k] = args[k].copy()
+            args[k][index] = np.nan
+    return tamper
+
 def test_foothold_creep(robot, run):
     """The creep (viip.estimation.creep) with tangential loads on both soles, the offsets'
     calibration, a non-finite force (no creep that tick) and a short force array refused."""
@@ -219,13 +228,9 @@ def test_foothold_creep(robot, run):
         tr.wrench[:, 0] = (0.5 * fy[i], -0.2 * fy[i])
         tr.wrench[:, 1] = (fy[i], -fy[i])
 
-    def nan_force(i, args):
-        if i == 900:
-            args[7] = args[7].copy()
-            args[7][1, 0] = np.nan
-
     seen = []
-    py, cc, _ = _drive(robot, run, m, seed=2, params=par, forces=True, truth_tamper=load, tamper=nan_force,
+    py, cc, _ = _drive(robot, run, m, seed=2, params=par, forces=True, truth_tamper=load,
+                       tamper=_nan_at(900, 7, (1, 0)),
                        watch=lambda i, p, c: seen.append(float(np.abs(p.creep_v).max())))
     assert max(seen) > 2e-3 and seen[900] == 0.0  # it crept (6 N: 2.8 mm/s), not on the NaN tick
     np.testing.assert_allclose(py.ft_offset[:, 0:2], SensorSuite(m, robot, run.dt, 2).ft_offset[:, 0:2], atol=0.1)
@@ -248,13 +253,9 @@ def test_foothold_at_the_centre_of_pressure(robot, run):
         tr.wrench[:, 3] = tr.wrench[:, 2] * (0.04 * np.sin(1.3 * s[i]), -0.02)  # c_y up to 40 mm: clamped
         tr.wrench[:, 4] = tr.wrench[:, 2] * (-0.03 * np.cos(0.7 * s[i]), 0.01 * np.sin(s[i]))
 
-    def nan_moment(i, args):
-        if i == 900:
-            args[8] = args[8].copy()
-            args[8][0, 1] = np.nan
-
     seen = []
-    py, cc, _ = _drive(robot, run, m, seed=3, params=par, moments=True, truth_tamper=load, tamper=nan_moment,
+    py, cc, _ = _drive(robot, run, m, seed=3, params=par, moments=True, truth_tamper=load,
+                       tamper=_nan_at(900, 8, (0, 1)),
                        watch=lambda i, p, c: seen.append(p.cop.copy()))
     seen = np.array(seen)
     assert np.abs(seen[:, :, 1]).max() == pytest.approx(robot.sole_half_extents[1])  # clamped
