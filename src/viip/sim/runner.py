@@ -353,19 +353,27 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
     return status, reason, t_cal
 
 
+def _metrics(log: RunLog, run_log, config: dict, wall: float, dt: float, metrics_fn, extra=None) -> dict:
+    """``metrics_fn(run_log, config)`` (``run_log`` made from ``log`` and ``extra`` when None),
+    a bug in it kept as ``metrics_error`` (the run must not be lost), the wall time and the
+    realtime factor."""
+    metrics = {}
+    if len(log) > 0 and metrics_fn is not None:
+        try:
+            metrics = metrics_fn(run_log if run_log is not None else log.to_log(extra=extra, config=config), config)
+        except Exception as exc:
+            metrics = {"metrics_error": f"{type(exc).__name__}: {exc}"}
+    metrics["wall_time_s"] = wall
+    metrics["realtime_factor"] = (len(log) * dt) / wall if wall > 0 else None
+    return metrics
+
+
 def _unsaved(log: RunLog, extra: dict, config: dict, status: str, reason: str, wall: float, dt: float,
              metrics_fn) -> RunResult:
     """What ``save_run`` computes, without a folder: the metrics (a metrics bug is kept as
     ``metrics_error``, as there), the wall time, the verdict, ``status`` and ``reason``."""
     run_log = log.to_log(extra=extra, config=config)
-    metrics = {}
-    if len(log) > 0 and metrics_fn is not None:
-        try:
-            metrics = metrics_fn(run_log, config)
-        except Exception as exc:
-            metrics = {"metrics_error": f"{type(exc).__name__}: {exc}"}
-    metrics["wall_time_s"] = wall
-    metrics["realtime_factor"] = (len(log) * dt) / wall if wall > 0 else None
+    metrics = _metrics(log, run_log, config, wall, dt, metrics_fn)
     metrics.update(verdict(config.get("motion"), metrics, config, status))
     metrics.update(status=status, reason=str(reason))
     sig = interrupts.received()
@@ -403,14 +411,7 @@ def save_run(out_dir, log: RunLog, extra: dict, config: dict, status: str, reaso
                 write()
             except OSError as exc:
                 lost.append(f"{name} ({exc.strerror or exc})")
-        metrics = {}
-        if len(log) > 0 and metrics_fn is not None:
-            try:
-                metrics = metrics_fn(log.to_log(extra=extra, config=config), config)
-            except Exception as exc:  # the log is saved: a metrics bug must not lose the run
-                metrics = {"metrics_error": f"{type(exc).__name__}: {exc}"}
-        metrics["wall_time_s"] = wall
-        metrics["realtime_factor"] = (len(log) * dt) / wall if wall > 0 else None
+        metrics = _metrics(log, None, config, wall, dt, metrics_fn, extra)
         if lost:
             status, reason = "failed", f"could not write {', '.join(lost)}; the run itself: {status} ({reason})"
         metrics.update(verdict(config.get("motion"), metrics, config, status))
