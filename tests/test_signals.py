@@ -11,6 +11,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from viip.log import load_log
@@ -155,3 +156,43 @@ viip.sim.scenarios.standing_posture = posture
     r = _child(patch, signal.SIGTERM, ["stand", "--duration", "0.2", "--quiet", "--out", str(out)])
     assert r.returncode == 143 and "Traceback" not in r.stderr, r.stderr
     assert "interrupted (SIGTERM)" in r.stderr and not out.exists()
+
+
+#: a signal between taking the log's row and writing it: in the Python harness inside the
+#: truth's write (after the controller's fields), in the compiled one inside the scheme's
+#: fields (the estimator's run logs them), both before the row is complete
+INSIDE_THE_ROW = {
+    "python": """
+from viip.sim import harness
+harness.COMPILED = False
+truth, n = harness.MujocoSim.truth, [0]
+def at_row(self, B, i):
+    n[0] += 1
+    if n[0] == 100:
+        os.kill(os.getpid(), SIG)
+    return truth(self, B, i)
+harness.MujocoSim.truth = at_row
+""",
+    "compiled": """
+from viip.sim import runner
+scheme_fields, n = runner._log_scheme, [0]
+def at_row(*a):
+    n[0] += 1
+    if n[0] == 100:
+        os.kill(os.getpid(), SIG)
+    return scheme_fields(*a)
+runner._log_scheme = at_row
+"""}
+
+
+@pytest.mark.parametrize("path", ["python", "compiled"])
+def test_a_signal_inside_a_log_row_leaves_a_readable_log(tmp_path, path):
+    """The row the signal came into, taken but not written (its t NaN), went into log.npz and
+    load_log refused it (t not increasing: a rare LogFormatError of test_sigterm_from_outside).
+    The loop gives that row back: the log holds the 99 complete ticks."""
+    out = tmp_path / "r"
+    extra = ["--estimator", "ekf"] if path == "compiled" else []
+    r = _child(INSIDE_THE_ROW[path], signal.SIGTERM, ["stand", "--duration", "2", "--quiet", "--out", str(out), *extra])
+    assert r.returncode == 143 and "Traceback" not in r.stderr, r.stderr
+    log, m = _assert_complete(out, "loop")
+    assert log.n_ticks == 99 and np.all(np.isfinite(log.t)) and np.all(np.diff(log.t) > 0)

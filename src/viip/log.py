@@ -273,6 +273,15 @@ class RunLog:
         self._n = i + 1
         return i
 
+    def truncate(self, n: int) -> None:
+        """Keep the first ``n`` rows: the rows taken after them are unused again (a run that a
+        signal stopped between taking a row and writing it gives that row back)."""
+        n = max(0, int(n))
+        if n < self._n:
+            for name, (shape, dtype) in self._specs.items():
+                self.buf[name][n:self._n] = _fill_value(dtype)
+            self._n = n
+
     def append(self, **values) -> int:
         """Convenience: take a row and write the given fields (slower than next())."""
         i = self.next()

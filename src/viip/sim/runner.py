@@ -274,6 +274,7 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
     qpos, qvel = sim.data.qpos, sim.data.qvel
     t_cal = 0.0
     twin, nstep = sim.twin, sim.substeps(dt)
+    written = 0  # rows of the log that are complete (a signal may come between taking a row and writing it)
     try:
         with interrupts.raising():
             meas = est(sim.measure())
@@ -304,6 +305,7 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
                         _log_scheme(log.buf, i, ctrl)
                     code = twin.record_step(i, t, plan.phase, plan.fz_ref, ctrl.fault is not None,
                                             ctrl.residual_array, nstep)
+                    written = i + 1
                     if code:
                         status, reason = _compiled_stop(code, twin, sim, log.buf, i, t)
                         break
@@ -325,6 +327,7 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
                 B = log.buf
                 _log_controller(B, i, t, ctrl)
                 bad = sim.truth(B, i)  # straight into the log row: no intermediate copy
+                written = i + 1
                 if not (_all_finite(qpos) and _all_finite(qvel)):
                     status, reason = "diverged", f"non-finite simulator state at t = {t:.4f} s"
                     break
@@ -340,6 +343,7 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
                     viewer.sync()
                 prog.update(t)
     except KeyboardInterrupt:
+        log.truncate(written)  # a row the signal came into before it was written goes back
         signum = (interrupts.received() or (None,))[0]
         status, reason = "interrupted", f"{interrupts.signal_name(signum)} at t = {sim.time - t_cal:.3f} s, in the loop"
     except MeasurementError as exc:  # fault_policy "raise"
