@@ -29,6 +29,8 @@ def _erd() -> Path | None:
 
 ERD = _erd()
 FILES = {"talos": "talos_data/robots/talos_reduced.urdf", "g1": "g1_description/urdf/g1_29dof_rev_1_0.urdf"}
+#: robots the issue does not name, tried in their own tests: (file, load_with_profile options)
+OTHERS = {"icub": ("icub_description/robots/icub_reduced.urdf", {"sole_size": (0.12, 0.05)})}
 needs_erd = pytest.mark.skipif(ERD is None, reason="example-robot-data not installed")
 ROBOTS = [pytest.param(k, marks=needs_erd) for k in FILES]
 _loaded = {}
@@ -36,7 +38,8 @@ _loaded = {}
 
 def _robot(name):
     if name not in _loaded:
-        _loaded[name] = load_with_profile(ERD / FILES[name])
+        path, options = OTHERS[name] if name in OTHERS else (FILES[name], {})
+        _loaded[name] = load_with_profile(ERD / path, **options)
     return _loaded[name]
 
 
@@ -175,18 +178,12 @@ def test_icub_jumps_with_the_design_its_trials_find(tmp_path, capsys):
     import json
 
     from viip.cli import main
-    icub = ["--robot", str(ERD / "icub_description/robots/icub_reduced.urdf"), "--sole-size", "0.12,0.05"]
+    icub = ["--robot", str(ERD / OTHERS["icub"][0]), "--sole-size", "0.12,0.05"]
     out = tmp_path / "jump"
     assert main(["jump", *icub, "--out", str(out), "--no-plots", "--quiet"]) == 0
     trials = json.loads((out / "config.json").read_text())["design_trials"]
     assert not trials[0]["ok"] and trials[-1]["ok"] and len(trials) > 1
     m = json.loads((out / "metrics.json").read_text())
     assert m["verdict"] == "pass" and _margins_missed(m, {"jump_height": trials[-1]["design"]["jump_height"]},
-                                                      _robot_icub()) == {}
+                                                      _robot("icub")) == {}
     assert "does not land in its trial" in capsys.readouterr().out
-
-
-def _robot_icub():
-    if "icub" not in _loaded:
-        _loaded["icub"] = load_with_profile(ERD / "icub_description/robots/icub_reduced.urdf", sole_size=(0.12, 0.05))
-    return _loaded["icub"]

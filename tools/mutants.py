@@ -180,7 +180,7 @@ MUTANTS = (
            "the design search never moves the lift-off height (Talos back to 0.15 of its scaled jump)"),
     # --- the default jump's trials (viip.sim.trials)
     Mutant("trial-bisection-forgets-the-landing", "sim/trials.py",
-           "                best, a = at(mid), mid\n",
+           "                best, a = d, mid\n",
            "                a = mid\n",
            ("test_trials.py::test_the_search_finds_the_largest_design_that_lands",),
            "the trials' bisection narrows on a landing but keeps the lower design"),

@@ -245,8 +245,9 @@ def cmd_jump(args):
         tried = tried_default_jump(robot, default, trial_kwargs,
                                    None if args.quiet else lambda line: print(line, file=sys.stderr),
                                    ground_offset=args.ground_offset)
-        if trials_note(tried) is not None:
-            note = trials_note(tried) if note is None else f"{note}\n{trials_note(tried)}"
+        tried_note = trials_note(tried)
+        if tried_note is not None:
+            note = tried_note if note is None else f"{note}\n{tried_note}"
             design = [tried[k] for k in DESIGN_KEYS]
             plan = _checked_jump(args, robot, design)
     if note:

@@ -326,19 +326,22 @@ def tried_jump_design(robot, design: dict, trials: JumpTrials, tol: float = 1e-3
             return largest_design_at(robot, z_lo, z_d, z_H, omega, g, offset, tol, only_top=True)["design"]
 
         if best is not None:  # does this lift-off height beat the best at all?
-            if not trials.try_design(at(lo + res)):
+            d = at(lo + res)
+            if not trials.try_design(d):
                 continue
-            best, lo = at(lo + res), lo + res
+            best, lo = d, lo + res
             if hi - lo < res:
                 continue
-        if trials.try_design(at(hi)):
-            best = at(hi)
+        d = at(hi)
+        if trials.try_design(d):
+            best = d
             continue
         a, b = lo, hi  # a landed (or is 0), b did not
         while b - a > res and 0.5 * (a + b) >= TRIAL_FLOOR * H and not trials.exhausted:
             mid = 0.5 * (a + b)
-            if trials.try_design(at(mid)):
-                best, a = at(mid), mid
+            d = at(mid)
+            if trials.try_design(d):
+                best, a = d, mid
             else:
                 b = mid
     if best is None:
