@@ -1,87 +1,122 @@
-"""Every hoap1 motion's verdict at a physics setting (a study, not a test): the default
-stand, the stand pushed 0.3 N s, the default jump, the jump onto floors moved +20 and
--20 mm, the default step; each with its targets (metrics.json) and its real-time factor.
+"""Every motion's targets at each physics setting (docs/benchmarks.md, "Physics settings"):
+the verdict and each target's value of the stand, the push, the jump, the +-20 mm unknown
+floor and the step on hoap1, with the ideal estimator and with the ekf on ``--seeds`` seeds,
+as a markdown table. A setting is fit to be a default only when every row passes in it.
 
-    .venv/bin/python bench/physics_settings.py                        # the model's (0.5 ms)
-    .venv/bin/python bench/physics_settings.py --dt 0.001             # 1 ms
-    .venv/bin/python bench/physics_settings.py --dt 0.001 --solver cg --tolerance 1e-6 --cone elliptic
-    .venv/bin/python bench/physics_settings.py --only jump step --json out.json
+    .venv/bin/python bench/physics_settings.py [--settings model,1ms,fast] [--seeds 3] [--jobs 2]
+    .venv/bin/python bench/physics_settings.py --settings fast,fast+integrator=Euler+tolerance=1e-5
 
-Prints one line per run (verdict, real-time factor, every target's value, the failed ones).
-docs/benchmarks.md, "Physics settings", has the results.
+A setting is a preset of viip.sim.physics.PHYSICS or ``1ms`` (the model's at 1 ms), each
+optionally with ``+FIELD=VALUE`` changes of its PhysicsSetting fields (a study).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import tempfile
-from pathlib import Path
-from unittest import mock
+from concurrent.futures import ProcessPoolExecutor
 
-import mujoco
+import numpy as np
 
-from viip.model.loading import load_robot
-from viip.sim import scenarios
-from viip.sim.harness import MujocoSim
-
-RUNS = {
-    "stand": lambda robot, d, dt: scenarios.run_stand(robot, d, plots=False, progress=False, physics_dt=dt),
-    "stand_push": lambda robot, d, dt: scenarios.run_stand(robot, d, push=0.3, plots=False, progress=False,
-                                                           physics_dt=dt),
-    "jump": lambda robot, d, dt: scenarios.run_jump(robot, d, plots=False, progress=False, physics_dt=dt),
-    "jump_floor_up": lambda robot, d, dt: scenarios.run_jump(robot, d, ground_offset=0.02, plots=False,
-                                                             progress=False, physics_dt=dt),
-    "jump_floor_down": lambda robot, d, dt: scenarios.run_jump(robot, d, ground_offset=-0.02, plots=False,
-                                                               progress=False, physics_dt=dt),
-    "step": lambda robot, d, dt: scenarios.run_step(robot, d, plots=False, progress=False, physics_dt=dt),
-}
+CASES = {"stand": ("stand", {}), "push 0.3": ("stand", {"push": 0.3}), "jump": ("jump", {}),
+         "floor+20": ("jump", {"ground_offset": 0.02}), "floor-20": ("jump", {"ground_offset": -0.02}),
+         "step": ("step", {})}
+#: {name: the scenarios' keywords}
+SETTINGS = {"model": {}, "1ms": {"physics_dt": 0.001}, "fast": {"physics": "fast"}}
 
 
-def main(argv=None) -> int:
+def _setting(token: str) -> dict:
+    """The scenarios' keywords of a setting token (registering a changed preset as ``token``)."""
+    import dataclasses
+
+    from viip.sim import physics as P
+
+    base, *changes = token.split("+")
+    if base not in SETTINGS and base not in P.PHYSICS:
+        raise SystemExit(f"--settings: got {base!r}; must be among {', '.join({**SETTINGS, **P.PHYSICS})}")
+    kw = dict(SETTINGS.get(base, {"physics": base}))
+    if changes:
+        fields = {f.name: f.type for f in dataclasses.fields(P.PhysicsSetting)}
+        upd = {}
+        for c in changes:
+            key, _, value = c.partition("=")
+            if key not in fields:
+                raise SystemExit(f"--settings: {token}: got field {key!r}; must be one of {', '.join(fields)}")
+            upd[key] = float(value) if key in ("timestep", "tolerance") else value
+        P.PHYSICS[token] = dataclasses.replace(P.PHYSICS[kw.get("physics", "model")], **upd)
+        kw["physics"] = token
+    return kw
+
+
+def one(job):
+    case, estimator, seed, setting = job
+    from viip import load_robot
+    from viip.sim import scenarios as S
+
+    motion, kw = CASES[case]
+    fn = {"stand": S.run_stand, "jump": S.run_jump, "step": S.run_step}[motion]
+    r = fn(load_robot("hoap1"), None, plots=False, progress=False, estimator=estimator, seed=seed,
+           **kw, **_setting(setting))
+    targets = {k: (v["value"], v["ok"]) for k, v in r.metrics.get("targets", {}).items()}
+    return {"case": case, "estimator": estimator, "seed": seed, "setting": setting, "status": r.status,
+            "verdict": r.metrics.get("verdict"), "targets": targets, "realtime": r.metrics.get("realtime_factor")}
+
+
+def _value(rows, key):
+    """The target's values over the seeds (one value, or the range of them; a flag: whether
+    any seed raised it), bold with a cross when a seed missed it."""
+    vals = [r["targets"][key] for r in rows if key in r["targets"]]
+    if not vals:
+        return "—"
+    ok = all(o for _, o in vals)
+    xs = [v for v, _ in vals]
+    if all(isinstance(x, bool) for x in xs):
+        text = str(any(xs))
+    elif all(isinstance(x, (int, float)) for x in xs):
+        lo, hi = min(xs), max(xs)
+        text = f"{lo:.4g}" if lo == hi else f"{lo:.4g} … {hi:.4g}"
+    else:
+        text = str(xs[0])
+    return text if ok else f"**{text} ✗**"
+
+
+def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--dt", type=float, default=None, help="physics timestep, s [default: the model's]")
-    ap.add_argument("--solver", choices=("newton", "cg", "pgs"), help="MuJoCo's constraint solver")
-    ap.add_argument("--iterations", type=int, help="the solver's iterations")
-    ap.add_argument("--tolerance", type=float, help="the solver's tolerance")
-    ap.add_argument("--cone", choices=("pyramidal", "elliptic"), help="the friction cone")
-    ap.add_argument("--only", nargs="*", choices=tuple(RUNS), help="these runs only")
-    ap.add_argument("--json", help="also write the verdicts to this file")
+    ap.add_argument("--settings", default=",".join(SETTINGS))
+    ap.add_argument("--seeds", type=int, default=3, help="ekf seeds per case")
+    ap.add_argument("--jobs", type=int, default=2)
     a = ap.parse_args(argv)
-
-    def sim_with_options(*args, **kw):
-        sim = MujocoSim(*args, **kw)
-        opt = sim.model.opt
-        if a.solver:
-            opt.solver = getattr(mujoco.mjtSolver, "mjSOL_" + a.solver.upper())
-        if a.iterations:
-            opt.iterations = a.iterations
-        if a.tolerance is not None:
-            opt.tolerance = a.tolerance
-        if a.cone:
-            opt.cone = getattr(mujoco.mjtCone, "mjCONE_" + a.cone.upper())
-        return sim
-
-    robot = load_robot("hoap1")
-    out, failed = {}, []
-    with mock.patch.object(scenarios, "MujocoSim", sim_with_options), tempfile.TemporaryDirectory() as tmp:
-        for name, run in RUNS.items():
-            if a.only and name not in a.only:
-                continue
-            res = run(robot, Path(tmp) / name, a.dt)
-            m = res.metrics
-            targets = {k: v["value"] for k, v in m.get("targets", {}).items()}
-            bad = [k for k, v in m.get("targets", {}).items() if not v["ok"]]
-            out[name] = {"verdict": m.get("verdict"), "status": res.status, "realtime_factor": m.get("realtime_factor"),
-                         "targets": targets, "failed": bad}
-            vals = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in targets.items())
-            print(f"{name:16s} {m.get('verdict', '?'):4s} {m.get('realtime_factor') or 0:5.1f}x  {vals}"
-                  + (f"   FAILED: {', '.join(bad)}" if bad else ""), flush=True)
-            if m.get("verdict") != "pass":
-                failed.append(name)
-    if a.json:
-        Path(a.json).write_text(json.dumps(out, indent=2) + "\n")
+    settings = a.settings.split(",")
+    for s in settings:
+        _setting(s)  # refused here, before any run
+    runs = [(c, "ideal", 0) for c in CASES] + [(c, "ekf", k) for c in CASES for k in range(a.seeds)]
+    jobs = [(*r, s) for r in runs for s in settings]
+    with ProcessPoolExecutor(a.jobs) as ex:
+        rows = list(ex.map(one, jobs))
+    print(f"| case | estimator | target | {' | '.join(settings)} |")
+    print(f"|---|---|---|{'---|' * len(settings)}")
+    failed = set()
+    for case in CASES:
+        for est in ("ideal", "ekf"):
+            by = {s: [r for r in rows if r["case"] == case and r["estimator"] == est and r["setting"] == s]
+                  for s in settings}
+            n = len(by[settings[0]])
+            label = est if est == "ideal" else f"ekf, {n} seeds"
+            verdicts = []
+            for s in settings:
+                passed = sum(r["verdict"] == "pass" for r in by[s])
+                verdicts.append(f"{passed}/{n}" if passed == n else f"**{passed}/{n}**")
+                if passed < n:
+                    failed.add(s)
+            print(f"| {case} | {label} | verdicts | {' | '.join(verdicts)} |")
+            keys = list(dict.fromkeys(k for s in settings for r in by[s] for k in r["targets"]))
+            for key in keys:
+                print(f"| | | {key} | {' | '.join(_value(by[s], key) for s in settings)} |")
+    rt = [f"{np.median([r['realtime'] for r in rows if r['setting'] == s and r['estimator'] == 'ideal']):.1f}x"
+          for s in settings]
+    print(f"| all | ideal | real time (median) | {' | '.join(rt)} |")
+    for s in settings:
+        print(f"{s}: {'every run passes' if s not in failed else 'a run fails'}", file=sys.stderr)
     return 1 if failed else 0
 
 

@@ -173,6 +173,7 @@ def test_bad_numbers(capsys, tmp_path, no_sim, opt, value):
 @pytest.mark.parametrize("argv,opt,value", [
     (["--dt", "0.0007"], "--dt", "0.0007"),                         # not whole physics steps (0.5 ms)
     (["--physics-dt", "0.0003"], "--dt", "0.0003"),
+    (["--physics", "fast", "--dt", "0.0005"], "--dt", "0.0005"),   # not whole steps of the preset's 1 ms
     (["--delay", "0.0004"], "--delay", "0.0004"),                   # not whole control periods
     (["--duration", "0.0001"], "--duration", "0.0001"),             # less than one tick
     (["--duration", "1e9"], "--duration", "1e+09"),                 # the log would not fit in memory

@@ -25,7 +25,7 @@ import numpy as np
 PERIOD_PARTS = ("measure", "tick", "apply", "log row + truth + checks", "physics steps", "rest")
 
 
-def jump_realtime(robot, compiled: bool | None = None, physics_dt: float | None = None) -> dict:
+def jump_realtime(robot, compiled: bool | None = None, physics_dt: float | None = None, physics="model") -> dict:
     """The default jump (``viip.sim.scenarios.run_jump``) into a temporary folder, on the
     compiled harness (True), the Python one (False) or the default (None)."""
     from ..sim import scenarios
@@ -33,7 +33,8 @@ def jump_realtime(robot, compiled: bool | None = None, physics_dt: float | None 
 
     with _sim_class(lambda *a, **k: MujocoSim(*a, **{**k, "compiled": compiled})), \
             tempfile.TemporaryDirectory(prefix="viip-bench-") as tmp:
-        res = scenarios.run_jump(robot, Path(tmp) / "jump", plots=False, progress=False, physics_dt=physics_dt)
+        res = scenarios.run_jump(robot, Path(tmp) / "jump", plots=False, progress=False, physics_dt=physics_dt,
+                                 physics=physics)
     rtf = res.metrics.get("realtime_factor")
     return {"realtime_factor": float(rtf) if rtf is not None else math.nan,
             "status": f"{res.status} ({res.reason})", "sim_time_s": res.sim_time_s}
@@ -100,7 +101,7 @@ def _wrapper_cost_ns(n: int = 20000) -> float:
     return float(np.median(d))
 
 
-def period_breakdown(robot, physics_dt: float | None = None) -> dict:
+def period_breakdown(robot, physics_dt: float | None = None, physics="model") -> dict:
     """µs per control period of each of ``PERIOD_PARTS`` over the default jump on the
     compiled harness ({} if it is not built): medians over the periods (a period the
     scheduler interrupts does not move them), 'rest' the median of each period's wall time
@@ -127,7 +128,8 @@ def period_breakdown(robot, physics_dt: float | None = None) -> dict:
     from ..sim import scenarios
     with _sim_class(timed_sim), mock.patch.object(Controller, "tick", timed_tick), \
             tempfile.TemporaryDirectory(prefix="viip-bench-") as tmp:
-        res = scenarios.run_jump(robot, Path(tmp) / "jump", plots=False, progress=False, physics_dt=physics_dt)
+        res = scenarios.run_jump(robot, Path(tmp) / "jump", plots=False, progress=False, physics_dt=physics_dt,
+                                 physics=physics)
     rows = [r for r in rows if all(k in r for k in PERIOD_PARTS[:-1])]  # the loop's full periods
     cost = _wrapper_cost_ns()
     parts = {k: np.array([r[k] for r in rows], dtype=float) for k in (*PERIOD_PARTS[:-1], "period")}

@@ -150,17 +150,25 @@ def _breakdown_lines(res: dict) -> list:
     return L
 
 
+def physics_label(key: str) -> str:
+    """The words for a closed-loop run's physics key (bench.run.PHYSICS_RUNS)."""
+    if key == "physics_model":
+        return "physics 0.5 ms (the model's)"
+    if key == "physics_fast":
+        return "physics fast (1 ms, CG)"
+    return f"physics {float(key[8:]) * 1e3:g} ms"
+
+
 def _loop_lines(res: dict) -> list:
     L = [f"  closed-loop default jump ({res['jump_sim_time_s']:.2f} s simulated, controller + MuJoCo + the full "
          "log, no rendering; medians of the runs)"]
     for key, r in res.get("closed_loop", {}).items():
         harness, physics = key.split("/")
-        physics = "0.5 ms (the model's)" if physics == "physics_model" else f"{float(physics[8:]) * 1e3:g} ms"
-        L.append(f"    {harness.replace('_', ' ') + ', physics ' + physics:48s} {r['realtime_factor']:9.1f}x real time"
+        label = f"{harness.replace('_', ' ')}, {physics_label(physics)}"
+        L.append(f"    {label:48s} {r['realtime_factor']:9.1f}x real time"
                  f"  [{r['status']}]")
     for key, parts in res.get("period_breakdown_us", {}).items():
-        physics = "0.5 ms" if key == "physics_model" else f"{float(key[8:]) * 1e3:g} ms"
-        L.append(f"  one control period, compiled harness, physics {physics} (µs, medians over "
+        L.append(f"  one control period, compiled harness, {physics_label(key)} (µs, medians over "
                  f"{parts['periods']} periods; the instrumented run {parts['realtime_factor_instrumented']:.1f}x "
                  "real time)")
         for part in PERIOD_PARTS:

@@ -17,7 +17,7 @@ from .loop import jump_realtime, period_breakdown
 from .peers import PEERS, ik_problem, peer_available, talos_mujoco_model
 from .progress import progress
 from .remote import REMOTE, RemotePeer, remote_available
-from .report import check_json_path, format_report, machine_info
+from .report import check_json_path, format_report, machine_info, physics_label
 from .setups import CASES, TALOS_FEET, CaseSetup, q_of_measurement, talos_paths
 from .timing import (bench_breakdown, bench_cog_jacobian, bench_core_parts, bench_kinematics_pass, check_case,
                      local_timer, stats_us, time_interleaved)
@@ -29,8 +29,9 @@ SIZES = {"full": (500, 5000), "quick": (100, 500)}
 ROUNDS = {"full": 5, "quick": 1}
 #: closed-loop runs of the default jump per harness path (interleaved; the median is kept)
 JUMP_RUNS = {"full": 3, "quick": 1}
-#: the physics timesteps the closed loop is run at (s; None: the model's own, 0.5 ms)
-PHYSICS_DTS = (None, 0.001)
+#: the physics the closed loop is run at: {key: run_jump's keywords} (the model's own, 0.5 ms;
+#: its 1 ms; the ``fast`` preset of viip.sim.physics)
+PHYSICS_RUNS = {"physics_model": {}, "physics_0.001": {"physics_dt": 0.001}, "physics_fast": {"physics": "fast"}}
 
 
 def _setup_cases() -> tuple[dict, dict]:
@@ -170,19 +171,19 @@ def _tick_parts(res: dict, cases: dict, warm: int, n: int):
 
 
 def _closed_loop(res: dict, robot, size: str):
-    """The default jump's real-time factor on both harness paths and at each physics
-    timestep of PHYSICS_DTS (runs interleaved, medians), and the compiled period's parts."""
+    """The default jump's real-time factor on both harness paths and at each physics of
+    PHYSICS_RUNS (runs interleaved, medians), and the compiled period's parts."""
     from ..sim.harness import COMPILED
     paths = (True, False) if COMPILED else (False,)
-    runs = {(c, dt): [] for c in paths for dt in PHYSICS_DTS}
+    runs = {(c, p): [] for c in paths for p in PHYSICS_RUNS}
     for k in range(JUMP_RUNS[size]):
-        for (compiled, dt), out in runs.items():
-            progress(f"closed-loop default jump, {'compiled' if compiled else 'Python'} harness, physics "
-                     f"{'0.5 ms (the model)' if dt is None else f'{dt * 1e3:g} ms'} (run {k + 1})")
-            out.append(jump_realtime(robot, compiled, dt))
+        for (compiled, p), out in runs.items():
+            progress(f"closed-loop default jump, {'compiled' if compiled else 'Python'} harness, "
+                     f"{physics_label(p)} (run {k + 1})")
+            out.append(jump_realtime(robot, compiled, **PHYSICS_RUNS[p]))
     loop = {}
-    for (compiled, dt), out in runs.items():
-        key = f"{'compiled' if compiled else 'python'}_harness/physics_{'model' if dt is None else f'{dt:g}'}"
+    for (compiled, p), out in runs.items():
+        key = f"{'compiled' if compiled else 'python'}_harness/{p}"
         bad = [r["status"] for r in out if not r["status"].startswith("ok")]
         if bad:
             progress(f"WARNING: the closed-loop jump did not complete ({key}): {bad[0]}")
@@ -193,8 +194,8 @@ def _closed_loop(res: dict, robot, size: str):
     res.update(realtime_factor_jump=first["realtime_factor"], jump_status=first["status"],
                jump_sim_time_s=first["sim_time_s"])
     progress("closed-loop default jump: the period's parts")
-    res["period_breakdown_us"] = {f"physics_{'model' if dt is None else f'{dt:g}'}": period_breakdown(robot, dt)
-                                  for dt in PHYSICS_DTS} if COMPILED else {}
+    res["period_breakdown_us"] = {p: period_breakdown(robot, **kw) for p, kw in PHYSICS_RUNS.items()} \
+        if COMPILED else {}
 
 
 def main(args) -> int:

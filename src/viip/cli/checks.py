@@ -12,6 +12,7 @@ from pathlib import Path
 
 from ..errors import BadInput
 from ..folders import FolderError, check_run_folder, claim, free_name, normalise
+from ..sim.physics import PHYSICS
 from .exits import one_line
 
 
@@ -139,17 +140,18 @@ def check_sim(sim, robot, args):
     ts = float(sim.model.opt.timestep)
     ratio = args.dt / ts
     if not _whole(ratio):
-        src = "--physics-dt" if args.physics_dt is not None else "the scene's timestep"
+        src = ("--physics-dt" if args.physics_dt is not None else f"--physics {args.physics}"
+               if PHYSICS[args.physics].timestep is not None else "the scene's timestep")
         raise BadInput(f"--dt: got {args.dt:g} s; must be a whole multiple of the physics timestep "
                        f"{ts:g} s ({src})")
 
 
 def check_times(args):
     """Options that depend on each other (not on the robot)."""
-    if args.physics_dt is not None:
-        ratio = args.dt / args.physics_dt
-        if not _whole(ratio):
-            raise BadInput(f"--dt: got {args.dt:g} s; must be a whole multiple of --physics-dt {args.physics_dt:g} s")
+    ts, src = ((args.physics_dt, "--physics-dt") if args.physics_dt is not None else
+               (PHYSICS[args.physics].timestep, f"the timestep of --physics {args.physics}"))
+    if ts is not None and not _whole(args.dt / ts):
+        raise BadInput(f"--dt: got {args.dt:g} s; must be a whole multiple of {src} {ts:g} s")
     ticks = 1.0 if args.duration is None else args.duration / args.dt  # float: 1e308 / 1e-3 is inf
     if not ticks >= 0.5:
         raise BadInput(f"--duration: got {args.duration:g} s; must be at least one control period (--dt {args.dt:g} s)")
@@ -281,7 +283,7 @@ def prepare(args, motion):
     from ..sim.harness import MujocoSim
     robot = load_robot_option(args)
     try:
-        sim = MujocoSim(robot, physics_dt=args.physics_dt)  # physics_dt is checked by argparse
+        sim = MujocoSim(robot, physics_dt=args.physics_dt, physics=args.physics)  # both checked by argparse
     except (SimError, ValueError) as exc:
         raise BadInput(f"--robot: {one_line(exc)}") from None
     check_sim(sim, robot, args)

@@ -105,8 +105,9 @@ def cmd_stand(args):
                                          "steps_taken", "landing_error_max_m", "final_com_error_m",
                                          "capture_point_outside_max_m", "realtime_factor"),
                    lambda out: run_stand(robot, out, height=height, duration=args.duration, dt=args.dt,
-                                         physics_dt=args.physics_dt, push=args.push, push_time=args.push_time,
-                                         push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
+                                         physics_dt=args.physics_dt, physics=args.physics, push=args.push,
+                                         push_time=args.push_time, push_dir=args.push_dir,
+                                         base_vel_noise=args.base_vel_noise,
                                          delay=args.delay, gains=prof.joint_gains("contact"), **sensing,
                                          tasks=prof.task_gains(), progress=False if args.quiet else None,
                                          viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
@@ -239,9 +240,9 @@ def cmd_jump(args):
         from ..sim.trials import tried_default_jump, trials_note
         # a trial is this run without its disturbances (no push, noise, delay, model error or
         # floor offset), as long as the verdict needs, without steps: a design that must step does not land
-        trial_kwargs = dict(dt=args.dt, physics_dt=args.physics_dt, gains=prof.joint_gains("contact"),
-                            aerial_gains=prof.joint_gains("aerial"), tasks=prof.task_gains(), scheme_kwargs=timing,
-                            fault_policy=args.fault_policy, **sensing)
+        trial_kwargs = dict(dt=args.dt, physics_dt=args.physics_dt, physics=args.physics,
+                            gains=prof.joint_gains("contact"), aerial_gains=prof.joint_gains("aerial"),
+                            tasks=prof.task_gains(), scheme_kwargs=timing, fault_policy=args.fault_policy, **sensing)
         tried = tried_default_jump(robot, default, trial_kwargs,
                                    None if args.quiet else lambda line: print(line, file=sys.stderr),
                                    ground_offset=args.ground_offset)
@@ -267,11 +268,11 @@ def cmd_jump(args):
     def go(out):
         res = run_jump(robot, out, liftoff_height=z_lo, stoop_depth=z_d, jump_height=z_H, landing_depth=landing_depth,
                        landing_height=landing_height, ground_offset=args.ground_offset,
-                       duration=args.duration, dt=args.dt, physics_dt=args.physics_dt, push=args.push,
-                       push_time=args.push_time, push_dir=args.push_dir, base_vel_noise=args.base_vel_noise,
-                       delay=args.delay, gains=prof.joint_gains("contact"), **sensing,
+                       duration=args.duration, dt=args.dt, physics_dt=args.physics_dt, physics=args.physics,
+                       push=args.push, push_time=args.push_time, push_dir=args.push_dir,
+                       base_vel_noise=args.base_vel_noise, delay=args.delay, gains=prof.joint_gains("contact"),
                        aerial_gains=prof.joint_gains("aerial"), tasks=prof.task_gains(), scheme_kwargs=timing,
-                       progress=False if args.quiet else None,
+                       progress=False if args.quiet else None, **sensing,
                        viewer_factory=open_viewer if args.viewer else None, config_extra=extra,
                        plots=not args.no_plots, snapshots=not args.no_plots, video=args.video,
                        fault_policy=args.fault_policy, max_steps=args.max_steps,
@@ -374,7 +375,7 @@ def _cmd_step_robot(args):
     from ..sim.scenarios import run_step
     extra = extra_config(robot, "viip step")
     common = dict(srv_tau=P.get("srv_tau", 0.02), increment_leg=args.increment_leg, dt=args.dt,
-                  physics_dt=args.physics_dt, gains=robot.profile.joint_gains("step"),
+                  physics_dt=args.physics_dt, physics=args.physics, gains=robot.profile.joint_gains("step"),
                   tasks=robot.profile.task_gains(), design_kwargs=robot.profile.step_design)
     default = all(getattr(args, k) is None for k in ("increment", "height", "stance")) and args.step_length == 0.0
     if default and not (args.check_only or args.no_trials):  # the profile's: tried before it runs (viip.sim.trials)

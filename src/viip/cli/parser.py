@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..sim.physics import PHYSICS
 from .commands import cmd_bench, cmd_jump, cmd_metrics, cmd_plot, cmd_stand, cmd_step
 from .model_error import add_sim_model
 from .robot import cmd_robot
@@ -38,14 +39,23 @@ def _add_sensing(p):
                         "(--estimator ekf only) [default: realistic]")
 
 
+def _add_physics(p):
+    p.add_argument("--physics", choices=list(PHYSICS), default="model",
+                   help="MuJoCo's settings: model (the scene's own: 0.5 ms, Newton, for hoap1) or fast (1 ms, "
+                        "conjugate gradient, tolerance 1e-6: about 1.5x the closed loop's speed, every motion's "
+                        "targets re-measured in docs/benchmarks.md) [default: model]")
+    p.add_argument("--physics-dt", type=finite("s", 1e-6, False, 0.001), default=None, metavar="S",
+                   help="MuJoCo timestep, s, 1e-06 ... 0.001 [default: the --physics setting's, the model's "
+                        "0.0005 for hoap1]")
+
+
 def _add_common(p):
     _add_robot(p)
     _add_sensing(p)
     _add_out(p, "runs/<motion>-<timestamp>[-N]/")
     p.add_argument("--dt", type=finite("s", 0, True, 0.01), default=0.001, metavar="S",
                    help="control period, s, a whole multiple of the physics timestep, <= 0.01 [default: 0.001]")
-    p.add_argument("--physics-dt", type=finite("s", 1e-6, False, 0.001), default=None, metavar="S",
-                   help="MuJoCo timestep, s, 1e-06 ... 0.001 [default: the model's, 0.0005 for hoap1]")
+    _add_physics(p)
     p.add_argument("--push", type=finite("N s", 0), default=0.0, metavar="NS",
                    help="impulse at the torso, N s; 0 = no push [default: 0]")
     p.add_argument("--push-time", type=finite("s", 0), default=1.0, metavar="S",
@@ -162,8 +172,7 @@ def build_parser():
                          "on two weightless telescopic legs [default: robot]")
     st.add_argument("--dt", type=finite("s", 0, True, 0.01), default=0.001, metavar="S",
                     help="control period, s, a whole multiple of the physics timestep, <= 0.01 [default: 0.001]")
-    st.add_argument("--physics-dt", type=finite("s", 1e-6, False, 0.001), default=None, metavar="S",
-                    help="MuJoCo timestep, s, 1e-06 ... 0.001 [default: the model's, 0.0005 for hoap1]")
+    _add_physics(st)
     st.add_argument("--quiet", action="store_true", help="no progress line on stderr [default: off]")
     _add_sensing(st)
     st.add_argument("--seed", type=nonneg_int, default=0, metavar="N",

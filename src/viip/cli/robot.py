@@ -50,6 +50,7 @@ def cmd_robot(args):
         raise BadInput(f"robot: got {' '.join(args.words)!r}; must be 'viip robot FILE' or 'viip robot init FILE'")
     args.robot = words[0]
     args.physics_dt = None
+    args.physics = "model"
     out = None
     if init:
         out = Path(args.out) if args.out is not None else Path(f"{Path(words[0]).stem}.viip.toml")

@@ -87,6 +87,7 @@ def cmd_walk(args):
                    lambda out: run_walk(robot, out, steps=args.steps, step_length=step_length,
                                         step_width=args.step_width, turn=args.turn, height=height,
                                         duration=args.duration, dt=args.dt, physics_dt=args.physics_dt,
+                                        physics=args.physics,
                                         push=args.push, push_time=args.push_time, push_dir=args.push_dir,
                                         base_vel_noise=args.base_vel_noise, delay=args.delay,
                                         max_steps=args.max_steps, gains=prof.joint_gains("contact"),

@@ -32,6 +32,7 @@ from ..errors import ParameterError, SimError
 from ..interface import Command, Measurement
 from ..model.conventions import StateConverter
 from ..model.robot import SIDES, Robot
+from .physics import physics_setting
 
 #: MuJoCo's force/torque sensor reports the force the parent exerts on the child (the leg on
 #: the foot); the Measurement convention is the reverse (ground reaction seen at the sensor),
@@ -81,7 +82,10 @@ class MujocoSim:
     Parameters
     ----------
     robot : Robot (from an MJCF file that also holds a ``floor`` mocap body)
-    physics_dt : float, optional — MuJoCo timestep (default: the model's, 0.5 ms for hoap1)
+    physics_dt : float, optional — MuJoCo timestep (default: the preset's, else the model's,
+        0.5 ms for hoap1)
+    physics : str — a preset of ``viip.sim.physics.PHYSICS`` ("model": the scene's options;
+        "fast": 1 ms, CG, tolerance 1e-6); ``physics_dt`` overrides its timestep
     imu : bool — ``measure`` gives the trunk IMU, averaged over the period's substeps
     compiled : bool or None — the compiled twin of the per-tick work (True: required),
         the Python reference (False), or the twin where it is built (None, the default)
@@ -91,12 +95,14 @@ class MujocoSim:
     """
 
     def __init__(self, robot: Robot, physics_dt: float | None = None, imu: bool = False,
-                 compiled: bool | None = None):
+                 compiled: bool | None = None, physics: str = "model"):
         if robot.scene is None:
             raise SimError(f"robot '{robot.name}': the MuJoCo harness needs the robot's scene; load it with "
                            "viip.load_robot")
         self.robot = robot
         self.model = copy.copy(robot.scene.model)  # its own (the harness writes gains and the timestep)
+        self.physics = physics
+        physics_setting(physics).apply(self.model.opt)
         if physics_dt is not None:
             if not (np.isfinite(physics_dt) and 0 < physics_dt <= 0.001):
                 raise ParameterError(f"physics timestep: got {physics_dt} s; must be in (0, 0.001] s")

@@ -16,6 +16,7 @@ from ..schemes.step import StepScheme
 from ..wbc.controller import Controller
 from ..wbc.gains import Gains
 from .harness import MujocoSim
+from .physics import describe as describe_physics
 from .runner import Push, RunResult, run
 from .sensing import NoisyTruth
 
@@ -48,10 +49,11 @@ def _sensing(robot: Robot, dt: float, estimator: str, sensor_model, seed: int, b
     return RobotSensors(model, robot, dt, seed, sensor_faults), est, cfg
 
 
-def _sim(robot: Robot, physics_dt, est, sim_model) -> MujocoSim:
-    """The simulator of a run; with ``sim_model`` (``viip.model.mismatch.SimModelError``) its
-    robot differs from the controller's (model error)."""
-    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None)
+def _sim(robot: Robot, physics_dt, est, sim_model, physics="model") -> MujocoSim:
+    """The simulator of a run (``physics``: a preset of ``viip.sim.physics.PHYSICS``, its
+    timestep overridden by ``physics_dt``); with ``sim_model``
+    (``viip.model.mismatch.SimModelError``) its robot differs from the controller's (model error)."""
+    sim = MujocoSim(robot, physics_dt=physics_dt, imu=est is not None, physics=physics)
     if sim_model is not None:
         sim_model.apply(sim.model, sim.data, sim.base_body)
     return sim
@@ -62,7 +64,7 @@ def _model_error(sim_model) -> dict:
     return {} if sim_model is None or sim_model.identity else {"sim_model": sim_model.as_dict()}
 
 
-def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, physics_dt=None,
+def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, physics_dt=None, physics="model",
               push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0, delay=0.0, seed=0,
               tasks: TaskGains | None = None, gains: Gains | None = None, plots=True,
               progress=None, viewer_factory=None, config_extra=None, estimator="ideal", sensor_model=None,
@@ -77,7 +79,7 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
     """
     sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, base_vel_noise, delay, sensor_faults)
     q0 = standing_posture(robot, height)
-    sim = _sim(robot, physics_dt, est, sim_model)
+    sim = _sim(robot, physics_dt, est, sim_model, physics)
     sim.set_state(q0)
     scheme = StandScheme(height=height, tasks=tasks, max_steps=max_steps, stepping=stepping)
     ctrl = Controller(robot, scheme, dt=dt, gains=gains, estimator=est, fault_policy=fault_policy)
@@ -85,7 +87,7 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
     config = {
         "motion": "stand", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source,
         "height": height, "max_steps": max_steps,
-        "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
+        "duration": duration, "dt": dt, "physics": physics, **describe_physics(sim.model.opt), "push": push,
         "push_time": push_time, "push_dir": str(push_dir), "push_duration": pushes[0].duration if pushes else None,
         "base_vel_noise": base_vel_noise, "delay": delay, "seed": seed,
         "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg,
@@ -105,8 +107,8 @@ def run_stand(robot: Robot, out_dir, *, height=0.22, duration=3.0, dt=0.001, phy
 
 
 def run_walk(robot: Robot, out_dir, *, steps=10, step_length=0.03, step_width=None, turn=0.0, height=0.22,
-             duration=None, dt=0.001, physics_dt=None, push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0,
-             delay=0.0, seed=0,
+             duration=None, dt=0.001, physics_dt=None, physics="model", push=0.0, push_time=1.0, push_dir="+y",
+             base_vel_noise=0.0, delay=0.0, seed=0,
              tasks: TaskGains | None = None, gains: Gains | None = None, plots=True, snapshots=False, video=False,
              progress=None, viewer_factory=None, config_extra=None, estimator="ideal", sensor_model=None,
              sensor_faults=(), fault_policy="raise", max_steps=4, stepping=None, scheme_kwargs=None,
@@ -121,7 +123,7 @@ def run_walk(robot: Robot, out_dir, *, steps=10, step_length=0.03, step_width=No
     from ..schemes.walk import WalkScheme
     sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, base_vel_noise, delay, sensor_faults)
     q0 = standing_posture(robot, height)
-    sim = _sim(robot, physics_dt, est, sim_model)
+    sim = _sim(robot, physics_dt, est, sim_model, physics)
     sim.set_state(q0)
     scheme = WalkScheme(steps, step_length, step_width, turn, height=height, max_steps=max_steps, stepping=stepping,
                         tasks=tasks, **(scheme_kwargs or {}))
@@ -132,7 +134,8 @@ def run_walk(robot: Robot, out_dir, *, steps=10, step_length=0.03, step_width=No
     config = {
         "motion": "walk", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source,
         "steps": steps, "step_length": step_length, "step_width": step_width, "turn": turn, "height": height,
-        "max_steps": max_steps, "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
+        "max_steps": max_steps, "duration": duration, "dt": dt, "physics": physics,
+        **describe_physics(sim.model.opt), "push": push,
         "push_time": push_time, "push_dir": str(push_dir), "push_duration": pushes[0].duration if pushes else None,
         "base_vel_noise": base_vel_noise, "delay": delay, "seed": seed, "scheme": scheme.config(),
         "gains": ctrl.gains.as_dict(), **est_cfg, **_model_error(sim_model),
@@ -231,7 +234,8 @@ class _Both:
 
 def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, jump_height=0.05,
              landing_depth=None, landing_height=0.22, ground_offset=0.0, duration=None, dt=0.001,
-             physics_dt=None, push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0, delay=0.0, seed=0,
+             physics_dt=None, physics="model", push=0.0, push_time=1.0, push_dir="+y", base_vel_noise=0.0, delay=0.0,
+             seed=0,
              tasks: TaskGains | None = None, gains: Gains | None = None, aerial_gains: Gains | None = None,
              scheme_kwargs=None, plots=True, snapshots=False, video=False, progress=None, viewer_factory=None,
              config_extra=None, estimator="ideal", sensor_model=None, sensor_faults=(),
@@ -246,7 +250,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
     landing_depth = stoop_depth if landing_depth is None else landing_depth
     sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, base_vel_noise, delay, sensor_faults)
     q0 = standing_posture(robot, liftoff_height)
-    sim = _sim(robot, physics_dt, est, sim_model)
+    sim = _sim(robot, physics_dt, est, sim_model, physics)
     sim.set_state(q0)
     scheme = JumpScheme(liftoff_height, stoop_depth, jump_height, landing_depth, landing_height,
                         aerial_gains=aerial_gains, tasks=tasks, max_steps=max_steps, **(scheme_kwargs or {}))
@@ -265,7 +269,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
         "motion": "jump", "fault_policy": fault_policy, "robot": robot.name, "robot_source": robot.source,
         "liftoff_height": liftoff_height, "stoop_depth": stoop_depth, "jump_height": jump_height,
         "landing_depth": landing_depth, "landing_height": landing_height, "ground_offset": ground_offset,
-        "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep, "push": push,
+        "duration": duration, "dt": dt, "physics": physics, **describe_physics(sim.model.opt), "push": push,
         "push_time": push_time, "push_dir": str(push_dir), "push_after_touchdown": push_after_touchdown,
         "max_steps": max_steps, "base_vel_noise": base_vel_noise, "delay": delay,
         "seed": seed, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(), **est_cfg, **_model_error(sim_model),
@@ -298,7 +302,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
 
 
 def run_step(robot: Robot, out_dir, *, increment=0.02, increment_leg="K", stance=0.10, height=0.20, srv_tau=0.05,
-             step_length=0.0, duration=2.0, dt=0.001, physics_dt=None, tasks: TaskGains | None = None,
+             step_length=0.0, duration=2.0, dt=0.001, physics_dt=None, physics="model", tasks: TaskGains | None = None,
              gains: Gains | None = None, design_kwargs=None, scheme_kwargs=None, plots=True, snapshots=False,
              video=False, progress=None, viewer_factory=None, config_extra=None, estimator="ideal",
              sensor_model=None, sensor_faults=(), seed=0, fault_policy="raise", sim_model=None) -> RunResult:
@@ -326,7 +330,7 @@ def run_step(robot: Robot, out_dir, *, increment=0.02, increment_leg="K", stance
 
     sensing, est, est_cfg = _sensing(robot, dt, estimator, sensor_model, seed, sensor_faults=sensor_faults)
     q0 = standing_posture(robot, height, stance_width=stance)
-    sim = _sim(robot, physics_dt, est, sim_model)
+    sim = _sim(robot, physics_dt, est, sim_model, physics)
     sim.set_state(q0)
     dkw = {"support_law": "centripetal+pid", **(design_kwargs or {})}
     design = StepDesign(increment=increment, increment_leg=increment_leg, **dkw)
@@ -340,7 +344,8 @@ def run_step(robot: Robot, out_dir, *, increment=0.02, increment_leg="K", stance
         "robot_source": robot.source,
         "support_side": scheme.support, "kick_side": scheme.kick,
         "increment": increment, "increment_leg": increment_leg, "stance": stance, "height": height,
-        "step_length": step_length, "duration": duration, "dt": dt, "physics_dt": sim.model.opt.timestep,
+        "step_length": step_length, "duration": duration, "dt": dt, "physics": physics,
+        **describe_physics(sim.model.opt),
         "increment_time": design.increment_time, "scheme": scheme.config(), "gains": ctrl.gains.as_dict(),
         "seed": seed, **est_cfg, **_model_error(sim_model), **(config_extra or {}),
     }
