@@ -29,6 +29,16 @@ def test_model_keeps_the_scene_and_fast_sets_its_options(robot):
     assert robot.scene.model.opt.solver == scene.solver  # the robot's own scene is not changed
 
 
+def test_a_setting_writes_each_field_it_names_and_no_other(robot):
+    from viip.sim.physics import PhysicsSetting
+
+    opt = MujocoSim(robot).model.opt
+    before = (opt.timestep, opt.solver, opt.tolerance, opt.integrator, opt.cone, opt.iterations)
+    PhysicsSetting(integrator="Euler").apply(opt)
+    assert opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+    assert (opt.timestep, opt.solver, opt.tolerance, opt.cone, opt.iterations) == before[:3] + before[4:]
+
+
 def test_physics_dt_overrides_the_presets_timestep(robot):
     sim = MujocoSim(robot, physics_dt=0.0005, physics="fast")
     assert sim.model.opt.timestep == 0.0005 and sim.model.opt.solver == mujoco.mjtSolver.mjSOL_CG
@@ -58,3 +68,24 @@ def test_the_fast_preset_meets_the_jumps_targets(robot):
     v_plan = math.sqrt(2 * robot.gravity * 0.05)
     assert abs(fast.metrics["liftoff_velocity_mps"] / v_plan - 1) < 0.01
     assert abs(fast.metrics["apex_error_m"]) < 0.002
+
+
+def test_the_settings_study_reads_presets_and_their_changes():
+    """bench/physics_settings.py: a token is a preset (or 1ms) with +FIELD=VALUE changes,
+    registered as its own preset; an unknown preset or field is refused by name."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "bench" / "physics_settings.py"
+    spec = importlib.util.spec_from_file_location("physics_settings", path)
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    assert study._setting("1ms") == {"physics_dt": 0.001}
+    kw = study._setting("fast+tolerance=1e-5+integrator=Euler")
+    changed = PHYSICS[kw["physics"]]
+    assert (changed.timestep, changed.solver, changed.tolerance, changed.integrator) == (0.001, "CG", 1e-5, "Euler")
+    del PHYSICS[kw["physics"]]
+    with pytest.raises(SystemExit, match="got 'slow'"):
+        study._setting("slow")
+    with pytest.raises(SystemExit, match="got field 'iters'"):
+        study._setting("fast+iters=3")
