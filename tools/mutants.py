@@ -189,6 +189,9 @@ MUTANTS = (
            "if _row_value(m, k) is not None and _row_value(m, k) > lim}",
            ("test_trials.py::test_a_trial_lands_only_inside_its_margin",),
            "the trials' margin reads a signed error: a short lift-off or a low apex lands"),
+    Mutant("physics-solver-ignored", "sim/physics.py",
+           'opt.solver = getattr(mujoco.mjtSolver, f"mjSOL_{self.solver.upper()}")', "pass",
+           ("test_physics.py",), "a physics preset's solver not written into MuJoCo (fast runs Newton)"),
 )
 
 
