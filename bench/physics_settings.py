@@ -64,19 +64,23 @@ def one(job):
 
 def _value(rows, key):
     """The target's values over the seeds (one value, or the range of them; a flag: whether
-    any seed raised it), bold with a cross when a seed missed it."""
+    any seed raised it; how many runs have none), bold with a cross when a seed missed it."""
     vals = [r["targets"][key] for r in rows if key in r["targets"]]
     if not vals:
         return "—"
     ok = all(o for _, o in vals)
-    xs = [v for v, _ in vals]
-    if all(isinstance(x, bool) for x in xs):
+    xs = [v for v, _ in vals if v is not None]
+    if not xs:
+        text = "None"
+    elif all(isinstance(x, bool) for x in xs):
         text = str(any(xs))
     elif all(isinstance(x, (int, float)) for x in xs):
         lo, hi = min(xs), max(xs)
         text = f"{lo:.4g}" if lo == hi else f"{lo:.4g} … {hi:.4g}"
     else:
         text = str(xs[0])
+    if len(xs) < len(vals):  # a run that never reached the quantity (a stalled swing: no settle time)
+        text += f" ({len(vals) - len(xs)} none)"
     return text if ok else f"**{text} ✗**"
 
 
