@@ -187,3 +187,48 @@ def test_icub_jumps_with_the_design_its_trials_find(tmp_path, capsys):
     assert m["verdict"] == "pass" and _margins_missed(m, {"jump_height": trials[-1]["design"]["jump_height"]},
                                                       _robot("icub")) == {}
     assert "does not land in its trial" in capsys.readouterr().out
+
+
+@needs_erd
+def test_an_upside_down_ankle_sensor_reads_the_load_along_the_sole():
+    """iCub's ankle F/T frames point z down (sole <- sensor: diag(1, -1, -1)): the estimator
+    takes the forces in the sole frames and the contact load along the sole's normal, so on
+    the floor each sole carries a positive share and together most of the weight (all but
+    the feet below the sensors and the robot's sag in the 0.2 s it is left unheld); the raw
+    sensor z read minus that."""
+    import numpy as np
+
+    from viip.estimation.base_state import StateEstimator
+    from viip.model.posture import standing_posture
+    from viip.sim.harness import MujocoSim
+
+    robot = _robot("icub")
+    est = StateEstimator(robot)
+    assert est._R_fs is not None and np.allclose(np.abs(np.diagonal(est._R_fs, axis1=1, axis2=2)), 1.0)
+    sim = MujocoSim(robot, imu=True)
+    sim.set_state(standing_posture(robot, robot.profile.standing_height))
+    for _ in range(200):  # settle onto the floor
+        sim.step(0.001)
+    m = sim.measure()
+    est.reset(m)
+    est(m)
+    weight = robot.mass * robot.gravity
+    assert (m.ankle_wrench[:, 2] < 0).all()  # the sensor's own z, pointing down
+    for k in range(2):
+        assert np.allclose(est._force[k], est._R_fs[k] @ m.ankle_wrench[k, :3], rtol=0, atol=1e-12)
+    assert (est._fz > 0.25 * weight).all() and 0.7 < est._fz.sum() / weight < 1.0, est._fz
+
+
+@needs_erd
+def test_icub_stands_on_the_estimator(tmp_path):
+    """iCub on the EKF and realistic sensors (1.5 s, no steps): with the load read along the
+    sole (above) the footholds hold the estimate; with the raw sensor z the filter had no
+    contact, dead-reckoned on the IMU and the robot fell at 1.5 s (height drift -20 mm). Its
+    base frame faces back from its feet (heading pi): the estimate is scored in its own
+    frame (``truth_in_estimate_frame``), where before its NEES was 0 % inside."""
+    res = _stand(_robot("icub"), tmp_path, duration=1.5, estimator="ekf", max_steps=0)
+    assert res.status == "ok" and res.metrics["verdict"] == "pass", res.reason
+    e = res.metrics["estimate"]
+    assert e["base_vel_err_rms"]["contact"] < 0.01 and abs(e["height_drift_m"]) < 0.002
+    assert e["horizontal_drift_m"] < 0.005 and abs(e["yaw_drift_rad"]) < 0.01
+    assert e["nees_inside_95"] > 0.9

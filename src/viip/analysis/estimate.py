@@ -84,6 +84,26 @@ def _yaw(R):
     return np.arctan2(R[:, 1, 0], R[:, 0, 0])
 
 
+def truth_in_estimate_frame(log: Mapping) -> dict:
+    """The simulator's truth in the estimator's world: turned about z by minus the base's
+    heading where the estimator started (config ``truth_start_heading``, before its
+    calibration; else the first row's), since the estimator's heading 0 is the base's x axis
+    at its start (``StateEstimator.reset``; the heading is unobservable). A robot whose base
+    faces +x there (hoap1, Talos) keeps its numbers; iCub's base frame faces back from its
+    feet (pi). ``R`` (N, 3, 3) the base's attitude, ``base_pos`` (N, 3) (turned about the
+    first row's position), ``base_vel``, ``com_vel`` (N, 3)."""
+    q = np.asarray(log["q"], float)
+    R = quat_xyzw_to_matrices(q[:, 3:7])
+    cfg = getattr(log, "config", None) or {}
+    psi = float(cfg["truth_start_heading"]) if cfg.get("truth_start_heading") is not None else float(_yaw(R[:1])[0])
+    c, s = math.cos(psi), math.sin(psi)
+    Rz = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # about z by -psi
+    p = q[:, 0:3]
+    return {"R": np.einsum("ij,njk->nik", Rz, R), "base_pos": p[0] + (p - p[0]) @ Rz.T,
+            "base_vel": np.asarray(log["base_vel"], float) @ Rz.T,
+            "com_vel": np.asarray(log["com_vel"], float) @ Rz.T}
+
+
 def estimate_metrics(log: Mapping, imu_at_base: bool = True) -> dict:
     """The numbers of the module docstring; {} for a run without the estimator's fields.
     ``imu_at_base``: the IMU sits at the base origin, base-aligned (the scene builder's
@@ -91,12 +111,12 @@ def estimate_metrics(log: Mapping, imu_at_base: bool = True) -> dict:
     if "base_vel_est" not in log or len(log["t"]) == 0:
         return {}
     masks = phase_masks(log)
-    e_v = np.asarray(log["base_vel_est"], float) - np.asarray(log["base_vel"], float)
-    e_c = np.asarray(log["com_vel_est"], float) - np.asarray(log["com_vel"], float)
-    q = np.asarray(log["q"], float)
-    R_true = quat_xyzw_to_matrices(q[:, 3:7])
+    true = truth_in_estimate_frame(log)
+    e_v = np.asarray(log["base_vel_est"], float) - true["base_vel"]
+    e_c = np.asarray(log["com_vel_est"], float) - true["com_vel"]
+    R_true = true["R"]
     R_est = quat_xyzw_to_matrices(np.asarray(log["base_quat_est"], float))
-    e_p = np.asarray(log["base_pos_est"], float) - q[:, 0:3]
+    e_p = np.asarray(log["base_pos_est"], float) - true["base_pos"]
     zt, ze = R_true[:, :, 2], R_est[:, :, 2]
     tilt = np.arccos(np.clip(np.sum(zt * ze, axis=1), -1.0, 1.0))
     dyaw = _yaw(R_est) - _yaw(R_true)
@@ -114,7 +134,7 @@ def estimate_metrics(log: Mapping, imu_at_base: bool = True) -> dict:
         "flags_seen": int(np.bitwise_or.reduce(np.asarray(log["est_flags"], np.int64))) if "est_flags" in log else 0,
     }
     if imu_at_base and "est_cov_rv" in log:
-        xi = invariant_errors(R_est, np.asarray(log["base_vel_est"], float), R_true, np.asarray(log["base_vel"], float))
+        xi = invariant_errors(R_est, np.asarray(log["base_vel_est"], float), R_true, true["base_vel"])
         P = np.asarray(log["est_cov_rv"], float)
         ok = np.isfinite(P).all(axis=(1, 2))
         nees = np.full(len(xi), np.nan)

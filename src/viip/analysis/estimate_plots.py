@@ -76,12 +76,12 @@ def plot_estimate(t, est: dict, true: dict, out_path, *, phases: dict | None = N
 def plot_estimate_log(log, out_path, title=None):
     """``plot_estimate`` of a run log with the estimator's fields (``viip.log.ESTIMATE_FIELDS``),
     the truth's phases shaded, +-2 sigma of the filter's velocity on the error panel."""
-    from .estimate import phase_masks
+    from .estimate import phase_masks, truth_in_estimate_frame
 
-    q = np.asarray(log["q"], float)
     est = {"base_pos": np.asarray(log["base_pos_est"]), "base_linvel": np.asarray(log["base_vel_est"]),
            "com_vel": np.asarray(log["com_vel_est"])}
-    true = {"base_pos": q[:, 0:3], "base_linvel": np.asarray(log["base_vel"]), "com_vel": np.asarray(log["com_vel"])}
+    t = truth_in_estimate_frame(log)
+    true = {"base_pos": t["base_pos"], "base_linvel": t["base_vel"], "com_vel": t["com_vel"]}
     # the estimator's z = 0 is the soles' height at its start: drawn against the truth's
     est["base_pos"] = est["base_pos"] - (est["base_pos"][0] - true["base_pos"][0])
     sig = {"base_linvel": np.sqrt(np.maximum(np.asarray(log["est_cov"])[:, 3:6], 0))}

@@ -20,6 +20,8 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..interface import Measurement
+from ..model.robot import SIDES
+from .cop import sensor_in_sole
 from .estimator import BaseEstimator
 from .params import EstimatorParams
 
@@ -55,8 +57,13 @@ class StateEstimator:
                                base_quat=np.array([0.0, 0.0, 0.0, 1.0]), base_linvel=np.zeros(3),
                                base_angvel=np.zeros(3), ankle_wrench=np.zeros((2, 6)))
         self._fz = np.zeros(2)
-        self._force = np.zeros((2, 3))   # the ankle forces (sole frames: the F/T sites are aligned)
+        self._force = np.zeros((2, 3))   # the ankle forces in the sole frames
         self._moment = np.zeros((2, 3))  # the ankle moments at the sensors' origins (sensor frames)
+        # each F/T frame's rotation in its sole frame (sole <- sensor): the load along the
+        # sole's normal is what contact is read from, whichever way the sensor is mounted
+        # (iCub's ankle F/T frames point z down); None where every F/T frame is the sole's
+        R_fs, _ = sensor_in_sole(robot.model, [robot.foot_frame_ids[s] for s in SIDES], robot.sensor_frame_ids or None)
+        self._R_fs = None if np.array_equal(R_fs, np.tile(np.eye(3), (2, 1, 1))) else R_fs
         self.started = False
 
     @property
@@ -66,7 +73,9 @@ class StateEstimator:
 
     def reset(self, m: Measurement) -> Measurement:
         """Start: the robot stands still on both soles (the world's origin is below it:
-        x = y = 0 at the base, z = 0 at the soles, heading 0)."""
+        x = y = 0 at the base, z = 0 at the soles, heading 0: the base's x axis, whichever way
+        it is turned on the feet; ``viip.analysis.estimate.truth_in_estimate_frame`` turns the
+        simulator's truth into this frame)."""
         _require_imu(m)
         self.filter.reset(m.q_joints, m.imu_acc, m.imu_gyro, m.t)
         self.started = True
@@ -81,9 +90,11 @@ class StateEstimator:
         else:
             gyro, acc = m.imu_gyro, m.imu_acc
         w = m.ankle_wrench
-        self._fz[0] = w[0, 2]
-        self._fz[1] = w[1, 2]
-        self._force[:] = w[:, 0:3]
+        if self._R_fs is None:
+            self._force[:] = w[:, 0:3]
+        else:
+            np.matmul(self._R_fs, w[:, 0:3, None], out=self._force[:, :, None])
+        self._fz[:] = self._force[:, 2]
         self._moment[:] = w[:, 3:6]
         self.filter.update(m.t, m.q_joints, m.v_joints, gyro, acc, (True, True), self._fz, self._force, self._moment)
         return self._fill(m)
