@@ -77,6 +77,8 @@ def test_step_bad_inputs(capsys, tmp_path, model, opt, value):
     (["--height", "0.5"], "--height"),                              # no posture with the feet so apart
     (["--model", "pointmass", "--step-length", "0.03"], "--step-length"),
     (["--model", "pointmass", "--video"], "--video"),
+    (["--model", "pointmass", "--physics", "fast"], "--physics"),       # no MuJoCo: refused, not ignored
+    (["--model", "pointmass", "--physics-dt", "0.0005"], "--physics-dt"),
 ])
 def test_step_inconsistent(capsys, tmp_path, argv, opt):
     assert_bad(capsys, ["step", *argv, "--out", str(tmp_path / "s")], opt)

@@ -301,3 +301,29 @@ def check_out_file(path: Path, option: str) -> None:
         raise BadInput(f"{option}: the folder of '{path}' does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise BadInput(f"{option}: the folder of '{path}' is not writable")
+
+
+def check_pointmass_options(args):
+    """The options of ``viip step --model pointmass`` that only the whole robot has: refused,
+    each in one line naming it (the point-mass model is the paper's design, planar, with no
+    sensors and no MuJoCo)."""
+    if args.no_trials:
+        raise BadInput("--no-trials: the point-mass model's step is the paper's design, run as given; trials are "
+                       "for --model robot")
+    if args.step_length != 0.0:
+        raise BadInput(f"--step-length: got {args.step_length} m; moving the landing point forward is for "
+                       "--model robot only (the point-mass model is planar, in the frontal plane)")
+    if args.video or args.viewer:
+        raise BadInput(f"--{'video' if args.video else 'viewer'}: the point-mass model is drawn in "
+                       "snapshots.png, not rendered; these options are for --model robot")
+    if args.estimator != "ideal" or args.sensor_model is not None:
+        raise BadInput(f"--estimator: got {args.estimator!r}; the point-mass model has no sensors to estimate "
+                       "from (--model robot)")
+    if args.fault_policy != "raise":
+        raise BadInput(f"--fault-policy: got {args.fault_policy}; the point-mass model has no measurements to "
+                       "refuse; the option is for --model robot")
+    if args.physics != "model" or args.physics_dt is not None:
+        opt, got = ("--physics-dt", f"{args.physics_dt:g} s") if args.physics_dt is not None else \
+            ("--physics", args.physics)
+        raise BadInput(f"{opt}: got {got}; the point-mass model is integrated on its own, not in MuJoCo; the option "
+                       "is for --model robot")

@@ -11,7 +11,8 @@ from pathlib import Path
 from ..errors import BadInput
 from ..folders import abandon
 from ..interrupts import exit_code
-from .checks import check_out, check_posture, check_video, check_viewer, default_out, make_out, open_viewer, prepare
+from .checks import (check_out, check_pointmass_options, check_posture, check_video, check_viewer, default_out,
+                     make_out, open_viewer, prepare)
 from .exits import EXIT_RUN_NOT_OK, one_line
 from .model_error import refuse_sim_model, sim_model_option
 
@@ -298,21 +299,7 @@ def cmd_step(args):
         args.height = 0.20
     if args.stance is None:
         args.stance = 0.10
-    if args.no_trials:
-        raise BadInput("--no-trials: the point-mass model's step is the paper's design, run as given; trials are "
-                       "for --model robot")
-    if args.step_length != 0.0:
-        raise BadInput(f"--step-length: got {args.step_length} m; moving the landing point forward is for "
-                       "--model robot only (the point-mass model is planar, in the frontal plane)")
-    if args.video or args.viewer:
-        raise BadInput(f"--{'video' if args.video else 'viewer'}: the point-mass model is drawn in "
-                       "snapshots.png, not rendered; these options are for --model robot")
-    if args.estimator != "ideal" or args.sensor_model is not None:
-        raise BadInput(f"--estimator: got {args.estimator!r}; the point-mass model has no sensors to estimate "
-                       "from (--model robot)")
-    if args.fault_policy != "raise":
-        raise BadInput(f"--fault-policy: got {args.fault_policy}; the point-mass model has no measurements to "
-                       "refuse; the option is for --model robot")
+    check_pointmass_options(args)
     refuse_sim_model(args, "the point-mass model has no robot to make differ; the option is for --model robot")
     out = _step_out(args, increment)
     from ..sim.pointmass import run_pointmass_step
