@@ -10,7 +10,7 @@ import pytest
 from viip.errors import ParameterError
 from viip.model.loading import load_robot
 from viip.sim.harness import MujocoSim
-from viip.sim.physics import PHYSICS, physics_setting, physics_timestep
+from viip.sim.physics import PHYSICS, physics_setting
 
 
 @pytest.fixture(scope="module")
@@ -42,9 +42,6 @@ def test_a_setting_writes_each_field_it_names_and_no_other(robot):
 def test_physics_dt_overrides_the_presets_timestep(robot):
     sim = MujocoSim(robot, physics_dt=0.0005, physics="fast")
     assert sim.model.opt.timestep == 0.0005 and sim.model.opt.solver == mujoco.mjtSolver.mjSOL_CG
-    assert physics_timestep("fast", None, 0.0005) == 0.001
-    assert physics_timestep("fast", 0.0002, 0.0005) == 0.0002
-    assert physics_timestep("model", None, 0.0005) == 0.0005
 
 
 def test_an_unknown_preset_is_refused_by_name():

@@ -101,7 +101,6 @@ class MujocoSim:
                            "viip.load_robot")
         self.robot = robot
         self.model = copy.copy(robot.scene.model)  # its own (the harness writes gains and the timestep)
-        self.physics = physics
         physics_setting(physics).apply(self.model.opt)
         if physics_dt is not None:
             if not (np.isfinite(physics_dt) and 0 < physics_dt <= 0.001):

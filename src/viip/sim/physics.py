@@ -2,10 +2,11 @@
 solver, defined once here (the CLI's ``--physics``, the scenarios' ``physics=``, the bench).
 
 ``model``  the scene's own options (hoap1: 0.5 ms, Newton, tolerance 1e-8), the default;
-``fast``   1 ms, conjugate gradient, tolerance 1e-6: about 3 µs less per ``mj_step`` on the
-           default jump (21.2 -> 18.2 µs, replayed states) and one physics step per 1 kHz
-           control period. Validated by re-measuring every motion's targets
-           (``tools/physics_settings.py``, docs/benchmarks.md, "Physics settings").
+``fast``   1 ms, conjugate gradient, tolerance 1e-6: one physics step per 1 kHz control
+           period, and CG's step 3 µs cheaper than Newton's on the default jump's states
+           replayed (21.2 -> 18.2 µs; 22.4 -> 21.5 in the closed loop). The default jump runs
+           at 27.0x real time against 17.3x. Validated by re-measuring every motion's
+           targets (``bench/physics_settings.py``, docs/benchmarks.md, "Physics settings").
 
 ``--physics-dt`` (``physics_dt=``) overrides a preset's timestep.
 """
@@ -51,14 +52,6 @@ def physics_setting(name: str) -> PhysicsSetting:
         return PHYSICS[name]
     except (KeyError, TypeError):
         raise ParameterError(f"physics: got {name!r}; must be one of {', '.join(PHYSICS)}") from None
-
-
-def physics_timestep(name: str, physics_dt: float | None, scene_timestep: float) -> float:
-    """The timestep a run simulates at: ``physics_dt``, else the preset's, else the scene's."""
-    if physics_dt is not None:
-        return physics_dt
-    ts = physics_setting(name).timestep
-    return scene_timestep if ts is None else ts
 
 
 def describe(opt) -> dict:
