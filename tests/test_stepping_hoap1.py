@@ -182,6 +182,19 @@ def test_jump_steps_after_a_push_on_its_landing(robot, tmp_path):
     assert res.metrics["steps_taken"] >= 1 and res.metrics["landing_error_max_m"] <= 0.010
 
 
+def test_the_walk_on_the_estimator_lands_where_it_aimed(capsys, tmp_path):
+    """A 2-step walk on the EKF: its landing points are chosen in the estimator's world (the
+    base 4.1 mm from the truth's origin in x at the start) and scored in the truth's through
+    that start: 3.2-6.3 mm, the ideal estimator's 6.5 mm at most. Scored in the truth's world
+    unmoved they read 6.5-10.4 mm (10 mm is the target)."""
+    out = tmp_path / "w"
+    assert main(["walk", "--steps", "2", "--estimator", "ekf", "--out", str(out), "--quiet", "--no-plots"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["verdict"] == "pass" and m["landing_error_max_m"] < 0.0075 and m["end_error_m"] < 0.002
+    cfg = json.loads((out / "config.json").read_text())
+    assert abs(cfg["truth_start_pos"][0]) > 0.002  # the offset the scoring removes is there
+
+
 def test_cli_walk_and_stand_angles(capsys, tmp_path):
     out = tmp_path / "w"
     rc = main(["walk", "--steps", "2", "--out", str(out), "--quiet"])

@@ -86,3 +86,17 @@ def test_verdict_rows_of_a_stand_that_stepped_and_of_a_walk():
     assert all(r["ok"] for r in walk_targets(w, {"steps": 10}).values())
     assert walk_targets({**w, "steps_taken": 10}, {"steps": 10})["steps_taken"]["ok"] is False
     assert walk_targets({**w, "max_step_time_s": 0.61}, {"steps": 10})["max_step_time_s"]["ok"] is False
+
+
+def test_a_point_the_controller_chose_on_the_estimate_is_scored_where_it_is():
+    """On a run with the estimator the controller's world is the estimator's: x = y = 0 and
+    heading 0 at the base where it started. A landing point or a walk's end it chose is put
+    into the simulator's world by that start (config ``truth_start_heading``, ``_pos``);
+    without them (the ideal estimator) the worlds are one."""
+    from viip.analysis.estimate import controller_xy_in_truth
+
+    cfg = {"truth_start_heading": np.pi / 2, "truth_start_pos": [1.0, 2.0]}
+    assert np.allclose(controller_xy_in_truth([1.0, 0.0], cfg), [1.0, 3.0])  # turned 90 deg, then moved
+    pts = np.array([[0.0, 0.0], [0.0, 1.0]])
+    assert np.allclose(controller_xy_in_truth(pts, cfg), [[1.0, 2.0], [0.0, 2.0]])
+    assert np.array_equal(controller_xy_in_truth(pts, {}), pts)

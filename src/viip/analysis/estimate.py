@@ -104,6 +104,21 @@ def truth_in_estimate_frame(log: Mapping) -> dict:
             "com_vel": np.asarray(log["com_vel"], float) @ Rz.T}
 
 
+def controller_xy_in_truth(xy, config: Mapping) -> np.ndarray:
+    """Points (..., 2) of the controller's world -- the estimator's, on a run with one (x = y
+    = 0 and heading 0 at the base where it started) -- in the simulator's: turned by the
+    base's heading there and moved to its place (config ``truth_start_heading``,
+    ``truth_start_pos``); unchanged on a run without (the controller's world is the truth's).
+    A landing point or a walk's end the controller chose is scored against the truth with it."""
+    xy = np.asarray(xy, dtype=float)
+    psi, p0 = config.get("truth_start_heading"), config.get("truth_start_pos")
+    if psi is None or p0 is None:
+        return xy
+    c, s = math.cos(float(psi)), math.sin(float(psi))
+    R = np.array([[c, -s], [s, c]])
+    return xy @ R.T + np.asarray(p0, dtype=float)
+
+
 def estimate_metrics(log: Mapping, imu_at_base: bool = True) -> dict:
     """The numbers of the module docstring; {} for a run without the estimator's fields.
     ``imu_at_base``: the IMU sits at the base origin, base-aligned (the scene builder's

@@ -51,6 +51,9 @@ def step_table(log: Mapping, after: float = -np.inf) -> list[dict[str, Any]]:
     sole = np.asarray(log["sole_pos"], dtype=float)
     floor = np.asarray(log["floor_z"], dtype=float)
     target = np.asarray(log["landing_target"], dtype=float) if "landing_target" in log else None
+    if target is not None:  # chosen in the controller's world: the estimator's on a run with one
+        from .estimate import controller_xy_in_truth
+        target = controller_xy_in_truth(target, getattr(log, "config", None) or {})
     leg = np.asarray(log["swing_leg"], dtype=float) if "swing_leg" in log else None
     rows = []
     pressed = np.asarray(log["contact"], dtype=bool)

@@ -208,8 +208,10 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
     with interrupts.catching(), interrupts.held():  # the folder is written whatever comes
         interrupts.stage("loop")
         t_wall0 = time.perf_counter()
-        R0 = sim.data.xmat[sim.base_body]  # the truth's base heading where the estimator starts (its heading 0)
+        # the truth's base heading and place where the estimator starts (its heading 0 and x = y = 0)
+        R0 = sim.data.xmat[sim.base_body]
         start_heading = math.atan2(float(R0[3]), float(R0[0]))
+        start_pos = [float(x) for x in sim.data.xpos[sim.base_body][:2]]
         status, reason, t_cal = _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, config)
         interrupts.stage("save")
         wall = time.perf_counter() - t_wall0
@@ -230,7 +232,8 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
         config.setdefault("sim_time_s", sim.time)
         if ctrl.estimator is not None:
             config["calibration_s"] = t_cal  # held still before t = 0 while the estimator calibrated
-            config["truth_start_heading"] = start_heading  # viip.analysis.estimate.truth_in_estimate_frame
+            config["truth_start_heading"] = start_heading  # viip.analysis.estimate: truth_in_estimate_frame,
+            config["truth_start_pos"] = start_pos          # controller_xy_in_truth
             metrics_fn, plots_fn = _with_estimate(metrics_fn, plots_fn)
         config.update(ctrl.scheme.results())
         if out_dir is None:
