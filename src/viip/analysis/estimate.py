@@ -84,39 +84,51 @@ def _yaw(R):
     return np.arctan2(R[:, 1, 0], R[:, 0, 0])
 
 
+def estimator_start(config: Mapping) -> tuple[float, np.ndarray] | None:
+    """Where the estimator's world sits in the simulator's: the base's heading (rad) and
+    place (x, y) where the estimator started (config ``truth_start_heading``,
+    ``truth_start_pos``; its heading 0 and x = y = 0 there, ``StateEstimator.reset``), or
+    None on a run without them (the ideal estimator: the controller's world is the truth's)."""
+    psi, p0 = config.get("truth_start_heading"), config.get("truth_start_pos")
+    if psi is None or p0 is None:
+        return None
+    return float(psi), np.asarray(p0, dtype=float)
+
+
+def _turn(psi: float) -> np.ndarray:
+    """The rotation about z by ``psi`` (3, 3)."""
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 def truth_in_estimate_frame(log: Mapping) -> dict:
-    """The simulator's truth in the estimator's world: turned about z by minus the base's
-    heading where the estimator started (config ``truth_start_heading``, before its
-    calibration; else the first row's), since the estimator's heading 0 is the base's x axis
-    at its start (``StateEstimator.reset``; the heading is unobservable). A robot whose base
-    faces +x there (hoap1, Talos) keeps its numbers; iCub's base frame faces back from its
-    feet (pi). ``R`` (N, 3, 3) the base's attitude, ``base_pos`` (N, 3) (turned about the
-    first row's position), ``base_vel``, ``com_vel`` (N, 3)."""
+    """The simulator's truth in the estimator's world (``estimator_start``; the heading is
+    unobservable, so the estimator's is the base's at its start): turned about z by minus
+    the start heading and moved by minus the start place; a log without them is aligned at
+    its first row. A robot whose base faces +x there (hoap1, Talos) keeps its numbers; iCub's
+    base frame faces back from its feet (pi). ``R`` (N, 3, 3) the base's attitude,
+    ``base_pos``, ``base_vel``, ``com_vel`` (N, 3)."""
     q = np.asarray(log["q"], float)
     R = quat_xyzw_to_matrices(q[:, 3:7])
-    cfg = getattr(log, "config", None) or {}
-    psi = float(cfg["truth_start_heading"]) if cfg.get("truth_start_heading") is not None else float(_yaw(R[:1])[0])
-    c, s = math.cos(psi), math.sin(psi)
-    Rz = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # about z by -psi
-    p = q[:, 0:3]
-    return {"R": np.einsum("ij,njk->nik", Rz, R), "base_pos": p[0] + (p - p[0]) @ Rz.T,
-            "base_vel": np.asarray(log["base_vel"], float) @ Rz.T,
-            "com_vel": np.asarray(log["com_vel"], float) @ Rz.T}
+    start = estimator_start(getattr(log, "config", None) or {})
+    psi, p0 = start if start is not None else (float(_yaw(R[:1])[0]), q[0, 0:2])
+    Rt = _turn(psi).T  # about z by -psi
+    return {"R": np.einsum("ij,njk->nik", Rt, R), "base_pos": (q[:, 0:3] - np.r_[p0, 0.0]) @ Rt.T,
+            "base_vel": np.asarray(log["base_vel"], float) @ Rt.T,
+            "com_vel": np.asarray(log["com_vel"], float) @ Rt.T}
 
 
 def controller_xy_in_truth(xy, config: Mapping) -> np.ndarray:
-    """Points (..., 2) of the controller's world -- the estimator's, on a run with one (x = y
-    = 0 and heading 0 at the base where it started) -- in the simulator's: turned by the
-    base's heading there and moved to its place (config ``truth_start_heading``,
-    ``truth_start_pos``); unchanged on a run without (the controller's world is the truth's).
-    A landing point or a walk's end the controller chose is scored against the truth with it."""
+    """Points (..., 2) of the controller's world -- the estimator's, on a run with one -- in
+    the simulator's (``estimator_start``: turned by the start heading, moved to the start
+    place); unchanged on a run without. A landing point or a walk's end the controller chose
+    is scored against the truth with it."""
     xy = np.asarray(xy, dtype=float)
-    psi, p0 = config.get("truth_start_heading"), config.get("truth_start_pos")
-    if psi is None or p0 is None:
+    start = estimator_start(config)
+    if start is None:
         return xy
-    c, s = math.cos(float(psi)), math.sin(float(psi))
-    R = np.array([[c, -s], [s, c]])
-    return xy @ R.T + np.asarray(p0, dtype=float)
+    psi, p0 = start
+    return xy @ _turn(psi)[:2, :2].T + p0
 
 
 def estimate_metrics(log: Mapping, imu_at_base: bool = True) -> dict:

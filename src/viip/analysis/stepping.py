@@ -26,6 +26,7 @@ import numpy as np
 from ..laws.constants import G
 from ..laws.support import signed_margin
 from . import series as _m
+from .estimate import controller_xy_in_truth
 
 #: shortest off-the-floor run counted as a swing (s)
 SWING_MIN_S = 0.005
@@ -52,7 +53,6 @@ def step_table(log: Mapping, after: float = -np.inf) -> list[dict[str, Any]]:
     floor = np.asarray(log["floor_z"], dtype=float)
     target = np.asarray(log["landing_target"], dtype=float) if "landing_target" in log else None
     if target is not None:  # chosen in the controller's world: the estimator's on a run with one
-        from .estimate import controller_xy_in_truth
         target = controller_xy_in_truth(target, getattr(log, "config", None) or {})
     leg = np.asarray(log["swing_leg"], dtype=float) if "swing_leg" in log else None
     rows = []

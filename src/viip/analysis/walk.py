@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from . import series as _m
+from .estimate import controller_xy_in_truth
 from .stepping import final_error, stepping_metrics
 
 
@@ -66,10 +67,8 @@ def walk_metrics(log: Mapping, config: Mapping | None = None) -> dict[str, Any]:
     out["relift_or_scuff"] = relift_or_scuff(log, out["steps"])
     com = np.asarray(log["com"], dtype=float)
     end = config.get("planned_end")  # in the controller's world (the estimator's on a run with one)
-    if end:
-        from .estimate import controller_xy_in_truth
-        end = controller_xy_in_truth(np.asarray(end[:2], dtype=float), config)
-    out["end_error_m"] = _m.num(np.linalg.norm(com[-1, :2] - end)) if end is not None and len(end) else None
+    end = controller_xy_in_truth(end[:2], config) if end else None
+    out["end_error_m"] = _m.num(np.linalg.norm(com[-1, :2] - end)) if end is not None else None
     t_last = out["last_touchdown_s"] if out["last_touchdown_s"] is not None else float(t[0])
     e, exy, t_read = final_error(log, float(config.get("height") or 0.22), t_last)
     out["final_com_error_m"], out["final_com_xy_error_m"], out["final_error_time_s"] = e, exy, t_read
