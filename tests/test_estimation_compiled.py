@@ -270,6 +270,31 @@ def test_caller_contact_flags(robot, run):
     _drive(robot, run, SensorModel.realistic(), seed=6, contact=run.contact)
 
 
+def test_touchdown_window_after_a_flight(robot, run):
+    """A foothold anchored after a flight (both soles off) settles for touchdown_window_flight,
+    one anchored while the other sole stands for touchdown_window: the landing's soles, and
+    the left sole lifted for 10 ticks in the settle (the caller's contact flag), on both
+    estimators (the covariance, compared every tick, carries the windows' foothold noise)."""
+    par = EstimatorParams.from_sensor_model(SensorModel.realistic(), touchdown_window=0.05,
+                                            touchdown_window_flight=0.12)
+    settle = np.flatnonzero(run.phase == PHASES.index("settle"))
+    lift = settle[len(settle) // 2] + np.arange(10)
+    contact = [(bool(run.contact[i, 0]) and i not in lift, bool(run.contact[i, 1])) for i in range(len(run.t))]
+    anchored = []
+
+    def watch(i, py, cc):
+        for k, bit in enumerate((Flag.ANCHOR_LEFT, Flag.ANCHOR_RIGHT)):
+            if cc.est.flags & bit:
+                anchored.append((i, k, float(py.settle_end[k] - py.est.t)))
+
+    _drive(robot, run, SensorModel.realistic(), seed=3, params=par, contact=contact, watch=watch)
+    landing = [a for a in anchored if run.phase[a[0]] == PHASES.index("landing")]
+    later = [a for a in anchored if a[0] > lift[0]]
+    assert sorted(k for _, k, _ in landing) == [0, 1]
+    assert all(w == pytest.approx(0.12) for _, _, w in landing)
+    assert [(k, w) for _, k, w in later] == [(0, pytest.approx(0.05))]
+
+
 def test_imu_faults_and_ft_spikes(robot, run):
     i_fl = int(np.flatnonzero(run.phase == 3)[50])
     up = np.zeros((2, 6))

@@ -344,7 +344,7 @@ using viip::kJointTypes;  // core/joints.hpp
 // EstimatorParams, and the constants the Python side derives from them and the model
 struct Params {
   double gyro_noise, gyro_bias_rw, gyro_bias_spread, acc_noise, acc_bias_rw, acc_bias_bound, acc_range;
-  double encoder_std, fk_std, foothold_rw, foothold_init_std, touchdown_window;
+  double encoder_std, fk_std, foothold_rw, foothold_init_std, touchdown_window, touchdown_window_flight;
   double foothold_creep, creep_rel_std, creep_support_time, ft_force_std;
   bool foothold_cop;
   double td_fk_h, td_fk_v, td_speed_h, td_speed_v;
@@ -371,6 +371,7 @@ Params params_from(py::dict d) {
   p.acc_range = num(d, "acc_range"); p.encoder_std = num(d, "encoder_std"); p.fk_std = num(d, "fk_std");
   p.foothold_rw = num(d, "foothold_rw"); p.foothold_init_std = num(d, "foothold_init_std");
   p.touchdown_window = num(d, "touchdown_window");
+  p.touchdown_window_flight = num(d, "touchdown_window_flight");
   p.foothold_creep = num(d, "foothold_creep"); p.creep_rel_std = num(d, "creep_rel_std");
   p.creep_support_time = num(d, "creep_support_time"); p.ft_force_std = num(d, "ft_force_std");
   p.foothold_cop = num(d, "foothold_cop") != 0.0;
@@ -539,10 +540,11 @@ class Estimator {
     calib_motion_flag_ = false;
     cal_ticks_ = 0;
     active_[0] = active_[1] = false;
+    t_airborne_ = -kInf;
     for (int k = 0; k < 2; ++k) {
       stance_[k] = false;
       on_count_[k] = off_count_[k] = slip_count_[k] = 0;
-      t_anchor_[k] = -kInf;
+      settle_end_[k] = -kInf;
       foot_v_[k].setZero();
       d2_.p[k] = 0.0;
     }
@@ -691,7 +693,7 @@ class Estimator {
     Vec3 foot_var[2];
     bool settling[2];
     for (int k = 0; k < 2; ++k) {
-      settling[k] = t_ - t_anchor_[k] < p.touchdown_window;
+      settling[k] = t_ < settle_end_[k];
       const double dtp = std::max(dt, 1e-6);
       if (slip_count_[k] > 0) {
         foot_var[k].setConstant(p.slip_speed * p.slip_speed * dtp);  // per tick: (speed dt)^2
@@ -712,13 +714,16 @@ class Estimator {
     // contacts: drop, anchor, correct
     const Vec3 w_imu = gyro_s - bg_;
     const double a_lp = std::min(1.0, std::max(dt, 0.0) / p.slip_filter_tau);
+    if (!active_[0] && !active_[1]) t_airborne_ = t_;
+    // a touchdown from a flight (no foothold within a window before it) settles longer
+    const double window = t_ - t_airborne_ < p.touchdown_window ? p.touchdown_window_flight : p.touchdown_window;
     for (int k = 0; k < 2; ++k) {
       if (active_[k] && !stance_[k]) drop_foot(k);
       if (new_contact[k]) {
         anchor_foot(k, y_[k], Sigma_y_[k], p.foothold_init_std * p.foothold_init_std);
         cop_step_[k].setZero();
         flags |= ANCHOR[k];
-        t_anchor_[k] = t_;
+        settle_end_[k] = t_ + window;
         foot_v_[k].setZero();
         slip_count_[k] = 0;
       }
@@ -1528,7 +1533,8 @@ class Estimator {
   bool calib_motion_ = false, calib_motion_flag_ = false, calibrating_ = false, reset_called_ = false;
   bool stance_[2] = {false, false};
   long on_count_[2] = {0, 0}, off_count_[2] = {0, 0}, slip_count_[2] = {0, 0};
-  double t_anchor_[2] = {-kInf, -kInf};
+  double settle_end_[2] = {-kInf, -kInf};  // when each foothold's touchdown window ends
+  double t_airborne_ = -kInf;               // the last tick with no foothold in use
   Vec3 foot_v_[2] = {Vec3::Zero(), Vec3::Zero()};
   Vec3 gyro_good_ = Vec3::Zero(), acc_good_ = Vec3::Zero();
   // the Estimate

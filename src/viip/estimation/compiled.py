@@ -74,7 +74,8 @@ def _param_table(pin_model, p: EstimatorParams) -> dict:
     mg = mass * g_norm
     d = {k: float(getattr(p, k)) for k in (
         "gyro_noise", "gyro_bias_rw", "gyro_bias_spread", "acc_noise", "acc_bias_rw", "acc_bias_bound", "acc_range",
-        "encoder_std", "fk_std", "foothold_rw", "foothold_init_std", "touchdown_window", "foothold_creep",
+        "encoder_std", "fk_std", "foothold_rw", "foothold_init_std", "touchdown_window",
+        "touchdown_window_flight", "foothold_creep",
         "creep_rel_std", "creep_support_time", "ft_force_std", "slip_speed",
         "slip_foot_speed", "slip_filter_tau", "gate", "calib_time", "calib_timeout", "calib_min_time",
         "calib_gyro_motion", "calib_acc_motion", "calib_acc_floor", "calib_gyro_floor", "v0_std", "p0_std",

@@ -152,7 +152,8 @@ class BaseEstimator:
         self._on_count = np.zeros(2, dtype=int)
         self._off_count = np.zeros(2, dtype=int)
         self._slip_count = np.zeros(2, dtype=int)
-        self._t_anchor = np.full(2, -math.inf)
+        self.settle_end = np.full(2, -math.inf)  # when each foothold's touchdown window ends
+        self._t_airborne = -math.inf             # the last tick with no foothold in use
         self._Sig_td = np.zeros((3, 3))
         self._foot_var = np.zeros((2, 3))
         self._foot_v[:] = 0.0
@@ -374,7 +375,7 @@ class BaseEstimator:
             acc_var += self.sat_var
         foot_var = self._foot_var
         foot_var[:] = 0.0
-        settling = [self.t - self._t_anchor[k] < p.touchdown_window for k in range(2)]
+        settling = [self.t < self.settle_end[k] for k in range(2)]
         for k in range(2):
             if self._slip_count[k] > 0:
                 foot_var[k] = p.slip_speed ** 2 * max(dt, 1e-6)  # per tick: (speed dt)^2
@@ -394,6 +395,11 @@ class BaseEstimator:
         s = ekf.s
         w_imu = gyro - s.bg
         a_lp = min(1.0, max(dt, 0.0) / p.slip_filter_tau)
+        if not ekf.active.any():
+            self._t_airborne = self.t
+        # a touchdown from a flight (no foothold within a window before it) settles longer:
+        # the impact compresses the soles, which rebound
+        window = p.touchdown_window_flight if self.t - self._t_airborne < p.touchdown_window else p.touchdown_window
         for k in range(2):
             if ekf.active[k] and not self._stance[k]:
                 ekf.drop_foot(k)
@@ -401,7 +407,7 @@ class BaseEstimator:
                 ekf.anchor_foot(k, self.y[k], self.Sigma_y[k], p.foothold_init_std ** 2)
                 self._cop_step[k] = 0.0
                 flags |= ANCHOR[k]
-                self._t_anchor[k] = self.t
+                self.settle_end[k] = self.t + window
                 self._foot_v[k] = 0.0
                 self._slip_count[k] = 0
             if ekf.active[k]:

@@ -68,6 +68,9 @@ class EstimatorParams:
     creep_support_time: float = 0.3  # s: a support over which that error persists
     ft_force_std: float = 0.5       # N per sample: the ankle F/T's tangential white noise
     touchdown_window: float = 0.06  # s after an anchoring: the sole settles (compliance, rocking)
+    touchdown_window_flight: float = 0.1  # s, the same after a flight (no foothold in the window
+    #                                 before): the impact compresses the soles and they rebound
+    #                                 (MuJoCo, the jump's landing: 3.5 mm, back in ~55 ms)
     touchdown_fk_std: tuple = (3e-4, 2e-3)  # m (horizontal, vertical): sole position model error then
     touchdown_foot_speed: tuple = (5e-3, 0.05)  # m/s (horizontal, vertical): foothold motion then
     slip_speed: float = 0.5         # m/s: foothold velocity allowed while slipping
