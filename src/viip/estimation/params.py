@@ -93,7 +93,8 @@ class EstimatorParams:
     calib_acc_motion: float = 1.0   # m/s^2 from the running mean: motion during calibration
     calib_acc_floor: float = 0.01   # m/s^2: accelerometer bias left by a not-quite-still calibration
     calib_gyro_floor: float = 2e-4  # rad/s: the same for the gyro bias
-    v0_std: float = 2e-3            # m/s: velocity at the end of the calibration (still)
+    v0_std: float = 5e-4            # m/s: velocity at the end of the calibration (still; hoap1 in
+    #                                 MuJoCo, 30 stands: 0.22 / 0.09 / 0.08 mm/s RMS, 0.51 max)
     p0_std: float = 1e-3            # m: the base position guess
     yaw0_std: float = 2e-4          # rad: the given yaw
     imu_hold_acc_var: float = 1.0   # (m/s^2)^2/Hz added while a held IMU sample is used
