@@ -130,28 +130,23 @@ class BaseEstimator:
         ``params.calib_time > 0`` the next ``update`` calls average gyro and accelerometer
         (gyro bias, roll and pitch) before the filter starts."""
         p = self.params
-        self.t = float(t)
-        self.t0 = float(t)
+        self.t = self.t0 = float(t)
         self.yaw0 = float(yaw)
         self.pos_guess = None if base_pos_guess is None else np.array(base_pos_guess, dtype=float)
         self.cop[:] = 0.0
         self._cop_step[:] = 0.0
         self._kinematics(q_joints)
         self._y_reset = self.y_sole.copy()   # the soles at reset define the world (with the guess)
-        self._sum_g = np.zeros(3)
-        self._sum_a = np.zeros(3)
+        self._sum_g, self._sum_a = np.zeros(3), np.zeros(3)
         self._sum_f = np.zeros((2, 3))
         self.ft_offset[:] = 0.0
         self.creep_v[:] = 0.0
         self._n_cal = 0
-        self._calib_motion = False
-        self._calib_motion_flag = False
+        self._calib_motion = self._calib_motion_flag = False
         self._cal_ticks = 0
         self.ekf.active[:] = False
         self._stance = np.zeros(2, dtype=bool)   # debounced contact
-        self._on_count = np.zeros(2, dtype=int)
-        self._off_count = np.zeros(2, dtype=int)
-        self._slip_count = np.zeros(2, dtype=int)
+        self._on_count, self._off_count, self._slip_count = (np.zeros(2, dtype=int) for _ in range(3))
         self.settle_end = np.full(2, -math.inf)  # when each foothold's touchdown window ends
         self._t_airborne = -math.inf             # the last tick with no foothold in use
         self._Sig_td = np.zeros((3, 3))
@@ -395,8 +390,7 @@ class BaseEstimator:
         s = ekf.s
         w_imu = gyro - s.bg
         a_lp = min(1.0, max(dt, 0.0) / p.slip_filter_tau)
-        if not ekf.active.any():
-            self._t_airborne = self.t
+        self._t_airborne = self._t_airborne if ekf.active.any() else self.t
         # a touchdown from a flight (no foothold within a window before it) settles longer:
         # the impact compresses the soles, which rebound
         window = p.touchdown_window_flight if self.t - self._t_airborne < p.touchdown_window else p.touchdown_window
