@@ -322,7 +322,7 @@ def test_interrupted_run_writes_its_log(capsys, tmp_path, monkeypatch):
         return measure(self)
     monkeypatch.setattr(mujoco_sim.MujocoSim, "measure", measure_then_interrupt)
     out = tmp_path / "r"
-    rc, stdout, err = call(capsys, ["stand", "--duration", "0.5", "--quiet", "--out", str(out)])
+    rc, stdout, err = call(capsys, ["stand", "--duration", "0.5", "--quiet", "--out", str(out), "--estimator", "ideal"])
     assert rc == 130, (stdout, err)  # 128 + SIGINT
     assert "Traceback" not in stdout + err
     assert stdout.splitlines()[0].startswith("stand: interrupted (")

@@ -86,7 +86,8 @@ def test_step_inconsistent(capsys, tmp_path, argv, opt):
 
 
 @pytest.mark.parametrize("argv, opt", [
-    (["stand", "--sensor-model", "realistic"], "--sensor-model"),           # needs --estimator ekf
+    (["stand", "--estimator", "ideal", "--sensor-model", "realistic"], "--sensor-model"),  # read by ekf only
+    (["stand", "--base-vel-noise", "0.05"], "--base-vel-noise"),             # the default is ekf
     (["jump", "--estimator", "ekf", "--sensor-model", "nope.toml"], "--sensor-model"),
     (["jump", "--estimator", "kalman"], "--estimator"),
     (["stand", "--estimator", "ekf", "--base-vel-noise", "0.05"], "--base-vel-noise"),
@@ -96,6 +97,24 @@ def test_step_inconsistent(capsys, tmp_path, argv, opt):
 def test_sensing_options_refused(capsys, tmp_path, no_sim, argv, opt):
     assert_bad(capsys, [*argv, "--out", str(tmp_path / "s")], opt)
     assert not (tmp_path / "s").exists()
+
+
+@pytest.mark.parametrize("argv, estimator", [
+    ([], "ekf"), (["--estimator", "ideal"], "ideal"), (["--estimator", "ideal", "--base-vel-noise", "0.05"], "ideal"),
+    (["--base-vel-noise", "0"], "ekf"), (["--sensor-model", "ideal"], "ekf"),
+])
+def test_the_default_estimator(argv, estimator):
+    """ekf with the realistic sensors; the simulator's truth only with --estimator ideal."""
+    from viip.cli.commands import sensing_options
+    from viip.cli.parser import build_parser
+
+    opts = sensing_options(build_parser().parse_args(["stand", *argv]))
+    assert opts["estimator"] == estimator
+    if estimator == "ekf":
+        from viip.sim.sensors import SensorModel
+
+        want = SensorModel.ideal() if "--sensor-model" in argv else SensorModel.realistic()
+        assert opts["sensor_model"] == want
 
 
 def test_sensor_model_file_errors_are_one_line(capsys, tmp_path, no_sim):

@@ -81,11 +81,22 @@ def _assert_complete(out: Path, stage: str):
 @pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130), (signal.SIGHUP, 129)])
 def test_a_signal_in_the_loop(tmp_path, sig, code):
     out = tmp_path / "r"
-    r = _child(AT_TICK_100, sig, ["stand", "--duration", "2", "--quiet", "--out", str(out)])
+    r = _child(AT_TICK_100, sig, ["stand", "--duration", "2", "--quiet", "--out", str(out), "--estimator", "ideal"])
     assert r.returncode == code and "Traceback" not in r.stderr, r.stderr
     log, m = _assert_complete(out, "loop")
     assert 95 <= log.n_ticks <= 101 and signal.Signals(sig).name in m["reason"]
     assert "loci.png" not in os.listdir(out)
+
+
+def test_a_signal_in_the_calibration(tmp_path):
+    """On the estimator (the default) the 100th tick is in the 0.5 s calibration hold, before
+    the log's t = 0: the run stops there, complete, with no tick logged and the signal named."""
+    out = tmp_path / "r"
+    r = _child(AT_TICK_100, signal.SIGTERM, ["stand", "--duration", "2", "--quiet", "--out", str(out)])
+    assert r.returncode == 143 and "Traceback" not in r.stderr, r.stderr
+    log, m = _assert_complete(out, "loop")
+    assert log.n_ticks == 0 and "SIGTERM" in m["reason"] and json.loads((out / "config.json").read_text())[
+        "estimator"] == "ekf"
 
 
 def test_two_ctrl_c_while_saving_keep_the_folder(tmp_path):
@@ -191,7 +202,7 @@ def test_a_signal_inside_a_log_row_leaves_a_readable_log(tmp_path, path):
     load_log refused it (t not increasing: a rare LogFormatError of test_sigterm_from_outside).
     The loop gives that row back: the log holds the 99 complete ticks."""
     out = tmp_path / "r"
-    extra = ["--estimator", "ekf"] if path == "compiled" else []
+    extra = ["--estimator", "ekf" if path == "compiled" else "ideal"]
     r = _child(INSIDE_THE_ROW[path], signal.SIGTERM, ["stand", "--duration", "2", "--quiet", "--out", str(out), *extra])
     assert r.returncode == 143 and "Traceback" not in r.stderr, r.stderr
     log, m = _assert_complete(out, "loop")

@@ -12,7 +12,7 @@ from viip.sweep.spec import load_spec
 
 def test_a_cell_run_elsewhere_is_the_cell_run_in_place(tmp_path):
     spec_file = tmp_path / "s.toml"
-    spec_file.write_text('motion = "stand"\n[options]\nduration = 0.3\nbase-vel-noise = 0.01\n')
+    spec_file.write_text('motion = "stand"\n[options]\nduration = 0.3\nbase-vel-noise = 0.01\nestimator = "ideal"\n')
     spec = load_spec(spec_file, build_parser())
     folder = SweepFolder.open(tmp_path / "sweep", spec, resume=False)
     try:

@@ -16,6 +16,8 @@ pytest.importorskip("ray", reason="the [ray] extra is not installed (pip install
 SPEC = """motion = "jump"
 description = "jumps, noisy and delayed"
 seed = 3
+[options]
+estimator = "ideal"
 [axes]
 jump-height = [0.03, 0.05]
 base-vel-noise = [0.0, 0.01]

@@ -38,6 +38,9 @@ BAD = [
     ('motion = "walk"\n[axes]\nsteps = [2, 0]\n', "axes.steps[1]: got 0; must be an integer 1 ... 100"),
     ('motion = "walk"\n[axes]\nturn = [30, 120]\n', "axes.turn[1]: got 120"),
     ('motion = "stand"\n[axes]\npush-dir = [0, "up"]\n', "axes.push-dir[1]: got 'up'"),
+    ('motion = "jump"\n[axes]\nbase-vel-noise = [0.0, 0.01]\n',  # the default estimator is ekf
+     'cell 1 ({"base-vel-noise": 0.01, "seed": '),
+    ('motion = "jump"\n[options]\nestimator = "ekf"\n[axes]\ndelay = [0.002]\n', "--delay: got 0.002"),
 ]
 
 
@@ -67,6 +70,7 @@ motion = "jump"
 seed = 5
 [options]
 duration = 2.5
+estimator = "ideal"
 [axes]
 jump-height = { start = 0.02, stop = 0.05, step = 0.01 }
 delay = { start = 0.0, stop = 0.004, num = 3 }
@@ -94,6 +98,7 @@ def test_flags_strings_and_negative_values_reach_the_command_as_written(tmp_path
 motion = "stand"
 [options]
 sim-com-offset = "0.01,-0.005,0"
+estimator = "ideal"
 [axes]
 push-dir = ["-x", "+y"]
 base-vel-noise = [0.0, 1e-05]

@@ -303,6 +303,19 @@ def check_out_file(path: Path, option: str) -> None:
         raise BadInput(f"{option}: the folder of '{path}' is not writable")
 
 
+def check_truth_options(args) -> None:
+    """--base-vel-noise and --delay perturb the simulator's truth: given with --estimator ideal
+    only (``args.estimator`` None is the default, ekf)."""
+    estimator = getattr(args, "estimator", None)
+    if estimator == "ideal":
+        return
+    for opt, val in (("--base-vel-noise", getattr(args, "base_vel_noise", 0.0)), ("--delay", getattr(args, "delay", 0.0))):
+        if val:
+            raise BadInput(f"{opt}: got {val:g}; it perturbs the simulator's truth, which --estimator ideal gives; with "
+                           f"--estimator ekf{' (the default)' if estimator is None else ''} the sensor model sets "
+                           "the errors")
+
+
 def check_pointmass_options(args):
     """The options of ``viip step --model pointmass`` that only the whole robot has: refused,
     each in one line naming it (the point-mass model is the paper's design, planar, with no
@@ -316,7 +329,7 @@ def check_pointmass_options(args):
     if args.video or args.viewer:
         raise BadInput(f"--{'video' if args.video else 'viewer'}: the point-mass model is drawn in "
                        "snapshots.png, not rendered; these options are for --model robot")
-    if args.estimator != "ideal" or args.sensor_model is not None:
+    if args.estimator not in (None, "ideal") or args.sensor_model is not None:
         raise BadInput(f"--estimator: got {args.estimator!r}; the point-mass model has no sensors to estimate "
                        "from (--model robot)")
     if args.fault_policy != "raise":

@@ -11,7 +11,7 @@ from pathlib import Path
 from ..errors import BadInput
 from ..folders import abandon
 from ..interrupts import exit_code
-from .checks import (check_out, check_pointmass_options, check_posture, check_video, check_viewer, default_out,
+from .checks import (check_out, check_pointmass_options, check_truth_options, check_posture, check_video, check_viewer, default_out,
                      make_out, open_viewer, prepare)
 from .exits import EXIT_RUN_NOT_OK, one_line
 from .model_error import refuse_sim_model, sim_model_option
@@ -36,15 +36,14 @@ def extra_config(robot, command):
 
 def sensing_options(args) -> dict:
     """--estimator, --sensor-model and --seed as run keyword arguments (the sensor model
-    read and checked here, before any folder exists)."""
+    read and checked here, before any folder exists). Without --estimator: ekf."""
+    check_truth_options(args)
+    args.estimator = args.estimator or "ekf"
     if args.estimator == "ideal":
         if args.sensor_model is not None:
             raise BadInput(f"--sensor-model: got {args.sensor_model!r}; sensor models are read by the estimator "
                            "(--estimator ekf); --estimator ideal gives the controller the simulator's truth")
         return {"estimator": "ideal", "seed": args.seed}
-    if getattr(args, "base_vel_noise", 0.0) or getattr(args, "delay", 0.0):
-        raise BadInput("--base-vel-noise / --delay: they perturb the simulator's truth (--estimator ideal); "
-                       "with --estimator ekf the sensor model sets the errors")
     from ..errors import ParameterError
     from ..sim.sensors import SensorModel
     try:

@@ -29,10 +29,10 @@ def _add_robot(p):
 
 
 def _add_sensing(p):
-    p.add_argument("--estimator", choices=["ekf", "ideal"], default="ideal",
+    p.add_argument("--estimator", choices=["ekf", "ideal"], default=None,
                    help="ekf: the controller estimates its base state from the robot's sensors (trunk IMU, "
                         "encoders, ankle F/T) with the contact-aided invariant EKF of docs/estimation.md; ideal: "
-                        "it is given the simulator's truth [default: ideal]")
+                        "it is given the simulator's truth (which --base-vel-noise and --delay perturb) [default: ekf]")
     p.add_argument("--sensor-model", default=None, metavar="ideal|realistic|FILE",
                    help="the sensors the estimator reads: ideal (no error), realistic (a BMI088-class IMU, "
                         "14-bit encoders, 0.5 %% F/T; docs/estimation.md) or a sensor model TOML file "

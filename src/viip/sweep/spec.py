@@ -31,6 +31,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..cli.checks import check_truth_options
 from ..cli.exits import one_line
 from ..errors import BadInput
 from .motions import MANAGED, MOTIONS
@@ -293,12 +294,18 @@ def expand(spec: Spec, seeded: bool) -> list[Cell]:
 
 
 def check_cells(spec: Spec, parser) -> None:
-    """Every cell's command line parses (the parser's own last word on the options)."""
+    """Every cell's command line parses (the parser's own last word on the options), and its
+    --base-vel-noise or --delay comes with the ideal estimator (``check_truth_options``)."""
     for cell in spec.cells:
         err = io.StringIO()
+        where = f"{spec.path.name}: cell {cell.index} ({json.dumps(cell.options)})"
         try:
             with contextlib.redirect_stderr(err):
-                parser.parse_args(cell.argv(spec.motion) + ["--out=cell"])
+                args = parser.parse_args(cell.argv(spec.motion) + ["--out=cell"])
         except SystemExit:
             msg = one_line(err.getvalue()).split(": ", 1)[-1]
-            raise BadInput(f"{spec.path.name}: cell {cell.index} ({json.dumps(cell.options)}): {msg}") from None
+            raise BadInput(f"{where}: {msg}") from None
+        try:
+            check_truth_options(args)
+        except BadInput as exc:
+            raise BadInput(f"{where}: {exc} (a spec: estimator = \"ideal\" in [options])") from None
