@@ -197,7 +197,8 @@ def write_doc(out: Path, names, took) -> None:
              f"docs/sweeps.md), viip {__version__} at {commit or '?'}, on {time.strftime('%Y-%m-%d')}"
              + (f", {sum(took.values()) / 60:.1f} min on 2 cores" if took else "") + ". Every cell is a "
              "`viip jump` or `viip stand` with the defaults (hoap1) on the ideal estimator (the simulator's "
-             "truth: `estimator = \"ideal\"` in every spec) but for the options its sweep varies. Regenerate with `python bench/robustness.py`.", "",
+             "truth: `estimator = \"ideal\"` in every spec) but for the options its sweep varies. "
+             "Regenerate with `python bench/robustness.py`.", "",
              "*survived*: the run's status is ok (no fall, divergence or refused measurement, to the end of the "
              "run); *passed*: its verdict is pass (every target of docs/log-format.md's table met: apex, lift-off "
              "speed, no re-flight or foot lift, settled within 1 s, landing force within 15 % of Eq. 12, ZMP "

@@ -49,7 +49,8 @@ def spec_text(n: int) -> str:
     heights = [0.03, 0.035, 0.04, 0.045, 0.05]
     k = max(1, n // len(heights))
     noise = [round(0.001 * i, 6) for i in range(k)]
-    return (f'motion = "jump"\ndescription = "throughput: {len(heights) * k} jumps"\n[options]\nestimator = "ideal"\n[axes]\n'
+    return (f'motion = "jump"\ndescription = "throughput: {len(heights) * k} jumps"\n'
+            '[options]\nestimator = "ideal"\n[axes]\n'
             f"jump-height = {heights}\nbase-vel-noise = {noise}\n")
 
 

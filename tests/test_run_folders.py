@@ -55,8 +55,8 @@ def test_overwrite_replaces_an_earlier_viip_run_whole(capsys, tmp_path):
     rc, out, err = _run(capsys, ["stand", *FAST, "--out", str(old), "--overwrite"])
     assert rc == 0, err
     names = sorted(p.name for p in old.iterdir())
-    assert names == sorted([MARKER, "config.json", "estimate.png", "loci.png", "log.npz", "metrics.json", "profile.toml",
-                            "scene.xml"])
+    assert names == sorted([MARKER, "config.json", "estimate.png", "loci.png", "log.npz", "metrics.json",
+                            "profile.toml", "scene.xml"])
     wrote = out.splitlines()[-1]
     assert "grf.png" not in wrote and "snapshots.png" not in wrote and "loci.png" in wrote
 

@@ -69,6 +69,18 @@ def test_relift_outside_a_step_and_a_scuff_inside_one():
     assert relift_or_scuff(log) is True
 
 
+def test_a_landing_on_the_heel_is_no_relift():
+    """After its step the left sole carries 30 N with its centre 1.05 mm up for 40 ms (on its
+    heel, as hoap1's walk on the estimator sets it down): on the floor; unloaded, a relift."""
+    log = _log()
+    log["swing_leg"][300:460] = 0.0
+    log["contact"][310:460, 0] = False
+    log["sole_pos"][460:500, 0, 2] = 1.05e-3
+    assert relift_or_scuff(log) is False
+    log["sole_fz"][470:480, 0] = 0.0
+    assert relift_or_scuff(log) is True
+
+
 def test_capture_point_of_the_truth():
     log = _log()
     log["com_vel"][:, 0] = 0.3

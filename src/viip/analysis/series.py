@@ -324,12 +324,20 @@ LIFT_HEIGHT_M = 1e-3
 LIFT_MIN_S = 0.005
 
 
-def sole_on(log: Mapping, k: int) -> np.ndarray:
-    """(N,) bool: sole ``k`` (0 left, 1 right) is down (see above). Logs without the
-    per-sole force or heights use what they have (the contact flags at least)."""
+def sole_pressed(log: Mapping, k: int) -> np.ndarray:
+    """(N,) bool: MuJoCo presses sole ``k`` (0 left, 1 right) and it carries at least
+    ``LIFT_FORCE_BW`` of the weight (a log without the per-sole force: the contact flags)."""
     on = np.asarray(log["contact"], dtype=bool)[:, k].copy()
     if "sole_fz" in log and "mass" in log and "g" in log:
         on &= np.asarray(log["sole_fz"], dtype=float)[:, k] >= LIFT_FORCE_BW * float(log["mass"]) * float(log["g"])
+    return on
+
+
+def sole_on(log: Mapping, k: int) -> np.ndarray:
+    """(N,) bool: sole ``k`` (0 left, 1 right) is down (see above): pressed, and its centre
+    within ``LIFT_HEIGHT_M`` of the floor (a sole on its edge is not flat down). Logs
+    without the per-sole force or heights use what they have (the contact flags at least)."""
+    on = sole_pressed(log, k)
     if "sole_pos" in log and "floor_z" in log:
         z = np.asarray(log["sole_pos"], dtype=float)[:, k, 2] - np.asarray(log["floor_z"], dtype=float)
         on &= ~(z > LIFT_HEIGHT_M)

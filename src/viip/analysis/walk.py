@@ -5,8 +5,12 @@ On top of :func:`viip.analysis.stepping.stepping_metrics`:
 
 * ``step_times_s``: the time each step took, touchdown to touchdown (the first from its
   lift-off); ``max_step_time_s`` their largest;
-* ``relift_or_scuff``: a sole off the floor for 5 ms or more outside the controller's
-  steps of that leg, or twice within one of them (it touched and left again);
+* ``relift_or_scuff``: a sole off the floor (not pressed: ``series.sole_pressed``) for 5 ms
+  or more outside the controller's steps of that leg, or twice within one of them (it
+  touched and left again). A landing on its heel is on the floor: hoap1's walk sets a sole
+  down with its centre up to 1.06 mm above the floor for ~40 ms while it carries 25-44 N,
+  its lowest corner 0.35-0.56 mm into it, which the flatness test of ``series.sole_on``
+  (the centre within 1 mm) read as a lift;
 * ``end_error_m``: the COG's horizontal distance at the last tick from the planned end
   point (``config["planned_end"]``: the midpoint of the last two footprints, N L along
   the turned path); ``final_com_error_m``: its distance from its reference over the final
@@ -26,9 +30,9 @@ from .stepping import final_error, stepping_metrics
 
 
 def relift_or_scuff(log: Mapping, rows: list | None = None) -> bool:
-    """A sole lifted (``series.sole_on``: not pressed, under 1 % of the weight or more than
-    1 mm up, for 5 ms or more) outside the controller's steps of that leg, or twice within
-    one of them (it touched down and left again)."""
+    """A sole off the floor (``series.sole_pressed``: not pressed or under 1 % of the weight,
+    for 5 ms or more) outside the controller's steps of that leg, or twice within one of
+    them (it touched down and left again)."""
     if "swing_leg" not in log:
         return False
     t = np.asarray(log["t"], dtype=float)
@@ -36,7 +40,7 @@ def relift_or_scuff(log: Mapping, rows: list | None = None) -> bool:
     for k, side in enumerate(("left", "right")):
         stepping = leg == k
         runs = _m.intervals(stepping)
-        off = ~_m.sole_on(log, k)
+        off = ~_m.sole_pressed(log, k)
         lifts = [a for (a, b), d in zip(_m.intervals(off), _m.interval_durations(off, t))
                  if d >= 0.005 - _m.T_EPS and a > 0]
         count = [0] * len(runs)

@@ -309,11 +309,12 @@ def check_truth_options(args) -> None:
     estimator = getattr(args, "estimator", None)
     if estimator == "ideal":
         return
-    for opt, val in (("--base-vel-noise", getattr(args, "base_vel_noise", 0.0)), ("--delay", getattr(args, "delay", 0.0))):
+    for opt, key in (("--base-vel-noise", "base_vel_noise"), ("--delay", "delay")):
+        val = getattr(args, key, 0.0)
         if val:
-            raise BadInput(f"{opt}: got {val:g}; it perturbs the simulator's truth, which --estimator ideal gives; with "
-                           f"--estimator ekf{' (the default)' if estimator is None else ''} the sensor model sets "
-                           "the errors")
+            raise BadInput(f"{opt}: got {val:g}; it perturbs the simulator's truth, which --estimator ideal gives; "
+                           f"with --estimator ekf{' (the default)' if estimator is None else ''} the sensor model "
+                           "sets the errors")
 
 
 def check_pointmass_options(args):

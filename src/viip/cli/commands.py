@@ -11,8 +11,8 @@ from pathlib import Path
 from ..errors import BadInput
 from ..folders import abandon
 from ..interrupts import exit_code
-from .checks import (check_out, check_pointmass_options, check_truth_options, check_posture, check_video, check_viewer, default_out,
-                     make_out, open_viewer, prepare)
+from .checks import (check_out, check_pointmass_options, check_posture, check_truth_options, check_video, check_viewer,
+                     default_out, make_out, open_viewer, prepare)
 from .exits import EXIT_RUN_NOT_OK, one_line
 from .model_error import refuse_sim_model, sim_model_option
 
