@@ -65,6 +65,8 @@ def test_bench_quick_writes_every_number(quick):
     assert {k.split("/")[0] for k in loop} == ({"compiled_harness", "python_harness"} if HARNESS
                                                else {"python_harness"})
     assert all(_positive_finite(x["realtime_factor"]) and x["status"].startswith("ok") for x in loop.values())
+    from viip.bench.run import PHYSICS_RUNS
+    assert {k.split("/")[1] for k in loop} == set(PHYSICS_RUNS) and "on the estimator (the CLI's default)" in text
     if HARNESS:
         for parts in r["period_breakdown_us"].values():
             assert set(parts) >= {"measure", "tick", "apply", "log row + truth + checks", "physics steps", "rest"}

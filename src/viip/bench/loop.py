@@ -25,16 +25,27 @@ import numpy as np
 PERIOD_PARTS = ("measure", "tick", "apply", "log row + truth + checks", "physics steps", "rest")
 
 
-def jump_realtime(robot, compiled: bool | None = None, physics_dt: float | None = None, physics="model") -> dict:
+def _sensing(estimator: str) -> dict:
+    """run_jump's keywords for ``estimator``: "ideal" (the simulator's truth) or "ekf" with
+    the realistic sensors, seed 0 (the motion commands' default)."""
+    if estimator == "ideal":
+        return {}
+    from ..sim.sensors import SensorModel
+    return {"estimator": estimator, "sensor_model": SensorModel.realistic(), "seed": 0}
+
+
+def jump_realtime(robot, compiled: bool | None = None, physics_dt: float | None = None, physics="model",
+                  estimator="ideal") -> dict:
     """The default jump (``viip.sim.scenarios.run_jump``) into a temporary folder, on the
-    compiled harness (True), the Python one (False) or the default (None)."""
+    compiled harness (True), the Python one (False) or the default (None); on the
+    simulator's truth (``estimator`` "ideal") or on the estimator ("ekf")."""
     from ..sim import scenarios
     from ..sim.harness import MujocoSim
 
     with _sim_class(lambda *a, **k: MujocoSim(*a, **{**k, "compiled": compiled})), \
             tempfile.TemporaryDirectory(prefix="viip-bench-") as tmp:
         res = scenarios.run_jump(robot, Path(tmp) / "jump", plots=False, progress=False, physics_dt=physics_dt,
-                                 physics=physics)
+                                 physics=physics, **_sensing(estimator))
     rtf = res.metrics.get("realtime_factor")
     return {"realtime_factor": float(rtf) if rtf is not None else math.nan,
             "status": f"{res.status} ({res.reason})", "sim_time_s": res.sim_time_s}
@@ -101,7 +112,7 @@ def _wrapper_cost_ns(n: int = 20000) -> float:
     return float(np.median(d))
 
 
-def period_breakdown(robot, physics_dt: float | None = None, physics="model") -> dict:
+def period_breakdown(robot, physics_dt: float | None = None, physics="model", estimator="ideal") -> dict:
     """µs per control period of each of ``PERIOD_PARTS`` over the default jump on the
     compiled harness ({} if it is not built): medians over the periods (a period the
     scheduler interrupts does not move them), 'rest' the median of each period's wall time
@@ -129,7 +140,7 @@ def period_breakdown(robot, physics_dt: float | None = None, physics="model") ->
     with _sim_class(timed_sim), mock.patch.object(Controller, "tick", timed_tick), \
             tempfile.TemporaryDirectory(prefix="viip-bench-") as tmp:
         res = scenarios.run_jump(robot, Path(tmp) / "jump", plots=False, progress=False, physics_dt=physics_dt,
-                                 physics=physics)
+                                 physics=physics, **_sensing(estimator))
     rows = [r for r in rows if all(k in r for k in PERIOD_PARTS[:-1])]  # the loop's full periods
     cost = _wrapper_cost_ns()
     parts = {k: np.array([r[k] for r in rows], dtype=float) for k in (*PERIOD_PARTS[:-1], "period")}

@@ -154,6 +154,8 @@ def physics_label(key: str) -> str:
     """The words for a closed-loop run's physics key (bench.run.PHYSICS_RUNS)."""
     if key == "physics_model":
         return "physics 0.5 ms (the model's)"
+    if key == "physics_model_ekf":
+        return "physics 0.5 ms, on the estimator (the CLI's default)"
     if key == "physics_fast":
         return "physics fast (1 ms, CG)"
     return f"physics {float(key[8:]) * 1e3:g} ms"

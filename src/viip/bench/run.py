@@ -30,8 +30,10 @@ ROUNDS = {"full": 5, "quick": 1}
 #: closed-loop runs of the default jump per harness path (interleaved; the median is kept)
 JUMP_RUNS = {"full": 3, "quick": 1}
 #: the physics the closed loop is run at: {key: run_jump's keywords} (the model's own, 0.5 ms;
-#: its 1 ms; the ``fast`` preset of viip.sim.physics)
-PHYSICS_RUNS = {"physics_model": {}, "physics_0.001": {"physics_dt": 0.001}, "physics_fast": {"physics": "fast"}}
+#: its 1 ms; the ``fast`` preset of viip.sim.physics), on the simulator's truth; and the
+#: motion commands' default, the estimator on realistic sensors at the model's physics
+PHYSICS_RUNS = {"physics_model": {}, "physics_0.001": {"physics_dt": 0.001}, "physics_fast": {"physics": "fast"},
+                "physics_model_ekf": {"estimator": "ekf"}}
 
 
 def _setup_cases() -> tuple[dict, dict]:
