@@ -167,7 +167,7 @@ def _loop_lines(res: dict) -> list:
     for key, r in res.get("closed_loop", {}).items():
         harness, physics = key.split("/")
         label = f"{harness.replace('_', ' ')}, {physics_label(physics)}"
-        L.append(f"    {label:48s} {r['realtime_factor']:9.1f}x real time"
+        L.append(f"    {label:72s} {r['realtime_factor']:6.1f}x real time"
                  f"  [{r['status']}]")
     for key, parts in res.get("period_breakdown_us", {}).items():
         L.append(f"  one control period, compiled harness, {physics_label(key)} (µs, medians over "
