@@ -115,7 +115,8 @@ def build_parser():
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser, metavar="COMMAND")
     s = sub.add_parser("stand", help="stand at a COG height with the standing impedance; optional push",
                        description="Stand at a COG height with the standing impedance, optionally pushed. "
-                                   "Writes log.npz, config.json, metrics.json and loci.png into --out. " + EXITS)
+                                   "Writes log.npz, config.json, metrics.json, loci.png (and estimate.png on "
+                                   "the estimator) into --out. " + EXITS)
     _add_common(s)
     add_sim_model(s)
     s.add_argument("--height", type=finite("m", 0, True), default=None, metavar="M",
@@ -128,9 +129,10 @@ def build_parser():
                        description="The paper's Section 4 jump under VIIP model control: stand at rest at the "
                                    "lift-off height, stoop, lift off (Eq. 10-11), fly, land (Eq. 12), stand (III). "
                                    "All heights are of the COG above the floor. Writes log.npz, config.json, "
-                                   "metrics.json, loci.png, grf.png, snapshots.png (and jump.mp4 with --video) "
-                                   "into --out. A jump the robot's limits do not allow is bad input. With no "
-                                   "height or depth given, the default design is first tried in simulation "
+                                   "metrics.json, loci.png, grf.png, snapshots.png (estimate.png on the "
+                                   "estimator, jump.mp4 with --video) into --out. A jump the robot's limits "
+                                   "do not allow is bad input. With no height or depth given, the default "
+                                   "design is first tried in simulation "
                                    "(nothing written) and, where it does not land, the largest design that does "
                                    "is searched and run (docs/jump.md, 'Trials'; not with --check-only). " + EXITS)
     _add_common(j)
@@ -164,8 +166,8 @@ def build_parser():
                                     "the COG toward the supporting leg until its force reaches zero and its "
                                     "foot lifts off; the foot is carried to its landing point and lands "
                                     "(Eq. 32), then stands (Eq. 33). Writes log.npz, config.json, metrics.json, "
-                                    "legs.png, loci.png, snapshots.png (and step.mp4 with --video) into "
-                                    "--out. " + EXITS)
+                                    "legs.png, loci.png, snapshots.png (estimate.png on the estimator, "
+                                    "step.mp4 with --video) into --out. " + EXITS)
     _add_robot(st)
     st.add_argument("--model", choices=["robot", "pointmass"], default="robot",
                     help="robot: the whole robot of --robot in MuJoCo; pointmass: the paper's concentrated mass "

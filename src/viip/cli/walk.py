@@ -13,8 +13,8 @@ def add_walk_parser(sub, add_common, exits):
                                    "step; the foot lands on its footprint (N steps of --step-length along a path "
                                    "that turns by --turn), moved with the capture point when a push asks for it; "
                                    "the walk ends with a closing step and stands. Writes log.npz, config.json, "
-                                   "metrics.json, loci.png (with the footprints), snapshots.png (and walk.mp4 with "
-                                   "--video) into --out. " + exits)
+                                   "metrics.json, loci.png (with the footprints), snapshots.png (estimate.png on the "
+                                   "estimator, walk.mp4 with --video) into --out. " + exits)
     add_common(w)  # robot, sensing, --out, --dt, --physics-dt, the push, --max-steps, noise, --seed, run options
     w.add_argument("--steps", type=_steps, default=10, metavar="N",
                    help="steps, an integer 1 ... 100 (then a closing step brings the feet side by side) [default: 10]")
