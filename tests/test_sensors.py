@@ -162,3 +162,44 @@ def test_docs_presets_are_the_code_presets():
     models = [SensorModel.from_toml_text(b) for b in blocks]
     assert SensorModel.ideal() in models
     assert SensorModel.realistic() in models
+
+
+@pytest.mark.parametrize("velocity", ["differentiate", "noisy"])
+@pytest.mark.parametrize("preset", ["realistic", "ideal"])
+def test_the_compiled_sample_is_the_reference(preset, velocity):
+    """viip.sim._harness.Sensors (SensorSuite.bind) against SensorSuite.sample_reference on
+    the same seed and the same truth, 400 ticks: every reading and both biases equal to the
+    bit, also past the gyro's and the accelerometer's ranges and with a NaN in the truth."""
+    from viip.sim.harness import COMPILED
+    if not COMPILED:
+        pytest.skip("the compiled harness is not built")
+    import dataclasses
+    model = dataclasses.replace(getattr(SensorModel, preset)(), joint_velocity=velocity)
+    n, rng = 12, np.random.default_rng(4)
+    twin, ref = SensorSuite(model, n, 1e-3, seed=7), SensorSuite(model, n, 1e-3, seed=7)
+    truth = SensorTruth.zeros(n)
+    assert twin.bind(truth)
+    calls = []
+    reference = SensorSuite.sample_reference
+
+    def counted(self, tr):
+        calls.append(self is twin)
+        return reference(self, tr)
+    for i in range(400):
+        truth.gyro[:] = rng.normal(0.0, 2.0, 3) * (100.0 if i % 50 == 7 else 1.0)   # past 2000 deg/s now and then
+        truth.acc[:] = rng.normal(0.0, 30.0, 3) * (10.0 if i % 50 == 9 else 1.0)    # past 16 g
+        truth.q[:] = rng.uniform(-2.0, 2.0, n)
+        truth.v[:] = rng.normal(0.0, 3.0, n)
+        truth.wrench[:] = rng.normal(0.0, 20.0, (2, 6))
+        if i == 300:
+            truth.q[3] = math.nan
+        a = SensorTruth(truth.gyro.copy(), truth.acc.copy(), truth.q.copy(), truth.v.copy(), truth.wrench.copy())
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(SensorSuite, "sample_reference", counted)
+            r1 = twin.sample(truth)
+        r2 = ref.sample(a)
+        for name in ("gyro", "acc", "q", "v", "wrench"):
+            assert np.array_equal(getattr(r1, name), getattr(r2, name), equal_nan=True), (i, name)
+        assert r1.t == r2.t and r1.imu_valid == r2.imu_valid
+    assert np.array_equal(twin.gyro_bias, ref.gyro_bias) and np.array_equal(twin.acc_bias, ref.acc_bias)
+    assert calls == ([True] if velocity == "differentiate" else [])  # the first differentiated tick only

@@ -9,6 +9,10 @@
 //                           simulator state that is not finite, the torso tilt, a geom other
 //                           than the soles on the floor)
 //   Harness.record_step   = record, then step when the checks passed (one call a period)
+//   Sensors.sample        = viip.sim.sensors.SensorSuite.sample without faults: the noise
+//                           (drawn by numpy's generator into the bound buffer before the call)
+//                           scaled, the biases' walk, the IMU with its ranges, the encoders'
+//                           quantization and velocity, the F/T offset and noise
 //
 // No index or constant is retyped: MujocoSim gives every index (actuators, sensors, sites,
 // bodies, the floor's geoms, the gathers of the configuration), the force/torque sign, the
@@ -454,6 +458,100 @@ class Harness {
   Buf state_zmp_, plan_zmp_ref_, plan_com_ref_;
 };
 
+// The sensor models' sample (SensorSuite.sample), bound once to the suite's arrays: `arrays`
+// maps the reference's names to its numpy buffers (the noise buffer w and its sigmas sig,
+// laid out [gyro 3, acc 3, gyro bias walk 3, acc bias walk 3, encoders n, joint velocity n,
+// F/T 12]; the biases; the F/T offsets; the truth; the readings; the previous encoder
+// reading), `consts` its scalars. Each operation is the reference's numpy call, element by
+// element, in its order (a clip keeps NaN, as np.clip; np.round is std::nearbyint's
+// round-half-to-even).
+class Sensors {
+ public:
+  Sensors(py::dict arrays, py::dict consts) {
+    n_ = consts["n"].cast<int>();
+    const int nw = 12 + 2 * n_ + 12;
+    auto a = [&](const char* name, py::ssize_t size) { return bind(arrays[name], name, size); };
+    w_ = a("w", nw);
+    sig_ = a("sig", nw);
+    gb_ = a("gyro_bias", 3);
+    ab_ = a("acc_bias", 3);
+    off_ = a("ft_offset", 12);
+    tg_ = a("truth_gyro", 3);
+    ta_ = a("truth_acc", 3);
+    tq_ = a("truth_q", n_);
+    tw_ = a("truth_wrench", 12);
+    rg_ = a("gyro", 3);
+    ra_ = a("acc", 3);
+    rq_ = a("q", n_);
+    rv_ = a("v", n_);
+    rw_ = a("wrench", 12);
+    qp_ = a("q_prev", n_);
+    differentiate_ = consts["differentiate"].cast<bool>();
+    if (!differentiate_) tv_ = a("truth_v", n_);
+    gyro_range_ = consts["gyro_range"].cast<double>();
+    acc_range_ = consts["acc_range"].cast<double>();
+    step_ = consts["step"].cast<double>();
+    dt_ = consts["dt"].cast<double>();
+  }
+
+  void sample() {
+    const int n = n_, nw = 12 + 2 * n_ + 12;
+    double* w = w_.p;
+    for (int i = 0; i < nw; ++i) w[i] *= sig_.p[i];
+    const double *ng = w, *na = w + 3, *nbg = w + 6, *nba = w + 9, *nq = w + 12, *nv = w + 12 + n,
+                 *nft = w + 12 + 2 * n;
+    for (int i = 0; i < 3; ++i) gb_.p[i] += nbg[i];
+    for (int i = 0; i < 3; ++i) ab_.p[i] += nba[i];
+    for (int i = 0; i < 3; ++i) {
+      double x = tg_.p[i] + gb_.p[i];
+      x += ng[i];
+      rg_.p[i] = clip(x, -gyro_range_, gyro_range_);
+    }
+    for (int i = 0; i < 3; ++i) {
+      double x = ta_.p[i] + ab_.p[i];
+      x += na[i];
+      ra_.p[i] = clip(x, -acc_range_, acc_range_);
+    }
+    for (int i = 0; i < n; ++i) {
+      double x = tq_.p[i] + nq[i];
+      if (step_ > 0) {
+        x /= step_;
+        x = std::nearbyint(x);
+        x *= step_;
+      }
+      rq_.p[i] = x;
+    }
+    if (differentiate_) {
+      for (int i = 0; i < n; ++i) {
+        double v = rq_.p[i] - qp_.p[i];
+        v /= dt_;
+        rv_.p[i] = v;
+        qp_.p[i] = rq_.p[i];
+      }
+    } else {
+      for (int i = 0; i < n; ++i) rv_.p[i] = tv_.p[i] + nv[i];
+    }
+    for (int i = 0; i < 12; ++i) {
+      double x = tw_.p[i] + off_.p[i];
+      x += nft[i];
+      rw_.p[i] = x;
+    }
+  }
+
+ private:
+  // np.clip(x, lo, hi): max then min, NaN kept
+  static double clip(double x, double lo, double hi) {
+    if (x < lo) return lo;
+    if (x > hi) return hi;
+    return x;
+  }
+
+  int n_ = 0;
+  bool differentiate_ = false;
+  double gyro_range_ = 0.0, acc_range_ = 0.0, step_ = 0.0, dt_ = 0.0;
+  Buf w_, sig_, gb_, ab_, off_, tg_, ta_, tq_, tv_, tw_, rg_, ra_, rq_, rv_, rw_, qp_;
+};
+
 PYBIND11_MODULE(_harness, mod) {
   mod.doc() = "viip's compiled closed-loop harness on MuJoCo's C API (see src/viip/sim/_harness.cpp)";
   mod.def("header_version", []() { return mjVERSION_HEADER; }, "the MuJoCo header version this was built with");
@@ -471,4 +569,7 @@ PYBIND11_MODULE(_harness, mod) {
       .def("record_step", &Harness::record_step)
       .def_property_readonly("bad", &Harness::bad)
       .def_property_readonly("capacity", &Harness::capacity);
+  py::class_<Sensors>(mod, "Sensors")
+      .def(py::init<py::dict, py::dict>(), py::arg("arrays"), py::arg("consts"))
+      .def("sample", &Sensors::sample);
 }

@@ -302,9 +302,34 @@ class SensorSuite:
         self._n_ft = w[12 + 2 * n:].reshape(2, 6)
         self.step = m.encoder_step
         self.readings = SensorReadings(np.zeros(3), np.zeros(3), np.zeros(n), np.zeros(n), np.zeros((2, 6)))
-        self._q_prev = None
+        self._q_prev = None  # the last encoder reading (differentiated velocity), from the first tick
+        self._q_prev_buf = np.zeros(n)
         self.faults: list[Fault] = []
         self.tick = 0
+        self._twin = self._twin_truth = None
+        self._twin_keep: tuple = ()
+        self._twin_diff = False
+
+    def bind(self, truth) -> bool:
+        """Sample ``truth`` (a ``SensorTruth`` whose arrays are rewritten in place) with the
+        compiled twin (``viip.sim._harness.Sensors``) where it is built: the same numbers to
+        the bit (tests/test_sensors.py). A tick with a fault, the first differentiated one and
+        any other truth take the Python reference; returns whether the twin is bound."""
+        from .harness import COMPILED
+        if not COMPILED or truth.v is None:
+            return False
+        from . import _harness
+        m, r = self.model, self.readings
+        arrays = {"w": self._w, "sig": self._sig, "gyro_bias": self.gyro_bias, "acc_bias": self.acc_bias,
+                  "ft_offset": self.ft_offset, "truth_gyro": truth.gyro, "truth_acc": truth.acc, "truth_q": truth.q,
+                  "truth_v": truth.v, "truth_wrench": truth.wrench, "gyro": r.gyro, "acc": r.acc, "q": r.q, "v": r.v,
+                  "wrench": r.wrench, "q_prev": self._q_prev_buf}
+        consts = {"n": self.n, "differentiate": m.joint_velocity == "differentiate", "gyro_range": m.gyro_range,
+                  "acc_range": m.acc_range, "step": self.step, "dt": self.dt}
+        self._twin, self._twin_truth = _harness.Sensors(arrays, consts), truth
+        self._twin_diff = consts["differentiate"]  # its first tick is the reference's (the last reading)
+        self._twin_keep = (self.gyro_bias, self.acc_bias, self.ft_offset)
+        return True
 
     def add_fault(self, kind: str, start: int, count: int = 1, value=None) -> Fault:
         f = Fault(kind, start, count, value)
@@ -313,7 +338,22 @@ class SensorSuite:
 
     def sample(self, truth) -> SensorReadings:
         """One sample of every sensor from ``truth`` (a ``SensorTruth`` or anything with its
-        attributes: gyro, acc, q, v, wrench)."""
+        attributes: gyro, acc, q, v, wrench): the compiled twin's for the bound truth (``bind``),
+        else the Python reference's (``sample_reference``)."""
+        k = self._twin_keep  # the arrays the twin reads and writes, still the suite's
+        if truth is self._twin_truth and not self.faults and (self._q_prev is not None or not self._twin_diff) \
+                and k[0] is self.gyro_bias and k[1] is self.acc_bias and k[2] is self.ft_offset:
+            self.rng.standard_normal(out=self._w)
+            self._twin.sample()
+            r = self.readings
+            r.imu_valid = True
+            r.t = self.tick * self.dt
+            self.tick += 1
+            return r
+        return self.sample_reference(truth)
+
+    def sample_reference(self, truth) -> SensorReadings:
+        """``sample``'s Python reference (numpy, in place)."""
         m, r, k = self.model, self.readings, self.tick
         self.rng.standard_normal(out=self._w)
         self._w *= self._sig
@@ -351,7 +391,8 @@ class SensorSuite:
             r.q *= self.step
         if m.joint_velocity == "differentiate":
             if self._q_prev is None:
-                self._q_prev = r.q.copy()
+                self._q_prev = self._q_prev_buf
+                self._q_prev[:] = r.q
             np.subtract(r.q, self._q_prev, out=r.v)
             r.v /= self.dt
             self._q_prev[:] = r.q
@@ -383,6 +424,7 @@ class RobotSensors:
         for f in faults:  # (kind, start tick, count, value): SensorSuite.add_fault
             self.suite.add_fault(*f)
         self._truth = SensorTruth.zeros(robot.n_joints)
+        self.suite.bind(self._truth)
         n = robot.n_joints
         self._q, self._v, self._w = np.zeros(n), np.zeros(n), np.zeros((2, 6))
         self._g, self._a = np.zeros(3), np.zeros(3)
