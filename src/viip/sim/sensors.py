@@ -313,8 +313,9 @@ class SensorSuite:
     def bind(self, truth) -> bool:
         """Sample ``truth`` (a ``SensorTruth`` whose arrays are rewritten in place) with the
         compiled twin (``viip.sim._harness.Sensors``) where it is built: the same numbers to
-        the bit (tests/test_sensors.py). A tick with a fault, the first differentiated one and
-        any other truth take the Python reference; returns whether the twin is bound."""
+        the bit (tests/test_sensors.py). A suite with faults, its first differentiated tick,
+        any other truth and a bias or offset array replaced after ``bind`` take the Python
+        reference; the model's constants are read here, once. Returns whether it is bound."""
         from .harness import COMPILED
         if not COMPILED or truth.v is None:
             return False
