@@ -342,7 +342,7 @@ class SensorSuite:
         attributes: gyro, acc, q, v, wrench): the compiled twin's for the bound truth (``bind``),
         else the Python reference's (``sample_reference``)."""
         k = self._twin_keep  # the arrays the twin reads and writes, still the suite's
-        if truth is self._twin_truth and not self.faults and (self._q_prev is not None or not self._twin_diff) \
+        if self._twin is not None and truth is self._twin_truth and not self.faults and (self._q_prev is not None or not self._twin_diff) \
                 and k[0] is self.gyro_bias and k[1] is self.acc_bias and k[2] is self.ft_offset:
             self.rng.standard_normal(out=self._w)
             self._twin.sample()

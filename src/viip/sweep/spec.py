@@ -296,16 +296,18 @@ def expand(spec: Spec, seeded: bool) -> list[Cell]:
 def check_cells(spec: Spec, parser) -> None:
     """Every cell's command line parses (the parser's own last word on the options), and its
     --base-vel-noise or --delay comes with the ideal estimator (``check_truth_options``)."""
+    def where(cell):  # named in a refusal only (a spec may hold 100 000 cells)
+        return f"{spec.path.name}: cell {cell.index} ({json.dumps(cell.options)})"
+
     for cell in spec.cells:
         err = io.StringIO()
-        where = f"{spec.path.name}: cell {cell.index} ({json.dumps(cell.options)})"
         try:
             with contextlib.redirect_stderr(err):
                 args = parser.parse_args(cell.argv(spec.motion) + ["--out=cell"])
         except SystemExit:
             msg = one_line(err.getvalue()).split(": ", 1)[-1]
-            raise BadInput(f"{where}: {msg}") from None
+            raise BadInput(f"{where(cell)}: {msg}") from None
         try:
             check_truth_options(args)
         except BadInput as exc:
-            raise BadInput(f"{where}: {exc} (a spec: estimator = \"ideal\" in [options])") from None
+            raise BadInput(f"{where(cell)}: {exc} (a spec: estimator = \"ideal\" in [options])") from None
