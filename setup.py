@@ -71,15 +71,32 @@ estimator = Pybind11Extension(
 )
 estimator.optional = True
 
+def _numpy_random() -> tuple[str, str] | None:
+    """The build environment's numpy include folder and the folder of its ``libnpyrandom``
+    (numpy's distributions, which the harness's sensor noise is drawn with), found without
+    importing numpy."""
+    for entry in sys.path:
+        pkg = os.path.join(entry, "numpy")
+        inc = os.path.join(pkg, "_core", "include")
+        lib = os.path.join(pkg, "random", "lib")
+        if os.path.isfile(os.path.join(inc, "numpy", "random", "distributions.h")) and \
+                os.path.isfile(os.path.join(lib, "libnpyrandom.a")):
+            return inc, lib
+    return None
+
+
 extensions = [core, estimator]
 _mj = _mujoco_dir()
 _libmujoco = sorted(f for f in os.listdir(_mj) if f.startswith("libmujoco.so")) if _mj else []
-if _libmujoco:
+_np_random = _numpy_random()
+if _libmujoco and _np_random:
     harness = Pybind11Extension(
         "viip.sim._harness",
         ["src/viip/sim/_harness.cpp"],
         depends=["src/viip/core/buffers.hpp"],
-        include_dirs=[os.path.join(_mj, "include")],
+        include_dirs=[os.path.join(_mj, "include"), _np_random[0]],
+        library_dirs=[_np_random[1]],
+        libraries=["npyrandom"],
         cxx_std=17,
         # linked against the wheel's libmujoco by its soname: `import mujoco` has loaded it
         # when viip.sim.harness imports this module

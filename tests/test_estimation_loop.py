@@ -58,6 +58,40 @@ def test_robot_sensors_give_no_base_state(robot):
     assert m.imu_acc.shape == (3,) and abs(np.linalg.norm(m.imu_acc) - 9.81) < 0.5
     with pytest.raises(ValueError, match="imu=True"):
         sens(MujocoSim(robot).measure())
+    with pytest.raises(ValueError, match="imu=True"):
+        sens.sense(MujocoSim(robot))
+
+
+@pytest.mark.parametrize("faults", [(), (("imu_drop", 40, 5, None), ("ft_spike", 90, 2, np.full((2, 6), 3.0)))],
+                         ids=["no faults", "faults"])
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled harness", "python harness"])
+def test_robot_sensors_sense_is_their_call_on_the_measurement(robot, compiled, faults):
+    """RobotSensors.sense(sim) (on the compiled harness: the truth written straight into the
+    sensor models by Harness.measure_truth) gives the numbers of RobotSensors(sim.measure()),
+    to the bit, tick by tick, also through faults; and the readings' arrays are the suite's
+    own, not the simulator's."""
+    from viip.sim.harness import COMPILED
+    if compiled and not COMPILED:
+        pytest.skip("the compiled harness is not built")
+    sim = MujocoSim(robot, imu=True, compiled=compiled)
+    sim.set_state(standing_posture(robot, 0.22))
+    model = SensorModel.realistic()
+    fused, ref = (RobotSensors(model, robot, 0.001, seed=5, faults=faults) for _ in range(2))
+    rng = np.random.default_rng(1)
+    fields = ("q_joints", "v_joints", "ankle_wrench", "imu_gyro", "imu_acc")
+    for k in range(150):
+        a = fused.sense(sim)
+        b = ref(sim.measure())
+        assert a.t == b.t and type(a.t) is float, k
+        for f in fields:
+            x, y = getattr(a, f), getattr(b, f)
+            assert (x is None) == (y is None) and (x is None or np.array_equal(x, y)), (k, f)
+            assert x is None or not np.shares_memory(x, sim.data.qpos), (k, f)
+        assert (a.imu_gyro is None) == (faults != () and 40 <= k < 45), k
+        assert a.base_pos is None and a.base_linvel is None and a.base_quat is None and a.base_angvel is None
+        sim.data.ctrl[:] = rng.normal(0.0, 0.5, sim.data.ctrl.shape)  # the robot moves: the numbers change
+        sim.step(0.001)
+    assert fused.suite.rng.bit_generator.state == ref.suite.rng.bit_generator.state
 
 
 def _controller(robot, sensor_model, seed=0, scheme=None, **params):

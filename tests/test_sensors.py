@@ -203,3 +203,9 @@ def test_the_compiled_sample_is_the_reference(preset, velocity):
         assert r1.t == r2.t and r1.imu_valid == r2.imu_valid
     assert np.array_equal(twin.gyro_bias, ref.gyro_bias) and np.array_equal(twin.acc_bias, ref.acc_bias)
     assert calls == ([True] if velocity == "differentiate" else [])  # the first differentiated tick only
+    assert twin.rng.bit_generator.state == ref.rng.bit_generator.state  # the twin drew from the suite's generator
+    twin.rng = np.random.default_rng(7)  # a generator replaced after bind: the reference draws from it
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(SensorSuite, "sample_reference", counted)
+        twin.sample(truth)
+    assert calls[-1] is True

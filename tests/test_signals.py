@@ -20,14 +20,14 @@ SRC = str(Path(__file__).resolve().parents[1] / "src")
 
 #: patches run in the child before main(): each sends a real signal to the process at a stage
 AT_TICK_100 = """
-from viip.sim import harness
-measure, n = harness.MujocoSim.measure, [0]
-def at_tick(self):  # every tick measures (either harness path); the first call is the reset's
+from viip.wbc.controller import Controller
+tick, n = Controller.tick, [0]
+def at_tick(self, m):  # the controller's 101st tick (either harness path, any sensing)
     n[0] += 1
     if n[0] == 101:
         os.kill(os.getpid(), SIG)
-    return measure(self)
-harness.MujocoSim.measure = at_tick
+    return tick(self, m)
+Controller.tick = at_tick
 """
 WHILE_SAVING_TWICE = """
 from viip.log import RunLog

@@ -60,8 +60,8 @@ def _sim_class(factory):
 
 class _TimedTwin:
     """The compiled harness with its calls timed: ``rows`` gets one dict per control period
-    (from one ``measure`` to the next: the part -> ns, and ``period``); record_step is split
-    into the row and the physics steps."""
+    (from one ``measure`` or ``measure_truth`` to the next: the part -> ns, and ``period``);
+    record_step is split into the row and the physics steps."""
 
     def __init__(self, twin, rows):
         self._tw, self.rows = twin, rows
@@ -78,13 +78,20 @@ class _TimedTwin:
         self.now[key] = self.now.get(key, 0) + perf() - t0
         return r
 
-    def measure(self):
+    def _next_period(self):
         t = time.perf_counter_ns()
         if self._start is not None:  # the period that ends here
             self.now["period"] = t - self._start
             self.rows.append(self.now)
         self._start, self.now = t, {}
+
+    def measure(self):
+        self._next_period()
         return self._timed("measure", self._tw.measure)
+
+    def measure_truth(self):  # the sensor models' sensing (RobotSensors.sense): the period's first call too
+        self._next_period()
+        return self._timed("measure", self._tw.measure_truth)
 
     def apply_checked(self):
         return self._timed("apply", self._tw.apply_checked)

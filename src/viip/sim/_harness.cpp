@@ -2,6 +2,8 @@
 //
 // The same computations as the Python reference (viip.sim.harness.MujocoSim, viip.sim.runner):
 //   Harness.measure       = MujocoSim.measure (a Measurement of fresh arrays)
+//   Harness.measure_truth = measure's sensor fields copied into the sensor models' truth
+//                           (viip.sim.sensors.RobotSensors.__call__'s copies), no Measurement
 //   Harness.apply         = MujocoSim.apply (gains into actuator_biasprm when they change, ctrl)
 //   Harness.step          = MujocoSim.step (the push force, mj_step; with the IMU, its mean)
 //   Harness.record        = the runner's log row: the controller's side (runner._log_controller's
@@ -10,9 +12,12 @@
 //                           than the soles on the floor)
 //   Harness.record_step   = record, then step when the checks passed (one call a period)
 //   Sensors.sample        = viip.sim.sensors.SensorSuite.sample without faults: the noise
-//                           (drawn by numpy's generator into the bound buffer before the call)
-//                           scaled, the biases' walk, the IMU with its ranges, the encoders'
-//                           quantization and velocity, the F/T offset and noise
+//                           drawn from the suite's numpy generator by numpy's own fill
+//                           (random_standard_normal_fill of libnpyrandom, under the
+//                           generator's lock: the numbers and the generator's state of
+//                           rng.standard_normal(out=w)), scaled, the biases' walk, the IMU
+//                           with its ranges, the encoders' quantization and velocity, the
+//                           F/T offset and noise
 //
 // No index or constant is retyped: MujocoSim gives every index (actuators, sensors, sites,
 // bodies, the floor's geoms, the gathers of the configuration), the force/torque sign, the
@@ -33,6 +38,8 @@
 #include <pybind11/stl.h>
 
 #include "../core/buffers.hpp"
+
+#include <numpy/random/distributions.h>
 
 #include <cmath>
 #include <cstdint>
@@ -146,6 +153,28 @@ class Harness {
       acc = a;
     }
     return meas_cls_(d_->time, qj, vj, bp, bq, bl, ba, aw, gyro, acc);
+  }
+
+  // measure's sensor fields (the IMU's means, the joints, the ankle wrenches) into the bound
+  // truth of the sensor models (RobotSensors.sense), with no Measurement; returns the time
+  void bind_sensor_truth(py::dict truth) {
+    if (!imu_) throw std::invalid_argument("Harness.bind_sensor_truth: the harness samples no IMU (imu=True)");
+    truth_gyro_ = bind(truth["gyro"], "gyro", 3);
+    truth_acc_ = bind(truth["acc"], "acc", 3);
+    truth_q_ = bind(truth["q"], "q", n_);
+    truth_v_ = bind(truth["v"], "v", n_);
+    truth_wrench_ = bind(truth["wrench"], "wrench", 12);
+  }
+
+  double measure_truth() {
+    if (truth_q_.p == nullptr) throw std::runtime_error("Harness.measure_truth: bind_sensor_truth first");
+    const double *qpos = d_->qpos, *qvel = d_->qvel, *sd = d_->sensordata;
+    std::copy(gyro_.p, gyro_.p + 3, truth_gyro_.p);
+    std::copy(acc_.p, acc_.p + 3, truth_acc_.p);
+    for (int i = 0; i < n_; ++i) truth_q_.p[i] = qpos[q_idx_[7 + i]];
+    for (int i = 0; i < n_; ++i) truth_v_.p[i] = qvel[v_idx_[6 + i]];
+    for (int i = 0; i < 12; ++i) truth_wrench_.p[i] = sd[ft_idx_[i]] * ft_sign_;
+    return d_->time;
   }
 
   // -- actuation (MujocoSim.apply) -------------------------------------------------------------
@@ -452,6 +481,7 @@ class Harness {
   bool imu_ = false, log_bound_ = false;
   std::vector<double> kp_set_, kd_set_;
   Buf th_, thd_, tau_, kp_, kd_;
+  Buf truth_gyro_, truth_acc_, truth_q_, truth_v_, truth_wrench_;
   long cap_ = 0, n_res_ = 0;
   Field t_, phase_, zmp_, zmp_ref_, com_ref_, fz_ref_, fault_, residual_, com_, com_vel_, ang_mom_, grf_, contact_,
       sole_fz_, zmp_true_, sole_pos_, sole_yaw_, torso_tilt_, floor_z_, tau_log_, tau_clipped_, q_, base_vel_;
@@ -492,11 +522,24 @@ class Sensors {
     acc_range_ = consts["acc_range"].cast<double>();
     step_ = consts["step"].cast<double>();
     dt_ = consts["dt"].cast<double>();
+    // the generator's bit generator (numpy.random.BitGenerator): its C state and its lock
+    py::object bg = consts["bit_generator"];
+    py::object capsule = bg.attr("capsule");
+    bitgen_ = static_cast<bitgen_t*>(PyCapsule_GetPointer(capsule.ptr(), "BitGenerator"));
+    if (bitgen_ == nullptr) throw py::error_already_set();
+    bit_generator_ = bg;
+    capsule_ = capsule;
+    py::object lock = bg.attr("lock");
+    acquire_ = lock.attr("acquire");
+    release_ = lock.attr("release");
   }
 
   void sample() {
     const int n = n_, nw = 12 + 2 * n_ + 12;
     double* w = w_.p;
+    acquire_();  // numpy's fill holds it too: one generator, one draw at a time
+    random_standard_normal_fill(bitgen_, nw, w);
+    release_();
     for (int i = 0; i < nw; ++i) w[i] *= sig_.p[i];
     const double *ng = w, *na = w + 3, *nbg = w + 6, *nba = w + 9, *nq = w + 12, *nv = w + 12 + n,
                  *nft = w + 12 + 2 * n;
@@ -550,6 +593,8 @@ class Sensors {
   bool differentiate_ = false;
   double gyro_range_ = 0.0, acc_range_ = 0.0, step_ = 0.0, dt_ = 0.0;
   Buf w_, sig_, gb_, ab_, off_, tg_, ta_, tq_, tv_, tw_, rg_, ra_, rq_, rv_, rw_, qp_;
+  bitgen_t* bitgen_ = nullptr;
+  py::object bit_generator_, capsule_, acquire_, release_;  // kept alive with bitgen_
 };
 
 PYBIND11_MODULE(_harness, mod) {
@@ -560,6 +605,8 @@ PYBIND11_MODULE(_harness, mod) {
       .def(py::init<py::object, py::object, py::dict, py::object>(), py::arg("model"), py::arg("data"),
            py::arg("spec"), py::arg("measurement_cls"))
       .def("measure", &Harness::measure)
+      .def("bind_sensor_truth", &Harness::bind_sensor_truth)
+      .def("measure_truth", &Harness::measure_truth)
       .def("apply", &Harness::apply)
       .def("bind_command", &Harness::bind_command)
       .def("apply_checked", &Harness::apply_checked)

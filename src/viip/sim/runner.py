@@ -176,13 +176,14 @@ MAX_CALIBRATION = 5.0
 
 
 def _calibrate(ctrl: Controller, sim: MujocoSim, sense, dt: float) -> float:
-    """Tick the controller, holding the robot still, while its estimator calibrates (the
-    ticks are not logged: the run's t = 0 is where the scheme starts). Returns the time it took."""
+    """Tick the controller on ``sense(sim)``, holding the robot still, while its estimator
+    calibrates (the ticks are not logged: the run's t = 0 is where the scheme starts).
+    Returns the time it took."""
     t0 = sim.time
     while ctrl.calibrating:
         if sim.time - t0 > MAX_CALIBRATION:
             raise SimError(f"the estimator did not finish its calibration in {MAX_CALIBRATION:g} s")
-        sim.apply(ctrl.tick(sense(sim.measure())))
+        sim.apply(ctrl.tick(sense(sim)))
         sim.step(dt)
     return sim.time - t0
 
@@ -192,6 +193,9 @@ def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict
         progress: bool | None = None, plots_fn=None, viewer=None) -> RunResult:
     """Run ``ctrl`` on ``sim`` for ``duration`` s; log every control tick.
 
+    ``sensing`` turns the simulator into what the controller is given: its ``sense(sim)``
+    where it has one (``NoisyTruth``, ``viip.sim.sensors.RobotSensors``), else
+    ``sensing(sim.measure())``; None: the truth (``NoisyTruth(dt)``).
     ``events(sim, ctrl, t)`` is called each tick before sensing (floor moves, etc.);
     ``metrics_fn(log, config) -> dict`` and ``plots_fn(log, out_dir)`` run at the end.
     ``out_dir=None``: a run that writes nothing (a design trial): the result holds the
@@ -275,6 +279,7 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
     status, reason = "ok", f"completed {duration:g} s"
     prog = Progress(duration, config.get("motion", "run"), progress)
     est = sensing or NoisyTruth(dt)
+    sense = getattr(est, "sense", None) or (lambda s: est(s.measure()))  # its own, or the measurement through it
     push_force = np.zeros(3)
     sim.push_force[:] = 0.0
     qpos, qvel = sim.data.qpos, sim.data.qvel
@@ -283,17 +288,16 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
     written = 0  # rows of the log that are complete (a signal may come between taking a row and writing it)
     try:
         with interrupts.raising():
-            meas = est(sim.measure())
+            meas = sense(sim)
             ctrl.reset(meas)
-            t_cal = _calibrate(ctrl, sim, est, dt)
+            t_cal = _calibrate(ctrl, sim, sense, dt)
             if twin is not None:
                 cap = _bind_twin(twin, log, ctrl)
             for k in range(n_ticks):
                 t = sim.time - t_cal
                 if events is not None:
                     events(sim, ctrl, t)
-                meas = est(sim.measure())
-                cmd = ctrl.tick(meas)
+                cmd = ctrl.tick(sense(sim))
                 if twin is not None and cmd is ctrl.command:  # the period below, compiled
                     if not twin.apply_checked():
                         status, reason = "diverged", f"non-finite joint command at t = {t:.4f} s"

@@ -31,6 +31,10 @@ class NoisyTruth:
         self.rng = np.random.default_rng(seed)
         self._buf: deque = deque(maxlen=self.delay_ticks + 1)
 
+    def sense(self, sim) -> Measurement:
+        """The runner's call: ``sim``'s measurement (a ``MujocoSim``) through this."""
+        return self(sim.measure())
+
     def __call__(self, m: Measurement) -> Measurement:
         if self.base_vel_noise > 0:
             m.base_linvel = m.base_linvel + self.rng.normal(0.0, self.base_vel_noise, 3)

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ParameterError
+from ..interface import Measurement
 
 G0 = 9.80665  # standard gravity, m/s^2 (datasheet "g")
 DEG = math.pi / 180.0
@@ -326,10 +327,11 @@ class SensorSuite:
                   "truth_v": truth.v, "truth_wrench": truth.wrench, "gyro": r.gyro, "acc": r.acc, "q": r.q, "v": r.v,
                   "wrench": r.wrench, "q_prev": self._q_prev_buf}
         consts = {"n": self.n, "differentiate": m.joint_velocity == "differentiate", "gyro_range": m.gyro_range,
-                  "acc_range": m.acc_range, "step": self.step, "dt": self.dt}
+                  "acc_range": m.acc_range, "step": self.step, "dt": self.dt,
+                  "bit_generator": self.rng.bit_generator}
         self._twin, self._twin_truth = _harness.Sensors(arrays, consts), truth
         self._twin_diff = consts["differentiate"]  # its first tick is the reference's (the last reading)
-        self._twin_keep = (self.gyro_bias, self.acc_bias, self.ft_offset)
+        self._twin_keep = (self.gyro_bias, self.acc_bias, self.ft_offset, self.rng)
         return True
 
     def add_fault(self, kind: str, start: int, count: int = 1, value=None) -> Fault:
@@ -341,11 +343,11 @@ class SensorSuite:
         """One sample of every sensor from ``truth`` (a ``SensorTruth`` or anything with its
         attributes: gyro, acc, q, v, wrench): the compiled twin's for the bound truth (``bind``),
         else the Python reference's (``sample_reference``)."""
-        k = self._twin_keep  # the arrays the twin reads and writes, still the suite's
-        if self._twin is not None and truth is self._twin_truth and not self.faults and (self._q_prev is not None or not self._twin_diff) \
-                and k[0] is self.gyro_bias and k[1] is self.acc_bias and k[2] is self.ft_offset:
-            self.rng.standard_normal(out=self._w)
-            self._twin.sample()
+        k = self._twin_keep  # the arrays and the generator the twin reads and writes, still the suite's
+        if self._twin is not None and truth is self._twin_truth and not self.faults \
+                and (self._q_prev is not None or not self._twin_diff) \
+                and k[0] is self.gyro_bias and k[1] is self.acc_bias and k[2] is self.ft_offset and k[3] is self.rng:
+            self._twin.sample()  # draws the noise from self.rng as the reference does
             r = self.readings
             r.imu_valid = True
             r.t = self.tick * self.dt
@@ -417,7 +419,12 @@ class RobotSensors:
 
     Called as ``sensing(measurement)`` like ``viip.sim.sensing.NoisyTruth``: ``measurement``
     comes from ``MujocoSim(..., imu=True).measure()``; the result's base fields are None (the
-    controller's ``StateEstimator`` makes them) and a dropped IMU sample is None too.
+    controller's ``StateEstimator`` makes them) and a dropped IMU sample is None too. Its
+    sensor arrays are the suite's readings, rewritten in place every tick.
+
+    ``sense(sim)`` is the runner's call: ``self(sim.measure())``, or on the compiled harness
+    the same numbers with no Measurement of the truth in between (``Harness.measure_truth``
+    writes the truth straight into the suite's bound ``SensorTruth``).
     """
 
     def __init__(self, model: SensorModel, robot, dt: float, seed: int = 0, faults=()):
@@ -426,9 +433,7 @@ class RobotSensors:
             self.suite.add_fault(*f)
         self._truth = SensorTruth.zeros(robot.n_joints)
         self.suite.bind(self._truth)
-        n = robot.n_joints
-        self._q, self._v, self._w = np.zeros(n), np.zeros(n), np.zeros((2, 6))
-        self._g, self._a = np.zeros(3), np.zeros(3)
+        self._twin = None  # the compiled harness whose measure_truth fills self._truth
 
     def __call__(self, m):
         if m.imu_gyro is None or m.imu_acc is None:
@@ -440,18 +445,29 @@ class RobotSensors:
         tr.v[:] = m.v_joints
         tr.wrench[:] = m.ankle_wrench
         r = self.suite.sample(tr)
-        self._q[:] = r.q
-        self._v[:] = r.v
-        self._w[:] = r.wrench
-        m.q_joints, m.v_joints, m.ankle_wrench = self._q, self._v, self._w
+        m.q_joints, m.v_joints, m.ankle_wrench = r.q, r.v, r.wrench
         if r.imu_valid:
-            self._g[:] = r.gyro
-            self._a[:] = r.acc
-            m.imu_gyro, m.imu_acc = self._g, self._a
+            m.imu_gyro, m.imu_acc = r.gyro, r.acc
         else:
             m.imu_gyro = m.imu_acc = None
         m.base_pos = m.base_quat = m.base_linvel = m.base_angvel = None
         return m
+
+    def sense(self, sim) -> Measurement:
+        """What the controller is given now from ``sim`` (a ``MujocoSim``): ``__call__`` on its
+        measurement, the same numbers to the bit (tests/test_sensors.py)."""
+        twin = sim.twin
+        if twin is None or not sim.imu:
+            return self(sim.measure())
+        if twin is not self._twin:
+            tr = self._truth
+            twin.bind_sensor_truth({"gyro": tr.gyro, "acc": tr.acc, "q": tr.q, "v": tr.v, "wrench": tr.wrench})
+            self._twin = twin
+        t = twin.measure_truth()
+        r = self.suite.sample(self._truth)
+        if r.imu_valid:
+            return Measurement(t, r.q, r.v, None, None, None, None, r.wrench, r.gyro, r.acc)
+        return Measurement(t, r.q, r.v, None, None, None, None, r.wrench, None, None)
 
 
 def allan_deviation(x: np.ndarray, dt: float, taus) -> np.ndarray:
