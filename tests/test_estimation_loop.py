@@ -166,6 +166,9 @@ def test_stand_on_the_estimator(robot, tmp_path):
     assert e["finite"] and e["base_vel_err_rms"]["contact"] <= 0.01 and abs(e["height_drift_m"]) <= 2e-3
     log = load_log(tmp_path / "stand")
     assert log["t"][0] == pytest.approx(0.0) and log.config["calibration_s"] == pytest.approx(0.5, abs=0.01)
+    # the real-time factor counts every second simulated in its wall time: the hold's too (MuJoCo's clock)
+    simulated = res.metrics["realtime_factor"] * res.metrics["wall_time_s"]
+    assert simulated == pytest.approx(log.config["sim_time_s"], abs=2e-3), (simulated, log.config["sim_time_s"])
     for name in ("base_pos_est", "base_quat_est", "base_vel_est", "base_vel", "com_vel_est", "est_cov", "est_cov_rv"):
         assert np.isfinite(log[name]).all(), name
     assert (tmp_path / "stand" / "estimate.png").stat().st_size > 20_000

@@ -370,7 +370,8 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
 def _metrics(log: RunLog, run_log, config: dict, wall: float, dt: float, metrics_fn, extra=None) -> dict:
     """``metrics_fn(run_log, config)`` (``run_log`` made from ``log`` and ``extra`` when None),
     a bug in it kept as ``metrics_error`` (the run must not be lost), the wall time and the
-    realtime factor."""
+    realtime factor: the seconds simulated in the loop -- the logged ticks and the estimator's
+    calibration hold before them, whose wall time ``wall`` holds too -- per wall second."""
     metrics = {}
     if len(log) > 0 and metrics_fn is not None:
         try:
@@ -378,7 +379,7 @@ def _metrics(log: RunLog, run_log, config: dict, wall: float, dt: float, metrics
         except Exception as exc:
             metrics = {"metrics_error": f"{type(exc).__name__}: {exc}"}
     metrics["wall_time_s"] = wall
-    metrics["realtime_factor"] = (len(log) * dt) / wall if wall > 0 else None
+    metrics["realtime_factor"] = (len(log) * dt + config.get("calibration_s", 0.0)) / wall if wall > 0 else None
     return metrics
 
 
