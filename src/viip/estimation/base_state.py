@@ -49,16 +49,18 @@ class StateEstimator:
         self.robot = robot
         self.params = params
         self.filter = _make_filter(robot, params, compiled)
-        self.estimate = self.filter.est
+        self.estimate = e = self.filter.est
         n = robot.n_joints
-        # the measurement handed to the controller: sensor fields are the caller's arrays,
-        # base fields this object's (rewritten every tick)
-        self.out = Measurement(t=0.0, q_joints=np.zeros(n), v_joints=np.zeros(n), base_pos=np.zeros(3),
-                               base_quat=np.array([0.0, 0.0, 0.0, 1.0]), base_linvel=np.zeros(3),
-                               base_angvel=np.zeros(3), ankle_wrench=np.zeros((2, 6)))
+        # the measurement handed to the controller: sensor fields are the caller's arrays, base
+        # fields the estimate's own (both filters rewrite them in place every tick, never rebind
+        # them: no copy; read-only for the controller)
+        self.out = Measurement(t=0.0, q_joints=np.zeros(n), v_joints=np.zeros(n), base_pos=e.base_pos,
+                               base_quat=e.base_quat, base_linvel=e.base_linvel, base_angvel=e.base_angvel,
+                               ankle_wrench=np.zeros((2, 6)))
         self._fz = np.zeros(2)
         self._force = np.zeros((2, 3))   # the ankle forces in the sole frames
         self._moment = np.zeros((2, 3))  # the ankle moments at the sensors' origins (sensor frames)
+        self._prod = np.zeros((2, 3))    # the split's products R_fs[:, :, j] w_j
         # each F/T frame's rotation in its sole frame (sole <- sensor): the load along the
         # sole's normal is what contact is read from, whichever way the sensor is mounted
         # (iCub's ankle F/T frames point z down); None where every F/T frame is the sole's
@@ -82,21 +84,28 @@ class StateEstimator:
         return self._fill(m)
 
     def __call__(self, m: Measurement) -> Measurement:
-        """One tick: update the estimate with ``m``'s sensors."""
+        """One tick: update the estimate with ``m``'s sensors. The wrenches are split into the
+        forces in the sole frames (``_force``, each the sum of the three products
+        ``R_fs[k, i, j] w[k, j]`` in the order j = 0, 1, 2: elementwise, not ``np.matmul``, whose
+        BLAS kernel fuses and reorders them by CPU), their loads along the soles' normals
+        (``_fz``) and the moments (``_moment``)."""
         if not self.started:
             raise ParameterError("StateEstimator: called before reset(measurement)")
         if m.imu_gyro is None or m.imu_acc is None:
             gyro = acc = None  # a dropped sample: the estimator holds the last good one
         else:
             gyro, acc = m.imu_gyro, m.imu_acc
-        w = m.ankle_wrench
+        w, F = m.ankle_wrench, self._force
         if self._R_fs is None:
-            self._force[:] = w[:, 0:3]
+            F[:] = w[:, 0:3]
         else:
-            np.matmul(self._R_fs, w[:, 0:3, None], out=self._force[:, :, None])
-        self._fz[:] = self._force[:, 2]
+            R, p = self._R_fs, self._prod
+            np.multiply(R[:, :, 0], w[:, 0:1], out=F)
+            np.add(F, np.multiply(R[:, :, 1], w[:, 1:2], out=p), out=F)
+            np.add(F, np.multiply(R[:, :, 2], w[:, 2:3], out=p), out=F)
+        self._fz[:] = F[:, 2]
         self._moment[:] = w[:, 3:6]
-        self.filter.update(m.t, m.q_joints, m.v_joints, gyro, acc, (True, True), self._fz, self._force, self._moment)
+        self.filter.update(m.t, m.q_joints, m.v_joints, gyro, acc, (True, True), self._fz, F, self._moment)
         return self._fill(m)
 
     def log(self, B: dict, i: int):
@@ -112,17 +121,14 @@ class StateEstimator:
         B["est_flags"][i] = e.flags
 
     def _fill(self, m: Measurement) -> Measurement:
-        e, o = self.estimate, self.out
+        """``out`` with ``m``'s sensor fields (its base fields are the estimate's arrays)."""
+        o = self.out
         o.t = m.t
         o.q_joints = m.q_joints
         o.v_joints = m.v_joints
         o.ankle_wrench = m.ankle_wrench
         o.imu_gyro = m.imu_gyro
         o.imu_acc = m.imu_acc
-        o.base_pos[:] = e.base_pos
-        o.base_quat[:] = e.base_quat
-        o.base_linvel[:] = e.base_linvel
-        o.base_angvel[:] = e.base_angvel
         return o
 
 
