@@ -35,6 +35,7 @@
 #include "../core/joints.hpp"
 
 #include <chrono>
+#include <cstdint>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -298,6 +299,69 @@ Buf bind(py::handle obj, const char* name, py::ssize_t size) {
                                 std::to_string(size));
   return Buf{a, static_cast<double*>(a.mutable_data())};
 }
+
+// the (2, 6) ankle wrenches (rows left, right: force, moment) into out[12], row-major: a
+// float64 numpy array of any strides is read in place, anything else converted once
+void read_wrench(py::handle h, double out[12]) {
+  if (py::array_t<double>::check_(h)) {
+    auto* a = py::detail::array_proxy(h.ptr());
+    if (a->nd == 2 && a->dimensions[0] == 2 && a->dimensions[1] == 6) {
+      for (int k = 0; k < 2; ++k)
+        for (int i = 0; i < 6; ++i)
+          out[6 * k + i] = *reinterpret_cast<const double*>(a->data + k * a->strides[0] + i * a->strides[1]);
+      return;
+    }
+  }
+  Arr a = Arr::ensure(h);
+  if (!a) {
+    PyErr_Clear();
+    throw py::type_error("ankle_wrench: must be a (2, 6) array of floats");
+  }
+  if (a.ndim() != 2 || a.shape(0) != 2 || a.shape(1) != 6)
+    throw py::value_error("ankle_wrench: must have shape (2, 6) (left, right) x (force, moment)");
+  std::copy(a.data(), a.data() + 12, out);
+}
+
+// StateEstimator.call_reference's split of the wrenches w (2 x 6), operation by operation and
+// without floating-point contraction (this file is otherwise built with it): the forces in
+// the sole frames, force[k] = R[k] w[k, 0:3] summed over j = 0, 1, 2 in that order (R null:
+// the F/T frames are the soles'), fz[k] = force[k, 2], moment[k] = w[k, 3:6].
+#pragma GCC push_options
+#pragma GCC optimize("fp-contract=off")
+__attribute__((noinline)) void split_wrench(const double w[12], const double (*R)[3][3], double fz[2],
+                                            double force[6], double moment[6]) {
+  for (int k = 0; k < 2; ++k) {
+    const double* f = w + 6 * k;
+    for (int i = 0; i < 3; ++i) {
+      if (R) {
+        const double* r = R[k][i];
+        double s = r[0] * f[0];
+        s = s + r[1] * f[1];
+        s = s + r[2] * f[2];
+        force[3 * k + i] = s;
+      } else {
+        force[3 * k + i] = f[i];
+      }
+      moment[3 * k + i] = f[3 + i];
+    }
+    fz[k] = force[3 * k + 2];
+  }
+}
+#pragma GCC pop_options
+
+// the run log's fields StateEstimator.log writes (viip.log.ESTIMATE_FIELDS but the truth's
+// base_vel): name, the row's size (doubles; est_flags one int64)
+struct LogField {
+  const char* name;
+  int size;
+};
+constexpr LogField kLogFields[] = {{"base_pos_est", 3}, {"base_quat_est", 4}, {"base_vel_est", 3},
+                                   {"com_vel_est", 3},  {"est_cov", 21},      {"est_cov_rv", 36},
+                                   {"est_flags", 1}};
+constexpr int kNLog = 7;
+constexpr int kFlagsField = 6;
+
+inline py::str interned(const char* s) { return py::reinterpret_steal<py::str>(PyUnicode_InternFromString(s)); }
 
 inline pin::SE3 se3_from(py::handle h) {
   Arr a = Arr::ensure(h);
@@ -891,7 +955,133 @@ class Estimator {
     return d;
   }
 
+  // -- StateEstimator's tick and log row (viip.estimation.base_state) ----------------------
+  // bind_wrapper: its split's rotations (None: the F/T frames are the soles'), the (2,) fz
+  // and (2, 3) force and moment buffers the split writes (its own, read back by update), and
+  // the Measurement it hands the controller (whose base arrays are this Estimate's).
+  void bind_wrapper(py::handle R_fs, py::handle fz, py::handle force, py::handle moment, py::object out) {
+    w_rot_ = !R_fs.is_none();
+    if (w_rot_) {
+      Arr a = Arr::ensure(R_fs);
+      if (!a || a.ndim() != 3 || a.shape(0) != 2 || a.shape(1) != 3 || a.shape(2) != 3) {
+        PyErr_Clear();
+        throw std::invalid_argument("R_fs: must be None or a (2, 3, 3) array (sole <- sensor, left, right)");
+      }
+      std::copy(a.data(), a.data() + 18, &w_R_[0][0][0]);
+    }
+    w_fz_ = bind(fz, "fz", 2);
+    w_force_ = bind(force, "force", 6);
+    w_moment_ = bind(moment, "moment", 6);
+    w_out_ = std::move(out);
+    w_contact_ = py::make_tuple(true, true);
+    for (int f = 0; f < 6; ++f) w_name_[f] = interned(kWrapperNames[f]);
+    for (int f = 0; f < kNLog; ++f) l_name_[f] = interned(kLogFields[f].name);
+    w_bound_ = true;
+  }
+
+  // StateEstimator.__call__ (its call_reference): m's wrenches split, update with both
+  // contact flags up (a dropped IMU sample, gyro or acc None, is passed as both None), then
+  // out's sensor fields set to m's objects. Returns out.
+  py::object tick(py::handle m) {
+    if (!w_bound_) throw std::runtime_error("tick: the estimator has no bound wrapper (bind_wrapper)");
+    py::object a[6];  // t, q_joints, v_joints, ankle_wrench, imu_gyro, imu_acc
+    for (int f = 0; f < 6; ++f) {
+      PyObject* o = PyObject_GetAttr(m.ptr(), w_name_[f].ptr());
+      if (!o) throw py::error_already_set();
+      a[f] = py::reinterpret_steal<py::object>(o);
+    }
+    const bool drop = a[4].is_none() || a[5].is_none();
+    double w[12];
+    read_wrench(a[3], w);
+    split_wrench(w, w_rot_ ? w_R_ : nullptr, w_fz_.p, w_force_.p, w_moment_.p);
+    const double t = PyFloat_AsDouble(a[0].ptr());
+    if (t == -1.0 && PyErr_Occurred()) throw py::error_already_set();
+    const py::handle none = Py_None;
+    update(t, a[1], a[2], drop ? none : a[4], drop ? none : a[5], w_contact_, w_fz_.ref, w_force_.ref,
+           w_moment_.ref);
+    for (int f = 0; f < 6; ++f)
+      if (PyObject_SetAttr(w_out_.ptr(), w_name_[f].ptr(), a[f].ptr()) < 0) throw py::error_already_set();
+    return w_out_;
+  }
+
+  // StateEstimator.log (its log_reference): the estimate into row i of a run log's buffers B
+  // (viip.log.RunLog.buf). The 7 arrays are bound by identity and rebound when any is not the
+  // bound one (a growth replaces them); i is checked against their rows (negative: from the
+  // end, as numpy indexes).
+  void log_row(py::handle B, py::handle i_obj) {
+    if (!w_bound_) throw std::runtime_error("log_row: the estimator has no bound wrapper (bind_wrapper)");
+    if (!PyDict_Check(B.ptr())) throw py::type_error("B: must be a dict of the run log's arrays (RunLog.buf)");
+    PyObject* now[kNLog];
+    bool same = true;
+    for (int f = 0; f < kNLog; ++f) {
+      now[f] = PyDict_GetItemWithError(B.ptr(), l_name_[f].ptr());
+      if (!now[f]) {
+        if (PyErr_Occurred()) throw py::error_already_set();
+        throw py::value_error(std::string("B: has no '") + kLogFields[f].name + "' array (viip.log.ESTIMATE_FIELDS)");
+      }
+      same = same && now[f] == l_arr_[f].ptr();
+    }
+    if (!same) bind_log(now);
+    const Py_ssize_t i0 = PyNumber_AsSsize_t(i_obj.ptr(), PyExc_IndexError);
+    if (i0 == -1 && PyErr_Occurred()) throw py::error_already_set();
+    const Py_ssize_t i = i0 < 0 ? i0 + l_rows_ : i0;
+    if (i < 0 || i >= l_rows_)
+      throw py::index_error("i: row " + std::to_string(i0) + " is outside the log's " + std::to_string(l_rows_) +
+                            " rows");
+    PyObject* fl = PyObject_GetAttr(est_.ptr(), name_flags_.ptr());
+    if (!fl) throw py::error_already_set();
+    const long long flags = PyLong_AsLongLong(fl);
+    Py_DECREF(fl);
+    if (flags == -1 && PyErr_Occurred()) throw py::error_already_set();
+    const double* src[6] = {o_pos_.p, o_quat_.p, o_linvel_.p, o_comvel_.p, o_cov_.p, nullptr};
+    for (int f = 0; f < 5; ++f) {
+      const int n = kLogFields[f].size;
+      std::copy(src[f], src[f] + n, static_cast<double*>(l_p_[f]) + i * n);
+    }
+    double* rv = static_cast<double*>(l_p_[5]) + i * 36;
+    for (int r = 0; r < 6; ++r)
+      for (int c = 0; c < 6; ++c) rv[6 * r + c] = P_(r, c);
+    static_cast<int64_t*>(l_p_[kFlagsField])[i] = static_cast<int64_t>(flags);
+  }
+
  private:
+  // the log's arrays now[f] (kLogFields' order) checked and bound; nothing is bound on a refusal
+  void bind_log(PyObject* const now[kNLog]) {
+    py::object arr[kNLog];
+    void* ptr[kNLog];
+    Py_ssize_t rows = -1;
+    for (int f = 0; f < kNLog; ++f) {
+      const LogField& F = kLogFields[f];
+      py::handle h = now[f];
+      const bool flags = f == kFlagsField;
+      const std::string what = std::string("B['") + F.name + "']: ";
+      const std::string want = std::string("a writable C-contiguous ") +
+                               (flags    ? "int64 array of (N,)"
+                                : f == 5 ? "float64 array of (N, 6, 6)"
+                                         : "float64 array of (N, " + std::to_string(F.size) + ")");
+      if (!py::isinstance<py::array>(h)) throw py::value_error(what + "must be " + want);
+      py::array a = py::reinterpret_borrow<py::array>(h);
+      const bool dt = a.dtype().equal(flags ? py::dtype::of<int64_t>() : py::dtype::of<double>());
+      bool shape = a.ndim() >= 1;
+      if (shape && flags) shape = a.ndim() == 1;
+      else if (shape && f == 5) shape = a.ndim() == 3 && a.shape(1) == 6 && a.shape(2) == 6;
+      else if (shape) shape = a.ndim() == 2 && a.shape(1) == F.size;
+      if (!dt || !shape || !(a.flags() & py::array::c_style) || !a.writeable())
+        throw py::value_error(what + "must be " + want);
+      if (rows >= 0 && a.shape(0) != rows)
+        throw py::value_error(what + "has " + std::to_string(a.shape(0)) + " rows, the others " +
+                              std::to_string(rows) + ": B's arrays must have the same rows");
+      rows = a.shape(0);
+      ptr[f] = a.mutable_data();
+      arr[f] = std::move(a);
+    }
+    for (int f = 0; f < kNLog; ++f) {
+      l_arr_[f] = std::move(arr[f]);
+      l_p_[f] = ptr[f];
+    }
+    l_rows_ = rows;
+  }
+
   // -- kinematics (BaseEstimator._kinematics) ----------------------------------------------
   // Foot positions and Jacobians in the IMU frame; COG and COG Jacobian in the base frame,
   // with the base at the origin. The Python side runs pinocchio's computeJointJacobians,
@@ -1543,32 +1733,30 @@ class Estimator {
   bool* o_contact_ = nullptr;
   py::object est_;
   py::str name_t_, name_flags_;
+  // StateEstimator's (bind_wrapper): the split's rotations and buffers, its Measurement, the
+  // attribute names tick reads and sets; the log's bound arrays (log_row)
+  static constexpr const char* kWrapperNames[6] = {"t", "q_joints", "v_joints", "ankle_wrench", "imu_gyro",
+                                                   "imu_acc"};
+  bool w_bound_ = false, w_rot_ = false;
+  double w_R_[2][3][3] = {};
+  Buf w_fz_, w_force_, w_moment_;
+  py::object w_out_, w_contact_;
+  py::str w_name_[6];
+  py::str l_name_[kNLog];
+  py::object l_arr_[kNLog];
+  void* l_p_[kNLog] = {};
+  Py_ssize_t l_rows_ = 0;
 };
 
 namespace {
 
 PyObject* g_linalg_error = nullptr;  // numpy.linalg.LinAlgError (a reference kept for the process)
 
-// update(estimator, t, q_joints, v_joints, gyro, acc, contact, ankle_fz): Estimator.update
-// as a plain METH_FASTCALL function. pybind11's dispatcher allocates two small vectors on
-// every call; this entry point allocates nothing (and saves ~0.3 us), which is what the
-// per-tick path (CompiledEstimator.update) calls. Errors are raised as pybind11 would.
-PyObject* fast_update(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
-  if (nargs < 8 || nargs > 10) {
-    PyErr_SetString(PyExc_TypeError,
-                    "update(estimator, t, q_joints, v_joints, gyro, acc, contact, ankle_fz[, ankle_force[, "
-                    "ankle_moment]]): 8 to 10 arguments");
-    return nullptr;
-  }
+// the per-tick entry points' errors, raised as pybind11 would
+template <class F>
+PyObject* guarded(F&& f) {
   try {
-    Estimator* e = py::cast<Estimator*>(py::handle(args[0]));
-    const double t = PyFloat_AsDouble(args[1]);
-    if (t == -1.0 && PyErr_Occurred()) return nullptr;
-    return e->update(t, args[2], args[3], args[4], args[5], args[6], args[7],
-                     nargs >= 9 ? py::handle(args[8]) : py::handle(Py_None),
-                     nargs == 10 ? py::handle(args[9]) : py::handle(Py_None))
-        .release()
-        .ptr();
+    return f();
   } catch (py::error_already_set& x) {
     x.restore();
   } catch (const py::builtin_exception& x) {
@@ -1583,9 +1771,61 @@ PyObject* fast_update(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
   return nullptr;
 }
 
+// update(estimator, t, q_joints, v_joints, gyro, acc, contact, ankle_fz): Estimator.update
+// as a plain METH_FASTCALL function. pybind11's dispatcher allocates two small vectors on
+// every call; this entry point allocates nothing (and saves ~0.3 us), which is what the
+// per-tick path (CompiledEstimator.update) calls. Errors are raised as pybind11 would.
+PyObject* fast_update(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
+  if (nargs < 8 || nargs > 10) {
+    PyErr_SetString(PyExc_TypeError,
+                    "update(estimator, t, q_joints, v_joints, gyro, acc, contact, ankle_fz[, ankle_force[, "
+                    "ankle_moment]]): 8 to 10 arguments");
+    return nullptr;
+  }
+  return guarded([&]() -> PyObject* {
+    Estimator* e = py::cast<Estimator*>(py::handle(args[0]));
+    const double t = PyFloat_AsDouble(args[1]);
+    if (t == -1.0 && PyErr_Occurred()) return nullptr;
+    return e->update(t, args[2], args[3], args[4], args[5], args[6], args[7],
+                     nargs >= 9 ? py::handle(args[8]) : py::handle(Py_None),
+                     nargs == 10 ? py::handle(args[9]) : py::handle(Py_None))
+        .release()
+        .ptr();
+  });
+}
+
+// tick(estimator, m) -> out: StateEstimator.__call__ on this filter (Estimator.tick), in the
+// same style: one C call per control tick, nothing allocated
+PyObject* fast_tick(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
+  if (nargs != 2) {
+    PyErr_SetString(PyExc_TypeError, "tick(estimator, measurement): 2 arguments");
+    return nullptr;
+  }
+  return guarded([&]() -> PyObject* {
+    return py::cast<Estimator*>(py::handle(args[0]))->tick(args[1]).release().ptr();
+  });
+}
+
+// log_row(estimator, B, i): StateEstimator.log on this filter (Estimator.log_row)
+PyObject* fast_log_row(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
+  if (nargs != 3) {
+    PyErr_SetString(PyExc_TypeError, "log_row(estimator, B, i): 3 arguments");
+    return nullptr;
+  }
+  return guarded([&]() -> PyObject* {
+    py::cast<Estimator*>(py::handle(args[0]))->log_row(args[1], args[2]);
+    Py_RETURN_NONE;
+  });
+}
+
 PyMethodDef fast_update_def = {"update", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(fast_update)),
                                METH_FASTCALL,
                                "update(estimator, t, q_joints, v_joints, gyro, acc, contact, ankle_fz) -> Estimate"};
+PyMethodDef fast_tick_def = {"tick", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(fast_tick)),
+                             METH_FASTCALL, "tick(estimator, measurement) -> the bound Measurement"};
+PyMethodDef fast_log_row_def = {"log_row",
+                                reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(fast_log_row)),
+                                METH_FASTCALL, "log_row(estimator, B, i): the estimate into row i of B"};
 
 }  // namespace
 
@@ -1601,6 +1841,8 @@ PYBIND11_MODULE(_estimator, mod) {
     }
   });
   mod.attr("update") = py::reinterpret_steal<py::object>(PyCFunction_NewEx(&fast_update_def, nullptr, nullptr));
+  mod.attr("tick") = py::reinterpret_steal<py::object>(PyCFunction_NewEx(&fast_tick_def, nullptr, nullptr));
+  mod.attr("log_row") = py::reinterpret_steal<py::object>(PyCFunction_NewEx(&fast_log_row_def, nullptr, nullptr));
   py::class_<Estimator>(mod, "Estimator")
       .def(py::init<py::list, py::handle, py::list, py::handle, py::handle, py::dict, py::dict, py::handle,
                     py::object>(),
@@ -1617,6 +1859,8 @@ PYBIND11_MODULE(_estimator, mod) {
            py::arg("ankle_moment") = py::none())
       .def("state", &Estimator::state)
       .def("rv_covariance", &Estimator::rv_covariance, py::arg("out"))
+      .def("bind_wrapper", &Estimator::bind_wrapper, py::arg("R_fs"), py::arg("fz"), py::arg("force"),
+           py::arg("moment"), py::arg("out"))
       .def("check_kinematics", &Estimator::check_kinematics, py::arg("q_joints"))
       .def("profile", &Estimator::profile, py::arg("q_joints"), py::arg("v_joints"), py::arg("gyro"), py::arg("acc"),
            py::arg("contact"), py::arg("ankle_fz"), py::arg("dt"), py::arg("repeats"));

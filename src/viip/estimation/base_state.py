@@ -66,6 +66,12 @@ class StateEstimator:
         # (iCub's ankle F/T frames point z down); None where every F/T frame is the sole's
         R_fs, _ = sensor_in_sole(robot.model, [robot.foot_frame_ids[s] for s in SIDES], robot.sensor_frame_ids or None)
         self._R_fs = None if np.array_equal(R_fs, np.tile(np.eye(3), (2, 1, 1))) else R_fs
+        # the compiled filter: __call__ and log are one C call each (compiled.CompiledEstimator.
+        # bind_wrapper); call_reference and log_reference, their Python, are the reference
+        self._c = self._tick = self._log_row = None
+        if hasattr(self.filter, "bind_wrapper"):
+            self._c, self._tick, self._log_row = self.filter.bind_wrapper(self._R_fs, self._fz, self._force,
+                                                                          self._moment, self.out)
         self.started = False
 
     @property
@@ -84,11 +90,19 @@ class StateEstimator:
         return self._fill(m)
 
     def __call__(self, m: Measurement) -> Measurement:
-        """One tick: update the estimate with ``m``'s sensors. The wrenches are split into the
-        forces in the sole frames (``_force``, each the sum of the three products
-        ``R_fs[k, i, j] w[k, j]`` in the order j = 0, 1, 2: elementwise, not ``np.matmul``, whose
-        BLAS kernel fuses and reorders them by CPU), their loads along the soles' normals
-        (``_fz``) and the moments (``_moment``)."""
+        """One tick: update the estimate with ``m``'s sensors."""
+        if not self.started:
+            raise ParameterError("StateEstimator: called before reset(measurement)")
+        if self._tick is not None:
+            return self._tick(self._c, m)
+        return self.call_reference(m)
+
+    def call_reference(self, m: Measurement) -> Measurement:
+        """``__call__`` in Python (the reference of the compiled filter's, and the Python filter's
+        path): the wrenches split into the forces in the sole frames (``_force``, each the sum of
+        the three products ``R_fs[k, i, j] w[k, j]`` in the order j = 0, 1, 2: elementwise, not
+        ``np.matmul``, whose BLAS kernel fuses and reorders them by CPU), their loads along the
+        soles' normals (``_fz``) and the moments (``_moment``); the filter updated; ``out``."""
         if not self.started:
             raise ParameterError("StateEstimator: called before reset(measurement)")
         if m.imu_gyro is None or m.imu_acc is None:
@@ -110,7 +124,16 @@ class StateEstimator:
 
     def log(self, B: dict, i: int):
         """Write the estimate into row ``i`` of a run log's buffers (``viip.log.ESTIMATE_FIELDS``
-        but the truth's ``base_vel``)."""
+        but the truth's ``base_vel``). On the compiled filter one C call: it binds ``B``'s arrays
+        and binds them again when any is replaced (a growing log); a row outside them raises
+        IndexError."""
+        if self._log_row is not None:
+            self._log_row(self._c, B, i)
+        else:
+            self.log_reference(B, i)
+
+    def log_reference(self, B: dict, i: int):
+        """``log`` in Python (the reference of the compiled filter's, and the Python filter's path)."""
         e = self.estimate
         B["base_pos_est"][i] = e.base_pos
         B["base_quat_est"][i] = e.base_quat

@@ -47,6 +47,9 @@ AVAILABLE = _estimator is not None and not DISABLED
 JOINT_TYPES: tuple[str, ...] = tuple(_estimator.joint_types()) if _estimator is not None else ()
 #: the per-tick entry point (a plain C function: no allocation, no pybind11 dispatch)
 _update = _estimator.update if _estimator is not None else None
+#: StateEstimator's per-tick entries on this filter (``bind_wrapper``), plain C functions too
+_tick = _estimator.tick if _estimator is not None else None
+_log_row = _estimator.log_row if _estimator is not None else None
 SIDES = ("left", "right")
 
 
@@ -166,6 +169,15 @@ class CompiledEstimator:
     def rv_covariance(self, out: np.ndarray) -> None:
         """The covariance of the rotation and velocity errors (6, 6) written into ``out``."""
         self._c.rv_covariance(out)
+
+    def bind_wrapper(self, R_fs, fz, force, moment, out) -> tuple:
+        """Bind ``viip.estimation.base_state.StateEstimator``'s buffers: its split of the ankle
+        wrenches (``R_fs``, None or (2, 3, 3) sole <- sensor; the (2,) ``fz``, (2, 3) ``force``
+        and ``moment`` it writes) and the Measurement ``out`` it hands the controller. Returns
+        ``(handle, tick, log_row)``: ``tick(handle, m)`` is its ``__call__`` and
+        ``log_row(handle, B, i)`` its ``log``, one C call each (their Python is the reference)."""
+        self._c.bind_wrapper(R_fs, fz, force, moment, out)
+        return self._c, _tick, _log_row
 
     def filter_state(self) -> dict:
         """A copy of the filter's mean and covariance: R, v, p, d (2, 3), bg, ba, P (21, 21),
