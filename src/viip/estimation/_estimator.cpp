@@ -222,26 +222,33 @@ void read_doubles(py::handle h, py::ssize_t n, double* out, const char* name) {
   std::copy(a.data(), a.data() + n, out);
 }
 
-// a (2, 3) array-like of doubles (the ankle forces, rows left, right) into out[6], row-major:
+// a (2, C) array-like of doubles (rows left, right; columns `cols`) into out[2 C], row-major:
 // a float64 numpy array of any strides is read in place, anything else converted once
-void read_forces(py::handle h, double out[6], const char* name = "ankle_force") {
+template <int C>
+void read_rows(py::handle h, double* out, const char* name, const char* cols) {
   if (py::array_t<double>::check_(h)) {
     auto* a = py::detail::array_proxy(h.ptr());
-    if (a->nd == 2 && a->dimensions[0] == 2 && a->dimensions[1] == 3) {
+    if (a->nd == 2 && a->dimensions[0] == 2 && a->dimensions[1] == C) {
       for (int k = 0; k < 2; ++k)
-        for (int i = 0; i < 3; ++i)
-          out[3 * k + i] = *reinterpret_cast<const double*>(a->data + k * a->strides[0] + i * a->strides[1]);
+        for (int i = 0; i < C; ++i)
+          out[C * k + i] = *reinterpret_cast<const double*>(a->data + k * a->strides[0] + i * a->strides[1]);
       return;
     }
   }
+  const std::string shape = "(2, " + std::to_string(C) + ")";
   Arr a = Arr::ensure(h);
   if (!a) {
     PyErr_Clear();
-    throw py::type_error(std::string(name) + ": must be a (2, 3) array of floats");
+    throw py::type_error(std::string(name) + ": must be a " + shape + " array of floats");
   }
-  if (a.ndim() != 2 || a.shape(0) != 2 || a.shape(1) != 3)
-    throw py::value_error(std::string(name) + ": must have shape (2, 3) (left, right) x (x, y, z)");
-  std::copy(a.data(), a.data() + 6, out);
+  if (a.ndim() != 2 || a.shape(0) != 2 || a.shape(1) != C)
+    throw py::value_error(std::string(name) + ": must have shape " + shape + " (left, right) x " + cols);
+  std::copy(a.data(), a.data() + 2 * C, out);
+}
+
+// the ankle forces (2, 3)
+void read_forces(py::handle h, double out[6], const char* name = "ankle_force") {
+  read_rows<3>(h, out, name, "(x, y, z)");
 }
 
 // two truth values: bool(contact[k]) as the Python side reads them
@@ -300,27 +307,8 @@ Buf bind(py::handle obj, const char* name, py::ssize_t size) {
   return Buf{a, static_cast<double*>(a.mutable_data())};
 }
 
-// the (2, 6) ankle wrenches (rows left, right: force, moment) into out[12], row-major: a
-// float64 numpy array of any strides is read in place, anything else converted once
-void read_wrench(py::handle h, double out[12]) {
-  if (py::array_t<double>::check_(h)) {
-    auto* a = py::detail::array_proxy(h.ptr());
-    if (a->nd == 2 && a->dimensions[0] == 2 && a->dimensions[1] == 6) {
-      for (int k = 0; k < 2; ++k)
-        for (int i = 0; i < 6; ++i)
-          out[6 * k + i] = *reinterpret_cast<const double*>(a->data + k * a->strides[0] + i * a->strides[1]);
-      return;
-    }
-  }
-  Arr a = Arr::ensure(h);
-  if (!a) {
-    PyErr_Clear();
-    throw py::type_error("ankle_wrench: must be a (2, 6) array of floats");
-  }
-  if (a.ndim() != 2 || a.shape(0) != 2 || a.shape(1) != 6)
-    throw py::value_error("ankle_wrench: must have shape (2, 6) (left, right) x (force, moment)");
-  std::copy(a.data(), a.data() + 12, out);
-}
+// the (2, 6) ankle wrenches (rows left, right: force, moment)
+void read_wrench(py::handle h, double out[12]) { read_rows<6>(h, out, "ankle_wrench", "(force, moment)"); }
 
 // StateEstimator.call_reference's split of the wrenches w (2 x 6), operation by operation and
 // without floating-point contraction (this file is otherwise built with it): the forces in
