@@ -71,6 +71,7 @@ estimator = Pybind11Extension(
 )
 estimator.optional = True
 
+
 def _numpy_random() -> tuple[str, str] | None:
     """The build environment's numpy include folder and the folder of its ``libnpyrandom``
     (numpy's distributions, which the harness's sensor noise is drawn with), found without

@@ -455,7 +455,7 @@ class RobotSensors:
 
     def sense(self, sim) -> Measurement:
         """What the controller is given now from ``sim`` (a ``MujocoSim``): ``__call__`` on its
-        measurement, the same numbers to the bit (tests/test_sensors.py)."""
+        measurement, the same numbers to the bit (tests/test_estimation_loop.py)."""
         twin = sim.twin
         if twin is None or not sim.imu:
             return self(sim.measure())
