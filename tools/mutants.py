@@ -203,6 +203,15 @@ def _scratch(dest: Path) -> None:
         shutil.copy(ROOT / name, dest / name)
 
 
+def _prebuilt(dest: Path, lib: Path) -> None:
+    """The copy's built extensions (``src/viip/**/*.so``) into the build folder ``lib``, in
+    their packages' places, their times kept."""
+    for so in (dest / "src").rglob("*.so"):
+        target = lib / so.relative_to(dest / "src")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(so, target)
+
+
 def apply(mutant: Mutant, dest: Path) -> None:
     path = dest / "src" / "viip" / mutant.file
     text = path.read_text()
@@ -221,8 +230,12 @@ def run(mutant: Mutant) -> tuple[Mutant, bool, float, str]:
         _scratch(dest)
         apply(mutant, dest)
         env = dict(os.environ, PYTHONPATH=str(dest / "src"), PYTHONDONTWRITEBYTECODE="1")
-        if mutant.file.endswith((".cpp", ".hpp")):  # rebuild the compiled extensions from the mutated source
-            b = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace", "--force"], cwd=dest,
+        if mutant.file.endswith((".cpp", ".hpp")):
+            # rebuild the extensions built from the mutated source, only those: build_ext compares
+            # its build folder's extensions with their sources, and the one given here holds the
+            # tree's own, built after their sources (their times kept): only the mutated is older
+            _prebuilt(dest, dest / "prebuilt")
+            b = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace", "-b", "prebuilt"], cwd=dest,
                                env=env, capture_output=True, text=True)
             if b.returncode != 0:
                 return mutant, False, time.perf_counter() - t0, "the mutated core does not build: " + b.stderr[-200:]
