@@ -108,4 +108,6 @@ if _libmujoco and _np_random:
     harness.optional = True
     extensions.append(harness)
 
-setup(ext_modules=extensions)
+# the extensions compiled at once, one a core (each is one translation unit; pinocchio's
+# templates make the core and the estimator a minute and more each)
+setup(ext_modules=extensions, options={"build_ext": {"parallel": max(1, min(len(extensions), os.cpu_count() or 1))}})
