@@ -233,7 +233,8 @@ def run(mutant: Mutant) -> tuple[Mutant, bool, float, str]:
         if mutant.file.endswith((".cpp", ".hpp")):
             # rebuild the extensions built from the mutated source, only those: build_ext compares
             # its build folder's extensions with their sources, and the one given here holds the
-            # tree's own, built after their sources (their times kept): only the mutated is older
+            # tree's own, built after their sources (their times kept): only the mutated file is
+            # newer than its extension
             _prebuilt(dest, dest / "prebuilt")
             b = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace", "-b", "prebuilt"], cwd=dest,
                                env=env, capture_output=True, text=True)
