@@ -91,11 +91,11 @@ class StateEstimator:
 
     def __call__(self, m: Measurement) -> Measurement:
         """One tick: update the estimate with ``m``'s sensors."""
+        if self._tick is None:
+            return self.call_reference(m)
         if not self.started:
             raise ParameterError("StateEstimator: called before reset(measurement)")
-        if self._tick is not None:
-            return self._tick(self._c, m)
-        return self.call_reference(m)
+        return self._tick(self._c, m)
 
     def call_reference(self, m: Measurement) -> Measurement:
         """``__call__`` in Python (the reference of the compiled filter's, and the Python filter's

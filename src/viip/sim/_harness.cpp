@@ -129,21 +129,16 @@ class Harness {
   // -- sensing (MujocoSim.measure) ------------------------------------------------------------
   py::object measure() {
     Arr qj(n_), vj(n_), bp(3), bq(4), bl(3), ba(3), aw(std::vector<py::ssize_t>{2, 6});
-    const double *qpos = d_->qpos, *qvel = d_->qvel, *sd = d_->sensordata;
+    const double *qpos = d_->qpos, *qvel = d_->qvel;
     double* p = bp.mutable_data();
     for (int i = 0; i < 3; ++i) p[i] = qpos[q_idx_[i]];
     p = bq.mutable_data();
     for (int i = 0; i < 4; ++i) p[i] = qpos[q_idx_[3 + i]];
-    p = qj.mutable_data();
-    for (int i = 0; i < n_; ++i) p[i] = qpos[q_idx_[7 + i]];
     p = bl.mutable_data();
     for (int i = 0; i < 3; ++i) p[i] = qvel[v_idx_[i]];
     p = ba.mutable_data();
     for (int i = 0; i < 3; ++i) p[i] = qvel[v_idx_[3 + i]];
-    p = vj.mutable_data();
-    for (int i = 0; i < n_; ++i) p[i] = qvel[v_idx_[6 + i]];
-    p = aw.mutable_data();
-    for (int i = 0; i < 12; ++i) p[i] = sd[ft_idx_[i]] * ft_sign_;
+    gather_sensors(qj.mutable_data(), vj.mutable_data(), aw.mutable_data());
     py::object gyro = py::none(), acc = py::none();
     if (imu_) {
       Arr g(3), a(3);
@@ -168,12 +163,9 @@ class Harness {
 
   double measure_truth() {
     if (truth_q_.p == nullptr) throw std::runtime_error("Harness.measure_truth: bind_sensor_truth first");
-    const double *qpos = d_->qpos, *qvel = d_->qvel, *sd = d_->sensordata;
     std::copy(gyro_.p, gyro_.p + 3, truth_gyro_.p);
     std::copy(acc_.p, acc_.p + 3, truth_acc_.p);
-    for (int i = 0; i < n_; ++i) truth_q_.p[i] = qpos[q_idx_[7 + i]];
-    for (int i = 0; i < n_; ++i) truth_v_.p[i] = qvel[v_idx_[6 + i]];
-    for (int i = 0; i < 12; ++i) truth_wrench_.p[i] = sd[ft_idx_[i]] * ft_sign_;
+    gather_sensors(truth_q_.p, truth_v_.p, truth_wrench_.p);
     return d_->time;
   }
 
@@ -373,6 +365,15 @@ class Harness {
 
  private:
   static void copy(const double* from, double* to, long n) { std::copy(from, from + n, to); }
+
+  // the joints' encoders (n), their velocities (n) and the ankle F/T wrenches (2 x 6, the
+  // force the foot exerts on the leg): measure's and measure_truth's one gather
+  void gather_sensors(double* q, double* v, double* wrench) const {
+    const double *qpos = d_->qpos, *qvel = d_->qvel, *sd = d_->sensordata;
+    for (int i = 0; i < n_; ++i) q[i] = qpos[q_idx_[7 + i]];
+    for (int i = 0; i < n_; ++i) v[i] = qvel[v_idx_[6 + i]];
+    for (int i = 0; i < 12; ++i) wrench[i] = sd[ft_idx_[i]] * ft_sign_;
+  }
 
   Buf field(py::handle cmd, const char* name) {
     py::object a = cmd.attr(name);

@@ -465,9 +465,8 @@ class RobotSensors:
             self._twin = twin
         t = twin.measure_truth()
         r = self.suite.sample(self._truth)
-        if r.imu_valid:
-            return Measurement(t, r.q, r.v, None, None, None, None, r.wrench, r.gyro, r.acc)
-        return Measurement(t, r.q, r.v, None, None, None, None, r.wrench, None, None)
+        g, a = (r.gyro, r.acc) if r.imu_valid else (None, None)
+        return Measurement(t, r.q, r.v, None, None, None, None, r.wrench, g, a)
 
 
 def allan_deviation(x: np.ndarray, dt: float, taus) -> np.ndarray:
