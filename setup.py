@@ -94,7 +94,7 @@ if _libmujoco and _np_random:
     harness = Pybind11Extension(
         "viip.sim._harness",
         ["src/viip/sim/_harness.cpp"],
-        depends=["src/viip/core/buffers.hpp"],
+        depends=["src/viip/core/buffers.hpp", "src/viip/core/fastcall.hpp"],
         include_dirs=[os.path.join(_mj, "include"), _np_random[0]],
         library_dirs=[_np_random[1]],
         libraries=["npyrandom"],

@@ -164,6 +164,43 @@ def test_a_state_that_is_not_finite_ends_the_period(robot):
     assert not sim.twin.apply_checked()
 
 
+def test_period_applies_records_and_steps_only_a_finite_command(robot):
+    """Harness.period is apply_checked then record_step: 4, and nothing applied, written or
+    stepped, when the command is not finite; else record_step's code and the same row."""
+    ctrl, sim, log, _ = _bound(robot, 4)
+    ctrl.tick(sim.measure())
+    ctrl_before, t0 = sim.data.ctrl.copy(), sim.time
+    ctrl.tau_ff[3] = math.nan
+    i = log.next()
+    assert sim.twin.period(i, 0.0, ctrl.plan.phase, ctrl.plan.fz_ref, False, ctrl.residual_array, 2) == 4
+    assert sim.time == t0 and np.isnan(log.buf["com"][i]).all()
+    np.testing.assert_array_equal(sim.data.ctrl, ctrl_before)
+    ctrl.tau_ff[3] = 0.0
+    assert sim.twin.period(i, 0.0, ctrl.plan.phase, ctrl.plan.fz_ref, False, ctrl.residual_array, 2) == 0
+    assert sim.time == pytest.approx(t0 + 2 * sim.model.opt.timestep) and np.isfinite(log.buf["com"][i]).all()
+    assert sim.twin.clock() == sim.time
+
+
+def test_a_command_that_is_not_finite_ends_the_run_the_same_way(robot, tmp_path, monkeypatch):
+    """The runner's own check of the command (a controller that hands back a non-finite one):
+    "diverged" at the same tick on both harness paths, that tick not logged."""
+    tick = Controller.tick
+
+    def bad_at_tick_5(self, m):
+        cmd = tick(self, m)
+        if self.tick_count == 5:
+            cmd.theta_ref[2] = math.inf
+        return cmd
+
+    monkeypatch.setattr(Controller, "tick", bad_at_tick_5)
+    rc, lc = _run_log(robot, True, tmp_path, 0.05)
+    rp, lp = _run_log(robot, False, tmp_path, 0.05)
+    assert (rc.status, rc.reason) == (rp.status, rp.reason) == ("diverged", "non-finite joint command at t = 0.0040 s")
+    assert len(lc["t"]) == len(lp["t"]) == 4
+    for k in lp:
+        _same(lc[k], lp[k], f"log {k}")
+
+
 def test_a_log_that_grows_is_bound_again(robot):
     ctrl, sim, log, buffers = _bound(robot, 2)
     tw = sim.twin

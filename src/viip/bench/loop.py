@@ -61,7 +61,7 @@ def _sim_class(factory):
 class _TimedTwin:
     """The compiled harness with its calls timed: ``rows`` gets one dict per control period
     (from one ``measure`` or ``measure_truth`` to the next: the part -> ns, and ``period``);
-    record_step is split into the row and the physics steps."""
+    period and record_step are split into the apply, the row and the physics steps."""
 
     def __init__(self, twin, rows):
         self._tw, self.rows = twin, rows
@@ -95,6 +95,11 @@ class _TimedTwin:
 
     def apply_checked(self):
         return self._timed("apply", self._tw.apply_checked)
+
+    def period(self, i, t, phase, fz_ref, fault, residual, nstep):
+        if not self.apply_checked():
+            return 4
+        return self.record_step(i, t, phase, fz_ref, fault, residual, nstep)
 
     def record_step(self, i, t, phase, fz_ref, fault, residual, nstep):
         code = self._timed("log row + truth + checks", self._tw.record, i, t, phase, fz_ref, fault, residual)

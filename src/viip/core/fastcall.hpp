@@ -1,7 +1,8 @@
 // Methods called on every control tick, bound as METH_FASTCALL method descriptors.
 //
 // pybind11's generic dispatcher (its function record, overload loop and argument casters)
-// costs about 0.2 µs a call; a tick makes three such calls into the core. These bind the
+// costs about 0.2 µs a call; a tick makes three such calls into the core, a period of the
+// closed loop three more into the harness (src/viip/sim/_harness.cpp). These bind the
 // same member functions under the same names, taking the same positional arguments
 // (float, int, bool or any object) and giving the same results and exceptions (pybind11's
 // registered translators), without the generic dispatch. Keyword arguments are not taken.
@@ -11,6 +12,7 @@
 
 #include <cstddef>
 #include <tuple>
+#include <type_traits>
 #include <utility>
 
 namespace viip::fastcall {
@@ -39,6 +41,17 @@ inline int arg<int>(PyObject* o) {
 }
 
 template <>
+inline long arg<long>(PyObject* o) {
+  if (!PyLong_Check(o)) {
+    PyErr_SetString(PyExc_TypeError, "an integer is required");
+    throw py::error_already_set();
+  }
+  const long x = PyLong_AsLong(o);
+  if (x == -1 && PyErr_Occurred()) throw py::error_already_set();
+  return x;
+}
+
+template <>
 inline bool arg<bool>(PyObject* o) {
   const int r = PyObject_IsTrue(o);
   if (r < 0) throw py::error_already_set();
@@ -52,6 +65,8 @@ inline py::handle arg<py::handle>(PyObject* o) {
 
 inline PyObject* result(double x) { return PyFloat_FromDouble(x); }
 inline PyObject* result(bool x) { return PyBool_FromLong(x ? 1 : 0); }
+inline PyObject* result(int x) { return PyLong_FromLong(x); }
+inline PyObject* result(py::object x) { return x.release().ptr(); }
 
 template <class M>
 struct traits;
@@ -59,14 +74,23 @@ struct traits;
 template <class C, class R, class... A>
 struct traits<R (C::*)(A...)> {
   using cls = C;
+  using ret = R;
   static constexpr Py_ssize_t n = sizeof...(A);
   template <Py_ssize_t I>
   using at = std::tuple_element_t<I, std::tuple<A...>>;
 };
 
+template <class C, class R, class... A>
+struct traits<R (C::*)(A...) const> : traits<R (C::*)(A...)> {};
+
 template <auto M, class T, Py_ssize_t... I>
 PyObject* invoke(typename T::cls& obj, PyObject* const* args, std::integer_sequence<Py_ssize_t, I...>) {
-  return result((obj.*M)(arg<std::decay_t<typename T::template at<I>>>(args[I])...));
+  if constexpr (std::is_void_v<typename T::ret>) {  // None, as pybind11 returns
+    (obj.*M)(arg<std::decay_t<typename T::template at<I>>>(args[I])...);
+    Py_RETURN_NONE;
+  } else {
+    return result((obj.*M)(arg<std::decay_t<typename T::template at<I>>>(args[I])...));
+  }
 }
 
 // The METH_FASTCALL function of member M; with `trailing_false`, its last (bool) argument

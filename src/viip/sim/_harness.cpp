@@ -10,7 +10,10 @@
 //                           fixed fields) and MujocoSim.truth, then the loop's checks (a
 //                           simulator state that is not finite, the torso tilt, a geom other
 //                           than the soles on the floor)
-//   Harness.record_step   = record, then step when the checks passed (one call a period)
+//   Harness.record_step   = record, then step when the checks passed
+//   Harness.period        = apply on the bound command when it is finite, then record_step: the
+//                           period after the tick, one call (the runner's compiled loop)
+//   Harness.clock         = MujocoSim.time
 //   Sensors.sample        = viip.sim.sensors.SensorSuite.sample without faults: the noise
 //                           drawn from the suite's numpy generator by numpy's own fill
 //                           (random_standard_normal_fill of libnpyrandom, under the
@@ -38,6 +41,7 @@
 #include <pybind11/stl.h>
 
 #include "../core/buffers.hpp"
+#include "../core/fastcall.hpp"
 
 #include <numpy/random/distributions.h>
 
@@ -128,26 +132,34 @@ class Harness {
 
   // -- sensing (MujocoSim.measure) ------------------------------------------------------------
   py::object measure() {
-    Arr qj(n_), vj(n_), bp(3), bq(4), bl(3), ba(3), aw(std::vector<py::ssize_t>{2, 6});
+    // each array its own (an estimator may keep old ones), made by numpy's C API without
+    // pybind11's shape and stride containers; the Measurement called with vectorcall
+    py::object qj = new_array(n_), vj = new_array(n_), bp = new_array(3), bq = new_array(4), bl = new_array(3),
+               ba = new_array(3), aw = new_array(2, 6);
     const double *qpos = d_->qpos, *qvel = d_->qvel;
-    double* p = bp.mutable_data();
+    double* p = data(bp);
     for (int i = 0; i < 3; ++i) p[i] = qpos[q_idx_[i]];
-    p = bq.mutable_data();
+    p = data(bq);
     for (int i = 0; i < 4; ++i) p[i] = qpos[q_idx_[3 + i]];
-    p = bl.mutable_data();
+    p = data(bl);
     for (int i = 0; i < 3; ++i) p[i] = qvel[v_idx_[i]];
-    p = ba.mutable_data();
+    p = data(ba);
     for (int i = 0; i < 3; ++i) p[i] = qvel[v_idx_[3 + i]];
-    gather_sensors(qj.mutable_data(), vj.mutable_data(), aw.mutable_data());
+    gather_sensors(data(qj), data(vj), data(aw));
     py::object gyro = py::none(), acc = py::none();
     if (imu_) {
-      Arr g(3), a(3);
-      std::copy(gyro_.p, gyro_.p + 3, g.mutable_data());
-      std::copy(acc_.p, acc_.p + 3, a.mutable_data());
-      gyro = g;
-      acc = a;
+      gyro = new_array(3);
+      acc = new_array(3);
+      std::copy(gyro_.p, gyro_.p + 3, data(gyro));
+      std::copy(acc_.p, acc_.p + 3, data(acc));
     }
-    return meas_cls_(d_->time, qj, vj, bp, bq, bl, ba, aw, gyro, acc);
+    py::object t = py::reinterpret_steal<py::object>(PyFloat_FromDouble(d_->time));
+    if (!t) throw py::error_already_set();
+    PyObject* args[10] = {t.ptr(), qj.ptr(), vj.ptr(), bp.ptr(), bq.ptr(), bl.ptr(), ba.ptr(), aw.ptr(),
+                          gyro.ptr(), acc.ptr()};
+    PyObject* m = PyObject_Vectorcall(meas_cls_.ptr(), args, 10, nullptr);
+    if (m == nullptr) throw py::error_already_set();
+    return py::reinterpret_steal<py::object>(m);
   }
 
   // measure's sensor fields (the IMU's means, the joints, the ankle wrenches) into the bound
@@ -360,11 +372,36 @@ class Harness {
     return code;
   }
 
+  // the runner's whole compiled period after the tick: apply_checked, then record_step;
+  // 4 (nothing applied, recorded or stepped) when the command is not finite
+  int period(long i, double t, long phase, double fz_ref, bool fault, py::handle residual, int nstep) {
+    if (!apply_checked()) return 4;
+    return record_step(i, t, phase, fz_ref, fault, residual, nstep);
+  }
+
+  // MuJoCo's clock (MujocoSim.time)
+  double clock() const { return d_->time; }
+
   int bad() const { return bad_; }
   long capacity() const { return cap_; }
 
  private:
   static void copy(const double* from, double* to, long n) { std::copy(from, from + n, to); }
+
+  // a new C-ordered float64 array of shape (n0) or (n0, n1), uninitialized
+  static py::object new_array(Py_intptr_t n0, Py_intptr_t n1 = -1) {
+    auto& api = py::detail::npy_api::get();
+    PyObject* descr = api.PyArray_DescrFromType_(py::detail::npy_api::NPY_DOUBLE_);
+    Py_intptr_t dims[2] = {n0, n1};
+    PyObject* a = api.PyArray_NewFromDescr_(api.PyArray_Type_, descr, n1 < 0 ? 1 : 2, dims, nullptr, nullptr, 0,
+                                            nullptr);  // steals descr
+    if (a == nullptr) throw py::error_already_set();
+    return py::reinterpret_steal<py::object>(a);
+  }
+
+  static double* data(const py::object& a) {
+    return reinterpret_cast<double*>(py::detail::array_proxy(a.ptr())->data);
+  }
 
   // the joints' encoders (n), their velocities (n) and the ankle F/T wrenches (2 x 6, the
   // force the foot exerts on the leg): measure's and measure_truth's one gather
@@ -598,11 +635,16 @@ class Sensors {
   py::object bit_generator_, capsule_, acquire_, release_;  // kept alive with bitgen_
 };
 
+template <class F>
+PyCFunction fast(F f) {
+  return reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(f));
+}
+
 PYBIND11_MODULE(_harness, mod) {
   mod.doc() = "viip's compiled closed-loop harness on MuJoCo's C API (see src/viip/sim/_harness.cpp)";
   mod.def("header_version", []() { return mjVERSION_HEADER; }, "the MuJoCo header version this was built with");
   mod.def("library_version", []() { return mj_version(); }, "the version of the libmujoco it runs on");
-  py::class_<Harness>(mod, "Harness")
+  py::object harness_cls = py::class_<Harness>(mod, "Harness")
       .def(py::init<py::object, py::object, py::dict, py::object>(), py::arg("model"), py::arg("data"),
            py::arg("spec"), py::arg("measurement_cls"))
       .def("measure", &Harness::measure)
@@ -615,9 +657,31 @@ PYBIND11_MODULE(_harness, mod) {
       .def("bind_log", &Harness::bind_log)
       .def("record", &Harness::record)
       .def("record_step", &Harness::record_step)
+      .def("period", &Harness::period)
+      .def("clock", &Harness::clock)
       .def_property_readonly("bad", &Harness::bad)
       .def_property_readonly("capacity", &Harness::capacity);
-  py::class_<Sensors>(mod, "Sensors")
+  py::object sensors_cls = py::class_<Sensors>(mod, "Sensors")
       .def(py::init<py::dict, py::dict>(), py::arg("arrays"), py::arg("consts"))
       .def("sample", &Sensors::sample);
+  // the calls of every period, without pybind11's generic dispatch (fastcall.hpp): the same
+  // members, positional arguments and results as the bindings above, which they replace
+  static PyMethodDef period_calls[] = {
+      {"measure", fast(&viip::fastcall::call<&Harness::measure>), METH_FASTCALL,
+       "measure() -> Measurement: the sensors now (MujocoSim.measure)"},
+      {"measure_truth", fast(&viip::fastcall::call<&Harness::measure_truth>), METH_FASTCALL,
+       "measure_truth() -> float: the sensors' truth into the bound arrays; the time"},
+      {"apply_checked", fast(&viip::fastcall::call<&Harness::apply_checked>), METH_FASTCALL,
+       "apply_checked() -> bool: the bound command applied if it is finite"},
+      {"record_step", fast(&viip::fastcall::call<&Harness::record_step>), METH_FASTCALL,
+       "record_step(i, t, phase, fz_ref, fault, residual, nstep) -> int: log row i, checks, physics; positional"},
+      {"period", fast(&viip::fastcall::call<&Harness::period>), METH_FASTCALL,
+       "period(i, t, phase, fz_ref, fault, residual, nstep) -> int: apply_checked (4 if not), record_step"},
+      {"clock", fast(&viip::fastcall::call<&Harness::clock>), METH_FASTCALL, "clock() -> float: MuJoCo's time"},
+  };
+  for (PyMethodDef& def : period_calls) viip::fastcall::bind(harness_cls, &def);
+  static PyMethodDef sample_call[] = {
+      {"sample", fast(&viip::fastcall::call<&Sensors::sample>), METH_FASTCALL,
+       "sample(): the sensor models' sample (SensorSuite.sample without faults)"}};
+  viip::fastcall::bind(sensors_cls, &sample_call[0]);
 }

@@ -20,6 +20,7 @@ import math
 import sys
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -175,17 +176,29 @@ def _compiled_stop(code: int, twin, sim: MujocoSim, B: dict, i: int, t: float) -
 MAX_CALIBRATION = 5.0
 
 
-def _calibrate(ctrl: Controller, sim: MujocoSim, sense, dt: float) -> float:
-    """Tick the controller on ``sense(sim)``, holding the robot still, while its estimator
+def _calibrate(ctrl: Controller, sim: MujocoSim, read, dt: float) -> float:
+    """Tick the controller on ``read()``, holding the robot still, while its estimator
     calibrates (the ticks are not logged: the run's t = 0 is where the scheme starts).
     Returns the time it took."""
     t0 = sim.time
     while ctrl.calibrating:
         if sim.time - t0 > MAX_CALIBRATION:
             raise SimError(f"the estimator did not finish its calibration in {MAX_CALIBRATION:g} s")
-        sim.apply(ctrl.tick(sense(sim)))
+        sim.apply(ctrl.tick(read()))
         sim.step(dt)
     return sim.time - t0
+
+
+def _reader(sensing, sim: MujocoSim):
+    """The loop's call for the controller's measurement, no argument: ``sensing.sense(sim)``
+    where it has one, else ``sensing(sim.measure())``; the truth unchanged (``NoisyTruth.ideal``)
+    is the harness's own ``measure``, with no Python frame around it."""
+    if isinstance(sensing, NoisyTruth) and sensing.ideal:
+        return sim.twin.measure if sim.twin is not None else sim.measure
+    sense = getattr(sensing, "sense", None)
+    if sense is not None:
+        return partial(sense, sim)
+    return lambda: sensing(sim.measure())
 
 
 def run(ctrl: Controller, sim: MujocoSim, duration: float, out_dir, config: dict, *,
@@ -278,30 +291,26 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
     n_ticks = int(round(duration / dt))
     status, reason = "ok", f"completed {duration:g} s"
     prog = Progress(duration, config.get("motion", "run"), progress)
-    est = sensing or NoisyTruth(dt)
-    sense = getattr(est, "sense", None) or (lambda s: est(s.measure()))  # its own, or the measurement through it
+    read = _reader(sensing or NoisyTruth(dt), sim)
     push_force = np.zeros(3)
     sim.push_force[:] = 0.0
     qpos, qvel = sim.data.qpos, sim.data.qvel
     t_cal = 0.0
     twin, nstep = sim.twin, sim.substeps(dt)
+    clock = twin.clock if twin is not None else (lambda: sim.time)
     written = 0  # rows of the log that are complete (a signal may come between taking a row and writing it)
     try:
         with interrupts.raising():
-            meas = sense(sim)
-            ctrl.reset(meas)
-            t_cal = _calibrate(ctrl, sim, sense, dt)
+            ctrl.reset(read())
+            t_cal = _calibrate(ctrl, sim, read, dt)
             if twin is not None:
                 cap = _bind_twin(twin, log, ctrl)
             for k in range(n_ticks):
-                t = sim.time - t_cal
+                t = clock() - t_cal
                 if events is not None:
                     events(sim, ctrl, t)
-                cmd = ctrl.tick(sense(sim))
+                cmd = ctrl.tick(read())
                 if twin is not None and cmd is ctrl.command:  # the period below, compiled
-                    if not twin.apply_checked():
-                        status, reason = "diverged", f"non-finite joint command at t = {t:.4f} s"
-                        break
                     if pushes:
                         push_force[:] = 0.0
                         for p in pushes:
@@ -313,8 +322,13 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
                     plan = ctrl.plan
                     if plan.log or ctrl.estimator is not None:
                         _log_scheme(log.buf, i, ctrl)
-                    code = twin.record_step(i, t, plan.phase, plan.fz_ref, ctrl.fault is not None,
-                                            ctrl.residual_array, nstep)
+                    # the command applied if finite, the log row, the checks, the physics: one call
+                    code = twin.period(i, t, plan.phase, plan.fz_ref, ctrl.fault is not None, ctrl.residual_array,
+                                       nstep)
+                    if code == 4:  # not applied: the row goes back
+                        log.truncate(i)
+                        status, reason = "diverged", f"non-finite joint command at t = {t:.4f} s"
+                        break
                     written = i + 1
                     if code:
                         status, reason = _compiled_stop(code, twin, sim, log.buf, i, t)

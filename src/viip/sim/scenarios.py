@@ -261,7 +261,7 @@ def run_jump(robot: Robot, out_dir, *, liftoff_height=0.22, stoop_depth=0.05, ju
             duration += 1.5
     pushes = [Push(push, push_time, push_dir)] if push > 0 else []
     offset = GroundOffset(ground_offset)
-    events = offset
+    events = None if offset.done else offset  # no floor move: no call a tick
     if pushes and push_after_touchdown is not None:
         pushes[0].time = float("inf")  # set at the touchdown
         events = _Both(offset, PushAtTouchdown(pushes[0], push_after_touchdown))

@@ -31,6 +31,11 @@ class NoisyTruth:
         self.rng = np.random.default_rng(seed)
         self._buf: deque = deque(maxlen=self.delay_ticks + 1)
 
+    @property
+    def ideal(self) -> bool:
+        """No noise and no delay: every measurement passes unchanged."""
+        return self.base_vel_noise == 0.0 and self.joint_vel_noise == 0.0 and self.delay_ticks == 0
+
     def sense(self, sim) -> Measurement:
         """The runner's call: ``sim``'s measurement (a ``MujocoSim``) through this."""
         return self(sim.measure())
