@@ -77,3 +77,24 @@ def test_contact_set_carries_the_cog_block(robot):
     # the COG block rows are Eq. (42) for the eliminated support sole
     J = ctrl.stack.J("cog")
     assert np.allclose(J, robot.cog_jacobian(ctrl.state.q, "left"), atol=1e-12)
+
+
+def test_an_active_set_selected_outside_the_controller_is_selected_again(robot):
+    """The tick skips selecting the plan's set when it is the last tick's; a set selected on
+    the stack in between (a user's, a feasibility check's) must not be solved with."""
+    sim = MujocoSim(robot)
+    sim.set_state(standing_posture(robot, 0.22))
+    a, b = Controller(robot, StandScheme(0.22)), Controller(robot, StandScheme(0.22))
+    m = sim.measure()
+    a.reset(m)
+    b.reset(m)
+    for k in range(40):
+        m = sim.measure()
+        if k % 3 == 1:
+            a.stack.set_active(("cog",))
+        ca, cb = a.tick(m), b.tick(m)
+        assert a.stack.active() == b.stack.active()
+        np.testing.assert_array_equal(ca.theta_dot_ref, cb.theta_dot_ref)
+        np.testing.assert_array_equal(ca.tau_ff, cb.tau_ff)
+        sim.apply(cb)
+        sim.step(b.dt)
