@@ -208,11 +208,11 @@ class Workspace:
         if self._stale:
             self._stale = False
             ra = self._residuals
+            if self.native is not None and self.entry.m:  # the same sums, compiled (NaN where inactive)
+                self.native.residuals(ra)
+                return ra
             ra.fill(_NAN)
             if self.entry.m == 0:
-                return ra
-            if self.native is not None:  # the same sums, compiled
-                self.native.residuals(ra)
                 return ra
             r = self.r
             _matmul(self.Jh, self.y, r)
