@@ -234,3 +234,22 @@ def test_bad_buffers_are_refused(robot):
         sim.twin.apply_checked()
     with pytest.raises(ValueError, match="nstep"):
         sim.twin.step(0)
+
+
+def test_measure_call_is_the_harness_own_only_where_measure_is_mujocosims(robot, monkeypatch):
+    """The runner's ideal truth reads ``measure_call()``: the compiled ``measure`` itself, but
+    a subclass's or a patched ``measure`` where one replaced MujocoSim's (fault injection)."""
+    sim = MujocoSim(robot, compiled=True)
+    assert sim.measure_call() == sim.twin.measure
+
+    class Faulty(MujocoSim):
+        def measure(self):
+            m = super().measure()
+            m.ankle_wrench[:] = 0.0
+            return m
+
+    faulty = Faulty(robot, compiled=True)
+    assert faulty.measure_call() == faulty.measure and not faulty.measure_call()().ankle_wrench.any()
+    monkeypatch.setattr(MujocoSim, "measure", lambda self: "patched")
+    assert sim.measure_call()() == "patched"
+    assert MujocoSim(robot, compiled=False).measure_call()() == "patched"

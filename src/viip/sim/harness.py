@@ -260,6 +260,14 @@ class MujocoSim:
             imu_acc=self._imu_acc.copy() if self.imu else None,
         )
 
+    def measure_call(self):
+        """A callable of no argument that is ``self.measure``: on the compiled harness its own
+        ``measure``, with no Python frame around it, where ``measure`` is MujocoSim's own (not
+        overridden by a subclass or patched)."""
+        if self.twin is not None and type(self).measure is _OWN_MEASURE:
+            return self.twin.measure
+        return self.measure
+
     # -- actuation -----------------------------------------------------------------------------
     def apply(self, cmd: Command):
         """Write the command into the actuators: gains into actuator_biasprm when they change
@@ -425,3 +433,6 @@ class MujocoSim:
             return name
         body = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, self.model.geom_bodyid[gid])
         return f"a geom of body '{body}'"
+
+
+_OWN_MEASURE = MujocoSim.measure  # MujocoSim.measure_call: whether a subclass or a patch replaced it

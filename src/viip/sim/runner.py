@@ -192,9 +192,9 @@ def _calibrate(ctrl: Controller, sim: MujocoSim, read, dt: float) -> float:
 def _reader(sensing, sim: MujocoSim):
     """The loop's call for the controller's measurement, no argument: ``sensing.sense(sim)``
     where it has one, else ``sensing(sim.measure())``; the truth unchanged (``NoisyTruth.ideal``)
-    is the harness's own ``measure``, with no Python frame around it."""
+    is ``sim.measure_call()`` (the compiled harness's own, with no Python frame around it)."""
     if isinstance(sensing, NoisyTruth) and sensing.ideal:
-        return sim.twin.measure if sim.twin is not None else sim.measure
+        return sim.measure_call()
     sense = getattr(sensing, "sense", None)
     if sense is not None:
         return partial(sense, sim)
