@@ -8,6 +8,9 @@
 //   Core.contact         = viip.schemes.stand.StandScheme.step without steps: the vertical
 //                          law, the horizontal law and its clamp, the SRV, the plan's contact
 //                          writes, one call (contact.hpp; bound by Core.bind_contact)
+//   Core.jump            = viip.schemes.jump.JumpScheme.step on an ordinary contact tick
+//                          without steps: the phase's reference, gain and transition test
+//                          (contact.hpp), then Core.contact's law; bound by Core.bind_jump
 //   Core.finish          = the end of Controller.tick (clip, feed-forward, integrate)
 //   Core.update(checked) = viip.guard.MeasurementGuard.check, its rules bound by bind_guard
 //   Solver.solve         = viip.wbc.solve.damped_solve of one active set (Eq. 22-23, damped;
@@ -69,6 +72,7 @@ using viip::Buf;
 using viip::ContactLaw;
 using viip::HorizontalConstants;
 using viip::IBuf;
+using viip::JumpTick;
 using viip::Solver;
 
 namespace {
@@ -548,6 +552,7 @@ class Core {
     if (L.support_side != 0 && L.support_side != 1) throw std::invalid_argument("support_side: must be 0 or 1");
     L.bound = true;
     contact_law_ = std::move(L);
+    ++contact_bindings_;
   }
 
   // The contact tick for the impedance's fields a scheme retunes per tick (ref z_G, m;
@@ -556,19 +561,83 @@ class Core {
   // clamp), the SRV into the COG block's target, the plan's support, feed-forward wrench
   // and COG reference. Returns ref f_z; NaN, writing nothing, where the Python path raises.
   double contact(double floor_z, double z_ref, double zd_ref, double K_Pz) {
-    ContactLaw& L = contact_law_;
-    if (!L.bound || !state_bound_) throw std::runtime_error("Core.contact: bind_contact first");
-    L.imp.zd_ref = zd_ref;
-    L.imp.K_Pz = K_Pz;
-    const double* com = com_.p;
-    const double* vel = com_vel_.p;
-    const double fz = viip::vertical_fz_ref(L.imp, z_ref, com[2], vel[2], L.mass, L.g);  // Eq. (8), (15)
-    const double xr = L.xy_ref.p[0], yr = L.xy_ref.p[1];
-    if (!viip::horizontal_inside(hc_, com, vel, fz, floor_z, xr, yr, L.k1, L.qsum, L.margin, L.edges.data(),
-                                 L.n_edges, L.n_vertices, L.zmp.p, L.accel.p) &&
-        !L.clamped(hc_, com, vel, fz, floor_z, xr, yr))
-      return std::nan("");
-    L.write_plan(vel, z_ref);
+    if (!contact_law_.bound || !state_bound_) throw std::runtime_error("Core.contact: bind_contact first");
+    return contact_tick(floor_z, z_ref, zd_ref, K_Pz);
+  }
+
+  // -- the jump's contact tick (JumpScheme.step without steps) ------------------------------
+  // The phase's mode ("stoop", "liftoff", "landing", "stand"), its constants and its
+  // impedance (JumpScheme._jump_params), for the contact tick bound last (bind_contact).
+  void bind_jump(py::dict b) {
+    if (!contact_law_.bound) throw std::runtime_error("Core.bind_jump: bind_contact first");
+    auto get = [&](const char* k) -> py::handle {
+      if (!b.contains(k)) throw std::invalid_argument(std::string("bind_jump: '") + k + "' missing");
+      return b[k];
+    };
+    auto num = [&](const char* k, bool positive) {
+      const double x = get(k).cast<double>();
+      if (!std::isfinite(x) || (positive && !(x > 0.0)))
+        throw std::invalid_argument(std::string("bind_jump: ") + k + ": got " + std::to_string(x) + "; must be finite" +
+                                    (positive ? " and > 0" : ""));
+      return x;
+    };
+    JumpTick J;
+    const std::string mode = get("mode").cast<std::string>();
+    if (mode == "stoop") J.mode = JumpTick::Stoop;
+    else if (mode == "liftoff") J.mode = JumpTick::Liftoff;
+    else if (mode == "landing") J.mode = JumpTick::Landing;
+    else if (mode == "stand") J.mode = JumpTick::Stand;
+    else throw std::invalid_argument("bind_jump: mode: got '" + mode + "'; must be stoop, liftoff, landing or stand");
+    J.t0 = num("t0", false);
+    J.stoop_time = num("stoop_time", true);
+    J.h0 = num("h0", false);
+    J.z_lo = num("z_lo", true);
+    J.z_d = num("z_d", true);
+    J.bottom_tol = num("bottom_tol", true);
+    J.rest_speed = num("rest_speed", true);
+    J.z_H = num("z_H", false);
+    J.g = num("g", true);
+    J.cap_ratio = num("cap_ratio", true);
+    if (!(J.cap_ratio >= 1.0)) throw std::invalid_argument("bind_jump: cap_ratio: must be >= 1");
+    J.online_gain = get("online_gain").cast<bool>();
+    py::object imp = py::reinterpret_borrow<py::object>(get("impedance"));
+    for (const char* k : {"z_ref", "zd_ref", "K_Pz"})
+      if (!py::hasattr(imp, k)) throw std::invalid_argument(std::string("bind_jump: impedance: has no ") + k);
+    J.z_ref = imp.attr("z_ref").cast<double>();
+    J.zd_ref = imp.attr("zd_ref").cast<double>();
+    J.K_Pz = imp.attr("K_Pz").cast<double>();
+    jump_ = J;
+    jump_impedance_ = imp;
+    jump_contact_binding_ = contact_bindings_;
+    jump_bound_ = true;
+  }
+
+  // One ordinary tick of the jump's contact phase at the clock t (s): the phase's reference,
+  // gain and transition test (JumpTick::prepare), then the contact law (Core.contact); the
+  // impedance's retuned fields written back to it. Returns ref f_z; NaN, having changed
+  // nothing, when a transition is due or where the contact law declines (the scheme then
+  // runs its Python reference for the tick).
+  double jump(double t, double floor_z) {
+    if (!jump_bound_) throw std::runtime_error("Core.jump: bind_jump first");
+    if (jump_contact_binding_ != contact_bindings_)
+      throw std::runtime_error("Core.jump: the contact tick was bound again since bind_jump; bind_jump again");
+    JumpTick& J = jump_;
+    double z_ref, zd_ref, K_Pz;
+    if (!J.prepare(t, floor_z, com_.p[2], com_vel_.p[2], z_ref, zd_ref, K_Pz)) return std::nan("");
+    const double fz = contact_tick(floor_z, z_ref, zd_ref, K_Pz);
+    if (fz != fz) return fz;
+    // the impedance as the Python reference leaves it (the fields this phase retunes)
+    static PyObject* const names[3] = {PyUnicode_InternFromString("z_ref"), PyUnicode_InternFromString("zd_ref"),
+                                       PyUnicode_InternFromString("K_Pz")};
+    if (J.mode == JumpTick::Stoop) {
+      J.z_ref = z_ref;
+      J.zd_ref = zd_ref;
+      set_float(jump_impedance_, names[0], z_ref);
+      set_float(jump_impedance_, names[1], zd_ref);
+    } else if (J.mode == JumpTick::Liftoff && J.online_gain) {
+      J.K_Pz = K_Pz;
+      set_float(jump_impedance_, names[2], K_Pz);
+    }
     return fz;
   }
 
@@ -597,6 +666,31 @@ class Core {
   }
 
  private:
+  // Core.contact's law (its bindings checked by the caller)
+  double contact_tick(double floor_z, double z_ref, double zd_ref, double K_Pz) {
+    ContactLaw& L = contact_law_;
+    L.imp.zd_ref = zd_ref;
+    L.imp.K_Pz = K_Pz;
+    const double* com = com_.p;
+    const double* vel = com_vel_.p;
+    const double fz = viip::vertical_fz_ref(L.imp, z_ref, com[2], vel[2], L.mass, L.g);  // Eq. (8), (15)
+    const double xr = L.xy_ref.p[0], yr = L.xy_ref.p[1];
+    if (!viip::horizontal_inside(hc_, com, vel, fz, floor_z, xr, yr, L.k1, L.qsum, L.margin, L.edges.data(),
+                                 L.n_edges, L.n_vertices, L.zmp.p, L.accel.p) &&
+        !L.clamped(hc_, com, vel, fz, floor_z, xr, yr))
+      return std::nan("");
+    L.write_plan(vel, z_ref);
+    return fz;
+  }
+
+  static void set_float(const py::object& obj, PyObject* name, double x) {
+    PyObject* f = PyFloat_FromDouble(x);
+    if (f == nullptr) throw py::error_already_set();
+    const int r = PyObject_SetAttr(obj.ptr(), name, f);
+    Py_DECREF(f);
+    if (r < 0) throw py::error_already_set();
+  }
+
   // the measurement's time, checked against the clock (finite, increasing, not stale)
   double time_of(py::handle m) {
     static PyObject* name = PyUnicode_InternFromString("t");
@@ -787,6 +881,11 @@ class Core {
   double mass_ = 0, threshold_ = 0;
   HorizontalConstants hc_;
   ContactLaw contact_law_;
+  long contact_bindings_ = 0;  // how often bind_contact has bound a contact tick
+  JumpTick jump_;
+  py::object jump_impedance_;
+  long jump_contact_binding_ = -1;
+  bool jump_bound_ = false;
   Vec3 neg_m_g_;
   pin::Data::Matrix6x J6_;
   bool state_bound_ = false, plan_bound_ = false, command_bound_ = false, guard_bound_ = false;
@@ -842,14 +941,18 @@ PYBIND11_MODULE(_core, mod) {
       .def("horizontal", &Core::horizontal)
       .def("bind_contact", &Core::bind_contact)
       .def("contact", &Core::contact, py::arg("floor_z"), py::arg("z_ref"), py::arg("zd_ref"), py::arg("K_Pz"))
+      .def("bind_jump", &Core::bind_jump)
+      .def("jump", &Core::jump, py::arg("t"), py::arg("floor_z"))
       .def("finish", &Core::finish);
-  // the three calls of every tick, without pybind11's generic dispatch (fastcall.hpp): the
+  // the calls of every tick, without pybind11's generic dispatch (fastcall.hpp): the
   // same members, positional arguments and results as the bindings above, which they replace
   static PyMethodDef tick_calls[] = {
       {"update", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Core::update, true>)),
        METH_FASTCALL, "update(m, floor_z, checked=False) -> float: the state (RobotState.update); positional"},
       {"contact", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Core::contact>)),
        METH_FASTCALL, "contact(floor_z, z_ref, zd_ref, K_Pz) -> float: the scheme's contact tick; positional"},
+      {"jump", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Core::jump>)),
+       METH_FASTCALL, "jump(t, floor_z) -> float: the jump's contact tick (NaN: run the reference); positional"},
       {"run", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Core::run>)),
        METH_FASTCALL, "run(handle, floor, gain, unit_scale, dt) -> float: blocks, solve, finish; positional"},
   };

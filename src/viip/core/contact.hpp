@@ -5,6 +5,9 @@
 // side) and the plan's contact writes, as viip.schemes.stand.StandScheme.step computes them
 // without reactive steps (viip.schemes.base.Scheme.plan_contact, contact_feedforward).
 //
+// The jump's phases add their reference, online gain and transition test before that law
+// (JumpTick, Core.jump).
+//
 // Everything is told at bind time by the Python laws themselves (VerticalImpedance,
 // HorizontalLaw, SrvIntegrator .twin_params / .twin_buffers): the gains, the margin, the
 // polygon's edges and its clamp target, the SRV's source, the plan's buffers.
@@ -205,6 +208,92 @@ struct ContactLaw {
     com_ref.p[0] = xy_ref.p[0];
     com_ref.p[1] = xy_ref.p[1];
     com_ref.p[2] = z_ref;
+  }
+};
+
+// The jump's tick before its contact law (Core.jump): what viip.schemes.jump.JumpScheme.step
+// computes on an ordinary tick of a contact phase without reactive steps -- the COG height
+// and speed from the core's state, the stoop's minimum-jerk reference, the lift-off's online
+// gain (viip.laws.vertical.liftoff_gain_online, Eq. 11 re-derived) and the phase's
+// transition test. Told at bind time by the scheme (JumpScheme._jump_params): the phase's
+// mode by its name, the stoop's profile and thresholds, the lift-off's design and gain cap,
+// and its impedance's per-tick fields (ref z_G, ref z_G', K_Pz), which the tick retunes. A
+// transition that is due is reported, nothing changed: the scheme runs its Python
+// reference for that tick.
+struct JumpTick {
+  enum Mode { Stoop, Liftoff, Landing, Stand };
+  Mode mode = Stand;
+  // the stoop: t0 (s, the reset's clock), its duration, the start height h0 and the design
+  // heights (m above the floor), the bottom's tolerances (m, m/s)
+  double t0 = 0, stoop_time = 1, h0 = 0, z_lo = 0, z_d = 0, bottom_tol = 0, rest_speed = 0;
+  // the lift-off: the planned jump height z_H (m), gravity (m/s^2), the gain's cap ratio
+  double z_H = 0, g = 0, cap_ratio = 0;
+  bool online_gain = false;
+  // the impedance's per-tick fields, as the scheme last left them
+  double z_ref = 0, zd_ref = 0, K_Pz = 0;
+  // the exponents of the minimum-jerk polynomial, kept where the compiler cannot fold
+  // pow(u, 2.0) into u * u: Python's u**k is libm's pow, which this calls likewise
+  double e2 = 2.0, e3 = 3.0, e4 = 4.0, e5 = 5.0;
+
+  // viip.schemes.jump._min_jerk: s(u), ds/du on u in [0, 1] (clamped)
+  __attribute__((noinline)) void min_jerk(double u, double& s, double& sd) const {
+    if (u >= 1.0) {
+      s = 1.0;
+      sd = 0.0;
+      return;
+    }
+    if (u <= 0.0) {
+      s = sd = 0.0;
+      return;
+    }
+    s = 10 * std::pow(u, e3) - 15 * std::pow(u, e4) + 6 * std::pow(u, e5);
+    sd = 30 * std::pow(u, e2) - 60 * std::pow(u, e3) + 30 * std::pow(u, e4);
+  }
+
+  // viip.laws.vertical.liftoff_gain_online(z, zd, z_lo, z_H, g, z_d=z_d, cap_ratio=cap_ratio)
+  __attribute__((noinline)) double liftoff_gain(double z, double zd) const {
+    double num = 2.0 * g * z_H;   // (lift-off speed)^2
+    const double K0 = num / (z_d * z_d);  // Eq. (11)
+    const double d = z_lo - z;   // remaining distance to lift-off
+    if (d <= 0.0) return K0;
+    num -= zd * zd;  // 2 g z_H - zd^2
+    if (num <= 0.0) return 0.0;
+    const double K_max = cap_ratio * K0;
+    if (num >= K_max * d * d) return K_max;
+    return num / (d * d);
+  }
+
+  // The tick before the contact law: from the clock t (s), the floor's height and the COG's
+  // height z (m) and vertical speed zd (m/s), the impedance's fields for this tick in z_ref,
+  // zd_ref, K_Pz. Returns false, nothing changed, when a transition is due.
+  __attribute__((noinline)) bool prepare(double t_now, double floor_z, double z, double zd, double& zr, double& zdr,
+                                         double& kp) const {
+    const double h = z - floor_z;
+    zr = z_ref;
+    zdr = zd_ref;
+    kp = K_Pz;
+    switch (mode) {
+      case Stoop: {
+        const double t = t_now - t0;
+        double s, sd;
+        min_jerk(t / stoop_time, s, sd);
+        // the smooth descent from h0 to the stoop's bottom z_lo - z_d
+        zr = floor_z + h0 - (h0 - (z_lo - z_d)) * s;
+        zdr = -(h0 - (z_lo - z_d)) * sd / stoop_time;
+        const double bottom = z_lo - z_d;
+        if (t >= stoop_time && std::abs(h - bottom) < bottom_tol && std::abs(zd) < rest_speed) return false;
+        return true;
+      }
+      case Liftoff:
+        if (h >= z_lo) return false;  // detachment is commanded at z_lo (Section 2.2, I)
+        if (online_gain) kp = liftoff_gain(h, zd);  // Eq. (11) re-derived
+        return true;
+      case Landing:
+        return !(zd >= 0.0);  // the compression stopped
+      case Stand:
+        return true;
+    }
+    return true;
   }
 };
 
