@@ -24,6 +24,8 @@ from .constants import G
 #: Default standing natural frequency (rad/s) and damping ratio; see standing_impedance.
 STANDING_OMEGA = 12.0
 STANDING_ZETA = 1.2
+#: The default cap of liftoff_gain_online, in multiples of Eq. (11)'s gain.
+LIFTOFF_GAIN_CAP_RATIO = 4.0
 
 
 # -- VIIP vertical impedance, Eq. (8) ------------------------------------------------------
@@ -165,7 +167,7 @@ def liftoff_gain_online(
     g: float = G,
     *,
     z_d: float,
-    cap_ratio: float = 4.0,
+    cap_ratio: float = LIFTOFF_GAIN_CAP_RATIO,
 ) -> float:
     """Lift-off stiffness re-planned from the current state (1/s^2), per tick.
 

@@ -25,12 +25,15 @@ import math
 
 
 from ..errors import ParameterError
-from ..laws.vertical import (VerticalImpedance, liftoff_gain_online, liftoff_impedance, standing_impedance,
-                             touchdown_impedance)
+from ..laws.vertical import (LIFTOFF_GAIN_CAP_RATIO, VerticalImpedance, liftoff_gain_online, liftoff_impedance,
+                             standing_impedance, touchdown_impedance)
 from ..wbc.gains import Gains
 from .base import Scheme, TaskGains
 
 STOOP, LIFTOFF, AERIAL, LANDING, STAND = range(5)
+#: the stoop ends with the COG at rest at its bottom: within this of z_lo - z_d (m), slower
+#: than this (m/s)
+STOOP_BOTTOM_TOL, STOOP_REST_SPEED = 2e-3, 0.02
 #: the damping ratio of the standing impedance after a landing (III: over-damped, > 1)
 LANDING_ZETA = 1.1
 
@@ -62,6 +65,9 @@ class JumpScheme(Scheme):
     """
 
     phase_names = ("stoop", "liftoff", "aerial", "landing", "stand")
+    #: an ordinary tick of a contact phase without reactive steps in one compiled call
+    #: (``Core.jump``) where a core is bound; False: the Python reference on every tick
+    compiled_step = True
 
     def __init__(self, liftoff_height=0.22, stoop_depth=0.05, jump_height=0.05, landing_depth=None,
                  landing_height=0.22, stoop_time=0.6, online_gain=True, touchdown_force_ratio=0.15,
@@ -114,6 +120,7 @@ class JumpScheme(Scheme):
         self.liftoff_velocity = math.nan
         self.touchdown_velocity = math.nan
         self.touchdown_height = math.nan
+        self._jump_twin = self._jump_bound = None
 
     @property
     def height(self) -> float:
@@ -169,9 +176,31 @@ class JumpScheme(Scheme):
         bound again by :meth:`contact_twin_for` when they change)."""
         self._twin_key = None
         self.contact_twin_for(st, self.impedance, self._support)
+        # the compiled tick of this phase (Core.jump), used from the tick after this one: the
+        # reference's tick (this one) leaves the plan's active set and weights as it keeps them
+        self._jump_twin = None
+        self._jump_bound = None
+        core = self.contact_twin
+        if core is not None and self.compiled_step and self.stepping is None:
+            core.bind_jump(self._jump_params())
+            self._jump_bound = core
+
+    def _jump_params(self) -> dict:
+        """What ``Core.jump`` is told for this phase: :meth:`step`'s reference, gain and
+        transition test (their mode by the phase's name) and the impedance it retunes."""
+        return {"mode": self.phase_names[self.phase], "t0": float(self.t0), "stoop_time": self.stoop_time,
+                "h0": float(self.h0), "z_lo": self.z_lo, "z_d": self.z_d, "bottom_tol": STOOP_BOTTOM_TOL,
+                "rest_speed": STOOP_REST_SPEED, "z_H": self.z_H, "g": float(self.g),
+                "cap_ratio": LIFTOFF_GAIN_CAP_RATIO, "online_gain": self.online_gain, "impedance": self.impedance}
 
     # -- the phase machine ----------------------------------------------------------------------
     def step(self, st):
+        twin = self._jump_twin
+        if twin is not None:  # the lines below on an ordinary contact tick, compiled (NaN: run them)
+            fz = twin.jump(st.t, st.floor_z)
+            if fz == fz:
+                self.plan.fz_ref = fz
+                return self.plan
         r = self.stepping
         if r is not None and (self.phase == STAND or r.active):  # after the landing: it may step
             # (not in the landing's compression: its spring brakes the COG with f_z of 2-3 m g,
@@ -194,7 +223,7 @@ class JumpScheme(Scheme):
             self.impedance.z_ref = st.floor_z + self.h0 - (self.h0 - (self.z_lo - self.z_d)) * s
             self.impedance.zd_ref = -(self.h0 - (self.z_lo - self.z_d)) * sd / self.stoop_time
             bottom = self.z_lo - self.z_d
-            if t >= self.stoop_time and abs(h - bottom) < 2e-3 and abs(zd) < 0.02:
+            if t >= self.stoop_time and abs(h - bottom) < STOOP_BOTTOM_TOL and abs(zd) < STOOP_REST_SPEED:
                 self._enter(st, LIFTOFF)
         elif self.phase == LIFTOFF:
             if h >= self.z_lo:
@@ -226,6 +255,7 @@ class JumpScheme(Scheme):
                 self._enter(st, STAND)
         self._write(st, h, zd)
         self.plan.phase = self.phase
+        self._jump_twin = self._jump_bound  # None in the air
         return self.plan
 
     def _set_priorities(self):
@@ -247,6 +277,7 @@ class JumpScheme(Scheme):
             self.impedance = VerticalImpedance(K_Pz=self.liftoff.K_Pz, K_Dz=0.0, z_ref=st.floor_z + self.z_lo)
         elif phase == AERIAL:
             self.hold_feet_under_com(st)
+            self._jump_bound = None
         elif phase == LANDING:
             h = st.com[2] - st.floor_z
             self.touchdown_height = h
