@@ -152,8 +152,9 @@ def _snapshot(c):
     s, p = c.scheme, c.plan
     imp = s.impedance
     return {"phase": (s.phase, p.phase), "active": p.active, "weights": dict(p.weights),
-            "gains": p.gains is s.contact_gains, "fz_ref": np.array([p.fz_ref]), "force_ref": p.force_ref.copy(), "zmp_ref": p.zmp_ref.copy(),
-            "com_ref": p.com_ref.copy(), "cog_velocity": p.targets["cog"].velocity.copy(), "srv": s.srv.v.copy(),
+            "gains": p.gains is s.contact_gains, "fz_ref": np.array([p.fz_ref]), "force_ref": p.force_ref.copy(),
+            "zmp_ref": p.zmp_ref.copy(), "com_ref": p.com_ref.copy(), "cog_velocity": p.targets["cog"].velocity.copy(),
+            "srv": s.srv.v.copy(),
             "ff_soles": p.ff_soles.copy(), "support": p.support.copy(), "law_zmp": s.horizontal.zmp_ref.copy(),
             "law_accel": s.horizontal.accel_ref.copy(), "events": dict(s.events),
             "impedance": np.array([imp.K_Pz, imp.K_Dz, imp.z_ref, imp.zd_ref, imp.fz_min, imp.fz_min_ratio]),
