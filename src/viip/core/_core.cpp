@@ -957,10 +957,15 @@ PYBIND11_MODULE(_core, mod) {
        METH_FASTCALL, "run(handle, floor, gain, unit_scale, dt) -> float: blocks, solve, finish; positional"},
   };
   for (PyMethodDef& def : tick_calls) viip::fastcall::bind(core_cls, &def);
-  py::class_<Solver>(mod, "Solver")
+  py::object solver_cls = py::class_<Solver>(mod, "Solver")
       .def(py::init<py::object, py::object, py::object, py::object, py::object, py::object, py::object,
                     py::object, py::object, int, double>())
       .def("solve", &Solver::solve)
       .def_property_readonly("damping", &Solver::damping)
       .def("residuals", &Solver::residuals);
+  // the residuals the closed loop logs every period (Workspace.residual_array), likewise
+  static PyMethodDef residuals_call[] = {
+      {"residuals", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Solver::residuals>)),
+       METH_FASTCALL, "residuals(out): |J_i theta_dot - v_i| per block into out, NaN where inactive; positional"}};
+  viip::fastcall::bind(solver_cls, &residuals_call[0]);
 }

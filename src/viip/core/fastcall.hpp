@@ -63,6 +63,11 @@ inline py::handle arg<py::handle>(PyObject* o) {
   return py::handle(o);
 }
 
+template <>
+inline py::object arg<py::object>(PyObject* o) {
+  return py::reinterpret_borrow<py::object>(o);
+}
+
 inline PyObject* result(double x) { return PyFloat_FromDouble(x); }
 inline PyObject* result(bool x) { return PyBool_FromLong(x ? 1 : 0); }
 inline PyObject* result(int x) { return PyLong_FromLong(x); }
