@@ -323,9 +323,16 @@ class Harness {
     copy(plan_com_ref_.p, com_ref_.f.p + 3 * i, 3);
     fz_ref_.f.p[i] = fz_ref;
     if (residual_.bound) {
-      Arr r = Arr::ensure(residual);
-      if (!r || r.size() != n_res_) throw std::invalid_argument("record: residual must have one entry per block");
-      copy(r.data(), residual_.f.p + n_res_ * i, n_res_);
+      if (residual.ptr() != res_in_.ptr()) {  // another array than the last row's (a new active set)
+        Arr r = Arr::ensure(residual);
+        if (!r || r.size() != n_res_) throw std::invalid_argument("record: residual must have one entry per block");
+        copy(r.data(), residual_.f.p + n_res_ * i, n_res_);
+        // kept, its data read straight on the next rows, when it is a float64 C array itself
+        res_in_ = r.ptr() == residual.ptr() ? py::reinterpret_borrow<py::object>(residual) : py::object();
+      } else {
+        copy(reinterpret_cast<const double*>(py::detail::array_proxy(residual.ptr())->data),
+             residual_.f.p + n_res_ * i, n_res_);
+      }
     }
     if (fault_.bound) fault_.b[i] = fault;
     // the truth (MujocoSim.truth)
@@ -521,6 +528,7 @@ class Harness {
   Buf th_, thd_, tau_, kp_, kd_;
   Buf truth_gyro_, truth_acc_, truth_q_, truth_v_, truth_wrench_;
   long cap_ = 0, n_res_ = 0;
+  py::object res_in_;  // the residual array of the last row, when it is read in place
   Field t_, phase_, zmp_, zmp_ref_, com_ref_, fz_ref_, fault_, residual_, com_, com_vel_, ang_mom_, grf_, contact_,
       sole_fz_, zmp_true_, sole_pos_, sole_yaw_, torso_tilt_, floor_z_, tau_log_, tau_clipped_, q_, base_vel_;
   Buf state_zmp_, plan_zmp_ref_, plan_com_ref_;
