@@ -102,7 +102,7 @@ def test_the_jump_in_mujoco_is_the_reference_bit_for_bit(robot, online_gain):
             p, imp = ctrl.plan, scheme.impedance
             rows.append(np.concatenate([sim.data.qpos, [p.phase, p.fz_ref, imp.z_ref, imp.zd_ref, imp.K_Pz],
                                         p.force_ref, p.zmp_ref, p.com_ref, p.targets["cog"].velocity, scheme.srv.v]))
-            used.add((p.phase, scheme._jump_twin is not None))
+            used.add((p.phase, scheme.compiled_tick is not None))
         runs.append((np.array(rows), used, dict(scheme.events), scheme.liftoff_velocity))
     (ra, ua, ea, va), (rb, ub, eb, vb) = runs
     assert {ph for ph, on in ua if on} == {STOOP, LIFTOFF, LANDING, STAND} and (AERIAL, True) not in ua
@@ -145,7 +145,7 @@ def _enter(c, m, phase):
     if phase != STOOP:
         s._enter(st, phase)
     s.step(st)
-    assert s.phase == phase and (s._jump_twin is c.core) == s.compiled_step
+    assert s.phase == phase and (s.compiled_tick is c.core) == s.compiled_step
 
 
 def _snapshot(c):
@@ -276,13 +276,13 @@ def test_no_compiled_tick_without_a_core_with_steps_or_switched_off(robot, settl
         c = Controller(robot, JumpScheme(**kw), core=core)
         c.reset(settled)
         c.tick(settled)
-        assert (c.scheme._jump_twin is not None) == on, (kw, core)
+        assert (c.scheme.compiled_tick is not None) == on, (kw, core)
     s = JumpScheme()
     s.compiled_step = False
     c = Controller(robot, s, core=True)
     c.reset(settled)
     c.tick(settled)
-    assert s.contact_twin is c.core and s._jump_twin is None
+    assert s.contact_twin is c.core and s.compiled_tick is None
 
 
 def test_bind_jump_names_the_bad_parameter(robot, settled):

@@ -19,6 +19,8 @@ from .interface import Measurement
 from .model.robot import SIDES, Robot
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: what the compiled core's checked update raises for a measurement it refuses
+REFUSED = (ValueError, TypeError, AttributeError)
 _matmul = np.matmul
 
 
@@ -127,6 +129,12 @@ class RobotState:
         self._v_lin, self._v_ang, self._v_joints = self.v[0:3], self.v[3:6], self.v[6:]
         self._RT = self.R_base.T
 
+    def refused(self, m: Measurement, exc: Exception):
+        """The checked update's refusal of ``m`` on the compiled path (``exc``, one of
+        ``REFUSED``): the Python guard names the field, as a MeasurementError."""
+        self.guard.check(m, commit=False)
+        raise MeasurementError(f"measurement: refused by the compiled core ({exc})") from None
+
     def update(self, m: Measurement, checked: bool = False) -> "RobotState":
         """Read ``m`` into the state. With ``checked`` (the controller's ticks), ``m`` must
         keep the guard's rules first: a bad one raises MeasurementError naming the field and
@@ -135,11 +143,10 @@ class RobotState:
         if self.core is not None:
             try:
                 self.floor_z = self.core.update(m, self.floor_z, checked)
-            except (ValueError, TypeError, AttributeError) as exc:
+            except REFUSED as exc:
                 if not checked:
                     raise
-                self.guard.check(m, commit=False)  # names the field
-                raise MeasurementError(f"measurement: refused by the compiled core ({exc})") from None
+                self.refused(m, exc)
             self.t = m.t
             return self
         if checked:

@@ -76,6 +76,9 @@ class Scheme:
         self.phase = 0
         #: the compiled contact tick (``Core.contact``) when bound (bind_contact_twin), else None
         self.contact_twin = None
+        #: the core whose ``jump`` is this scheme's next ordinary step (JumpScheme), else None:
+        #: the controller may then run the whole tick in one call (``Core.tick``)
+        self.compiled_tick = None
         self._twin_key = None
         self.srv = None
         self.polygon = None

@@ -120,7 +120,7 @@ class JumpScheme(Scheme):
         self.liftoff_velocity = math.nan
         self.touchdown_velocity = math.nan
         self.touchdown_height = math.nan
-        self._jump_twin = self._jump_bound = None
+        self.compiled_tick = self._jump_bound = None
 
     @property
     def height(self) -> float:
@@ -178,7 +178,7 @@ class JumpScheme(Scheme):
         self.contact_twin_for(st, self.impedance, self._support)
         # the compiled tick of this phase (Core.jump), used from the tick after this one: the
         # reference's tick (this one) leaves the plan's active set and weights as it keeps them
-        self._jump_twin = None
+        self.compiled_tick = None
         self._jump_bound = None
         core = self.contact_twin
         if core is not None and self.compiled_step and self.stepping is None:
@@ -195,7 +195,7 @@ class JumpScheme(Scheme):
 
     # -- the phase machine ----------------------------------------------------------------------
     def step(self, st):
-        twin = self._jump_twin
+        twin = self.compiled_tick
         if twin is not None:  # the lines below on an ordinary contact tick, compiled (NaN: run them)
             fz = twin.jump(st.t, st.floor_z)
             if fz == fz:
@@ -255,7 +255,7 @@ class JumpScheme(Scheme):
                 self._enter(st, STAND)
         self._write(st, h, zd)
         self.plan.phase = self.phase
-        self._jump_twin = self._jump_bound  # None in the air
+        self.compiled_tick = self._jump_bound  # None in the air
         return self.plan
 
     def _set_priorities(self):

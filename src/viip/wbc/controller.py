@@ -32,7 +32,7 @@ from ..errors import CommandError, MeasurementError, ParameterError
 from ..guard import RULES, MeasurementGuard, MeasurementRules
 from ..interface import Command, Measurement
 from ..model.robot import Robot
-from ..state import RobotState
+from ..state import REFUSED, RobotState
 from .blocks import default_blocks
 from .gains import Gains
 from .plan import TickPlan
@@ -64,11 +64,17 @@ class _SetWriters:
 class Controller:
     """Whole-body controller driven by a motion scheme.
 
+    Where the scheme's next step is compiled (its ``compiled_tick``, the jump's contact
+    phases) and the last tick's set ran in the core, an ordinary tick is one core call
+    (``Core.tick``: the update, the step, the blocks, the solve, the end); ``one_call =
+    False`` keeps the separate calls. The results are the same to the bit.
+
     Parameters
     ----------
     robot : Robot
     scheme : a motion scheme (``viip.schemes``): ``phase_names``, ``reset(state, plan, dt)``,
-        ``step(state) -> TickPlan``
+        ``step(state) -> TickPlan``; optionally ``compiled_tick``, the core whose ``jump`` is
+        its next ordinary step (``viip.schemes.base.Scheme``)
     dt : float
         Control period, s (default 1 ms).
     gains : Gains
@@ -94,6 +100,9 @@ class Controller:
         scheme starts when the calibration ends. Without one, the measurement's base fields
         are the base state (the simulator's truth or an external estimator).
     """
+
+    #: an ordinary tick in one core call where the scheme's step is compiled (Core.tick)
+    one_call = True
 
     def __init__(self, robot: Robot, scheme, dt: float = 0.001, gains: Gains | None = None,
                  core: bool | None = None, blocks=None, fault_policy: str = "raise",
@@ -158,6 +167,7 @@ class Controller:
         self._last_active = None   # the plan's last active tuple and its writers
         self._last_writers = None
         self._twin_ids: dict[str, int] = {}
+        self._armed = None         # the set whose next tick may be one core call (Core.tick)
         if self.core is not None:
             self._bind_core()
 
@@ -167,6 +177,7 @@ class Controller:
         from .. import core as core_mod
         core, S, plan = self.core, self.stack, self.plan
         core.bind_stack(S.rows_array)
+        core.bind_tick(self.state, plan)
         core.bind_plan({"support": plan.support, "ff_soles": plan.ff_soles, "force_ref": plan.force_ref,
                         "zmp_ref": plan.zmp_ref})
         core.bind_command({"theta_ref": self.theta_ref, "theta_dot_ref": self.theta_dot_ref, "tau_ff": self.tau_ff,
@@ -196,6 +207,7 @@ class Controller:
         self.command.info.pop("fault", None)
         self.tick_count = 0
         self._calib_tau = None
+        self._armed = None
         self._start_scheme(st)
         self._scheme_started = not self.calibrating
 
@@ -252,7 +264,25 @@ class Controller:
         try:  # free unless it raises; one frame: the tick's cost is in its calls
             if self.estimator is not None:
                 m = self.estimator(m)
-            st = self.state.update(m, True)
+            st = None
+            w = self._armed  # the last tick's compiled set, while the scheme's next step is compiled too
+            if w is not None and getattr(self.scheme, "compiled_tick", None) is self.core:
+                plan, S, e = self.plan, self.stack, w.entry
+                df, dg = self.damping_floor, self.damping_gain
+                if plan.active is self._last_active and S.active_set is e and plan.gains is self._gains_applied \
+                        and plan.weights_version == self._weights_applied and e.weights_version == S.weights_version \
+                        and df >= 0.0 and dg >= 0.0 and _isfinite(df + dg):
+                    # as below, in one call: the update, the scheme's step (Core.jump), the blocks, the solve
+                    try:
+                        lam = self.core.tick(m, self.state.floor_z, w.native, df, dg, e.unit_scale, self.dt)
+                    except REFUSED as exc:
+                        self.state.refused(m, exc)
+                    if lam != -10.0:
+                        return self._ran(w, lam, df, dg)
+                    st = self.state  # updated; the scheme declined its compiled step: its Python goes on
+            self._armed = None
+            if st is None:
+                st = self.state.update(m, True)
             if not self._scheme_started:
                 if self.estimator.calibrating:
                     return self._calibration_hold(st)
@@ -305,12 +335,18 @@ class Controller:
         if not (df >= 0.0 and dg >= 0.0 and _isfinite(df + dg)):
             check_damping("damping_floor", df)
             check_damping("damping_gain", dg)
-        lam = self.core.run(w.native, df, dg, e.unit_scale, self.dt)
+        return self._ran(w, self.core.run(w.native, df, dg, e.unit_scale, self.dt), df, dg)
+
+    def _ran(self, w: _SetWriters, lam: float, df: float, dg: float) -> Command:
+        """The end of the tick after ``core.run`` (or ``core.tick``) returned ``lam`` on the
+        set ``w``; a tick solved in the core arms the next one's single call."""
         ws = self.solution = w.fused
         if lam >= 0.0:
             ws.solved(lam, self.theta_dot_ref)
             self.tick_count += 1
+            self._armed = w if self.one_call else None
             return self.command
+        S = self.stack
         if lam == -3.0:  # solved, but the command is not finite
             ws.solved(ws.native.damping, self.theta_dot_ref)
             raise CommandError(self._bad_command())
