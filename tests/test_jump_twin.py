@@ -22,6 +22,10 @@ from viip.sim.harness import MujocoSim
 from viip.sim.scenarios import run_jump
 from viip.wbc.controller import Controller
 
+import test_core_contact
+
+settled = test_core_contact.settled  # the fixture: a measurement of hoap1 standing (50 ticks)
+
 if not viip_core.AVAILABLE:
     pytest.skip("the compiled core is not available (or VIIP_NO_CORE is set)", allow_module_level=True)
 
@@ -31,17 +35,13 @@ def robot():
     return load_robot("hoap1")
 
 
-@pytest.fixture(scope="module")
-def settled(robot):
-    """A measurement of hoap1 standing at z_lo (50 ticks of the jump's first stoop)."""
-    sim = MujocoSim(robot)
-    sim.set_state(standing_posture(robot, 0.22))
-    ctrl = Controller(robot, StandScheme(0.22), core=True)
-    ctrl.reset(sim.measure())
-    for _ in range(50):
-        sim.apply(ctrl.tick(sim.measure()))
-        sim.step(ctrl.dt)
-    return sim.measure()
+def assert_same_log(a, b):
+    """Two runs' logs equal field by field, bit for bit (NaN where both are)."""
+    assert set(a) == set(b)
+    for k in a:
+        x, y = np.asarray(a[k]), np.asarray(b[k])
+        assert x.shape == y.shape and x.dtype == y.dtype, k
+        assert np.array_equal(x, y, equal_nan=x.dtype.kind in "fc"), k
 
 
 def _count_reference_ticks(monkeypatch):
@@ -68,11 +68,7 @@ def test_the_default_jump_logs_the_same_bit_for_bit(robot, monkeypatch):
         assert res.status == "ok", res.reason
         logs.append(res.log)
     a, b = logs
-    assert set(a) == set(b)
-    for k in a:
-        x, y = np.asarray(a[k]), np.asarray(b[k])
-        assert x.shape == y.shape and x.dtype == y.dtype, k
-        assert np.array_equal(x, y, equal_nan=x.dtype.kind in "fc"), k
+    assert_same_log(a, b)
     phase = np.asarray(a["phase"])
     assert set(phase.tolist()) == {STOOP, LIFTOFF, AERIAL, LANDING, STAND}
     n_ticks, n_air = len(phase), int(np.sum(phase == AERIAL))

@@ -20,6 +20,8 @@ from viip.sim.scenarios import run_jump
 from viip.wbc.controller import Controller
 from viip.wbc.gains import Gains
 
+from test_jump_twin import assert_same_log
+
 if not viip_core.AVAILABLE:
     pytest.skip("the compiled core is not available (or VIIP_NO_CORE is set)", allow_module_level=True)
 
@@ -54,11 +56,7 @@ def test_the_default_jump_logs_the_same_bit_for_bit(robot, monkeypatch):
         logs.append(res.log)
         steps.append(len(calls))
     a, b = logs
-    assert set(a) == set(b)
-    for k in a:
-        x, y = np.asarray(a[k]), np.asarray(b[k])
-        assert x.shape == y.shape and x.dtype == y.dtype, k
-        assert np.array_equal(x, y, equal_nan=x.dtype.kind in "fc"), k
+    assert_same_log(a, b)
     n_ticks, n_air = len(a["t"]), int(np.sum(np.asarray(a["phase"]) == AERIAL))
     assert steps[1] == n_ticks
     # the air, the first tick, the first tick of each contact phase (its Python step arms

@@ -1007,7 +1007,8 @@ PYBIND11_MODULE(_core, mod) {
       .def("residuals", &Solver::residuals);
   // the residuals the closed loop logs every period (Workspace.residual_array), likewise
   static PyMethodDef residuals_call[] = {
-      {"residuals", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Solver::residuals>)),
+      {"residuals",
+       reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Solver::residuals>)),
        METH_FASTCALL, "residuals(out): |J_i theta_dot - v_i| per block into out, NaN where inactive; positional"}};
   viip::fastcall::bind(solver_cls, &residuals_call[0]);
 }
