@@ -30,17 +30,6 @@ inline double arg<double>(PyObject* o) {
 }
 
 template <>
-inline int arg<int>(PyObject* o) {
-  if (!PyLong_Check(o)) {
-    PyErr_SetString(PyExc_TypeError, "an integer is required");
-    throw py::error_already_set();
-  }
-  const long x = PyLong_AsLong(o);
-  if (x == -1 && PyErr_Occurred()) throw py::error_already_set();
-  return static_cast<int>(x);
-}
-
-template <>
 inline long arg<long>(PyObject* o) {
   if (!PyLong_Check(o)) {
     PyErr_SetString(PyExc_TypeError, "an integer is required");
@@ -49,6 +38,11 @@ inline long arg<long>(PyObject* o) {
   const long x = PyLong_AsLong(o);
   if (x == -1 && PyErr_Occurred()) throw py::error_already_set();
   return x;
+}
+
+template <>
+inline int arg<int>(PyObject* o) {
+  return static_cast<int>(arg<long>(o));
 }
 
 template <>
