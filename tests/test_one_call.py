@@ -121,3 +121,29 @@ def test_changes_between_ticks_are_seen(robot):
     a.damping_floor = -1.0
     with pytest.raises(ParameterError, match="damping_floor"):
         a.tick(sim.measure())
+
+
+def test_an_impedance_retuned_between_ticks_is_seen(robot):
+    """The stoop's stiffness (and the stand's reference) changed by hand between two ticks:
+    the compiled step reads the impedance's fields each tick, as the Python reference does."""
+    runs = []
+    for compiled in (True, False):
+        sim = MujocoSim(robot)
+        sim.set_state(standing_posture(robot, 0.22))
+        scheme = JumpScheme()
+        scheme.compiled_step = compiled
+        ctrl = Controller(robot, scheme, core=True)
+        ctrl.reset(sim.measure())
+        rows = []
+        for k in range(120):
+            if k == 60:
+                scheme.impedance.K_Pz *= 1.2
+            if k == 90:
+                scheme.impedance.zd_ref = 0.0  # the stoop writes its own again next tick
+            cmd = ctrl.tick(sim.measure())
+            rows.append(np.concatenate([cmd.theta_ref, cmd.tau_ff, [ctrl.plan.fz_ref]]))
+            sim.apply(cmd)
+            sim.step(ctrl.dt)
+        assert (scheme.compiled_tick is not None) == compiled
+        runs.append(np.array(rows))
+    assert np.array_equal(runs[0], runs[1])

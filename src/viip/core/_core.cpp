@@ -624,13 +624,18 @@ class Core {
     if (jump_contact_binding_ != contact_bindings_)
       throw std::runtime_error("Core.jump: the contact tick was bound again since bind_jump; bind_jump again");
     JumpTick& J = jump_;
+    static PyObject* const names[3] = {PyUnicode_InternFromString("z_ref"), PyUnicode_InternFromString("zd_ref"),
+                                       PyUnicode_InternFromString("K_Pz")};
+    // the impedance's fields as the Python reference reads them, each tick (a user may
+    // retune them between two ticks)
+    J.z_ref = get_float(jump_impedance_, names[0]);
+    J.zd_ref = get_float(jump_impedance_, names[1]);
+    J.K_Pz = get_float(jump_impedance_, names[2]);
     double z_ref, zd_ref, K_Pz;
     if (!J.prepare(t, floor_z, com_.p[2], com_vel_.p[2], z_ref, zd_ref, K_Pz)) return std::nan("");
     const double fz = contact_tick(floor_z, z_ref, zd_ref, K_Pz);
     if (fz != fz) return fz;
     // the impedance as the Python reference leaves it (the fields this phase retunes)
-    static PyObject* const names[3] = {PyUnicode_InternFromString("z_ref"), PyUnicode_InternFromString("zd_ref"),
-                                       PyUnicode_InternFromString("K_Pz")};
     if (J.mode == JumpTick::Stoop) {
       J.z_ref = z_ref;
       J.zd_ref = zd_ref;
@@ -718,6 +723,15 @@ class Core {
       return std::nan("");
     L.write_plan(vel, z_ref);
     return fz;
+  }
+
+  static double get_float(const py::object& obj, PyObject* name) {
+    PyObject* f = PyObject_GetAttr(obj.ptr(), name);
+    if (f == nullptr) throw py::error_already_set();
+    const double x = PyFloat_AsDouble(f);
+    Py_DECREF(f);
+    if (x == -1.0 && PyErr_Occurred()) throw py::error_already_set();
+    return x;
   }
 
   static void set_float(const py::object& obj, PyObject* name, double x) {

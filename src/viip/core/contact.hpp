@@ -217,7 +217,8 @@ struct ContactLaw {
 // gain (viip.laws.vertical.liftoff_gain_online, Eq. 11 re-derived) and the phase's
 // transition test. Told at bind time by the scheme (JumpScheme._jump_params): the phase's
 // mode by its name, the stoop's profile and thresholds, the lift-off's design and gain cap,
-// and its impedance's per-tick fields (ref z_G, ref z_G', K_Pz), which the tick retunes. A
+// and its impedance, whose per-tick fields (ref z_G, ref z_G', K_Pz) Core.jump reads each
+// tick, as the reference does, and writes back where the tick retunes them. A
 // transition that is due is reported, nothing changed: the scheme runs its Python
 // reference for that tick.
 struct JumpTick {
@@ -229,7 +230,7 @@ struct JumpTick {
   // the lift-off: the planned jump height z_H (m), gravity (m/s^2), the gain's cap ratio
   double z_H = 0, g = 0, cap_ratio = 0;
   bool online_gain = false;
-  // the impedance's per-tick fields, as the scheme last left them
+  // the impedance's per-tick fields, as read this tick
   double z_ref = 0, zd_ref = 0, K_Pz = 0;
   // the exponents of the minimum-jerk polynomial, kept where the compiler cannot fold
   // pow(u, 2.0) into u * u: Python's u**k is libm's pow, which this calls likewise
