@@ -55,7 +55,10 @@ def _rows(d):
 
 
 def test_refused_crashed_and_timed_out_cells_are_rows_and_the_sweep_goes_on(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(pool_module, "KILL_GRACE", 5.0)  # the SIGTERMed run saves its folder in it
+    # the SIGTERMed run saves its folder within the grace: at 3 s the 60 s stand has logged
+    # about 20 s (the faster the loop, the more), whose log.npz alone takes 2.3 s to write
+    # on an idle machine; 5 s was too short under CI's load (its metrics.json lost)
+    monkeypatch.setattr(pool_module, "KILL_GRACE", 10.0)
     spec = tmp_path / "faults.toml"
     spec.write_text(SPEC)
     out = tmp_path / "sweep"
