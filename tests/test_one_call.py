@@ -147,3 +147,16 @@ def test_an_impedance_retuned_between_ticks_is_seen(robot):
         assert (scheme.compiled_tick is not None) == compiled
         runs.append(np.array(rows))
     assert np.array_equal(runs[0], runs[1])
+
+
+def test_a_controller_is_freed_once_unreferenced(robot):
+    """Nothing the core keeps refers back to the controller's state or plan (the state holds
+    the core: a reference back is a cycle the garbage collector cannot see through, and every
+    controller of a sweep's worker would stay in memory)."""
+    import gc
+    import weakref
+    ctrl, sim = _armed(robot, True, ticks=50)
+    refs = [weakref.ref(x) for x in (ctrl, ctrl.state, ctrl.plan, ctrl.scheme)]
+    del ctrl
+    gc.collect()
+    assert [r() is None for r in refs] == [True] * 4

@@ -12,7 +12,7 @@
 //                          without steps: the phase's reference, gain and transition test
 //                          (contact.hpp), then Core.contact's law; bound by Core.bind_jump
 //   Core.tick            = Controller.tick where the scheme's step is Core.jump and the set's
-//                          rest Core.run: update, jump, run in one call (bound by bind_tick)
+//                          rest Core.run: update, jump, run in one call
 //   Core.finish          = the end of Controller.tick (clip, feed-forward, integrate)
 //   Core.update(checked) = viip.guard.MeasurementGuard.check, its rules bound by bind_guard
 //   Solver.solve         = viip.wbc.solve.damped_solve of one active set (Eq. 22-23, damped;
@@ -649,37 +649,29 @@ class Core {
   }
 
   // -- the whole ordinary tick (Controller.tick) ----------------------------------------------
-  // The RobotState and the TickPlan objects whose floor_z, t and fz_ref the tick sets (as
-  // RobotState.update and the scheme's compiled step set them).
-  void bind_tick(py::object state, py::object plan) {
-    for (const char* k : {"floor_z", "t"})
-      if (!py::hasattr(state, k)) throw std::invalid_argument(std::string("bind_tick: state: has no ") + k);
-    if (!py::hasattr(plan, "fz_ref")) throw std::invalid_argument("bind_tick: plan: has no fz_ref");
-    tick_state_ = std::move(state);
-    tick_plan_ = std::move(plan);
-  }
-
   // Controller.tick on a tick whose scheme step is the bound jump (JumpScheme.compiled_tick)
   // and whose active set's blocks, solve and end are `handle` (Core.run): the checked update
-  // (RobotState.update: its floor_z and t set), Core.jump (the plan's fz_ref set), Core.run.
-  // Returns run's result; -10, after the update only, where the jump declines (a transition
-  // is due, or its law's domain ends): the scheme's Python step goes on from the updated state.
-  double tick(py::handle m, double floor_z, int handle, double floor, double gain, bool unit_scale, double dt) {
-    if (!tick_state_) throw std::runtime_error("Core.tick: bind_tick first");
+  // (the RobotState `state`'s floor_z and t set, as RobotState.update sets them), Core.jump
+  // (the TickPlan `plan`'s fz_ref set), Core.run. The two objects are passed, not kept: the
+  // state holds this core, and a reference back would keep both alive for ever. Returns
+  // run's result; -10, after the update only, where the jump declines (a transition is due,
+  // or its law's domain ends): the scheme's Python step goes on from the updated state.
+  double tick(py::handle m, py::handle state, py::handle plan, double floor_z, int handle, double floor, double gain,
+              bool unit_scale, double dt) {
     static PyObject* const k_floor = PyUnicode_InternFromString("floor_z");
     static PyObject* const k_t = PyUnicode_InternFromString("t");
     static PyObject* const k_fz = PyUnicode_InternFromString("fz_ref");
     const double fl = update(m, floor_z, true);
-    set_float(tick_state_, k_floor, fl);
+    set_float(state, k_floor, fl);
     PyObject* t = PyObject_GetAttr(m.ptr(), k_t);  // the measurement's own t, as RobotState.update keeps it
     if (t == nullptr) throw py::error_already_set();
-    const int r = PyObject_SetAttr(tick_state_.ptr(), k_t, t);
+    const int r = PyObject_SetAttr(state.ptr(), k_t, t);
     const double tt = PyFloat_AsDouble(t);  // what st.t gives Core.jump
     Py_DECREF(t);
     if (r < 0 || (tt == -1.0 && PyErr_Occurred())) throw py::error_already_set();
     const double fz = jump(tt, fl);
     if (fz != fz) return -10.0;
-    set_float(tick_plan_, k_fz, fz);
+    set_float(plan, k_fz, fz);
     return run(handle, floor, gain, unit_scale, dt);
   }
 
@@ -725,7 +717,7 @@ class Core {
     return fz;
   }
 
-  static double get_float(const py::object& obj, PyObject* name) {
+  static double get_float(py::handle obj, PyObject* name) {
     PyObject* f = PyObject_GetAttr(obj.ptr(), name);
     if (f == nullptr) throw py::error_already_set();
     const double x = PyFloat_AsDouble(f);
@@ -734,7 +726,7 @@ class Core {
     return x;
   }
 
-  static void set_float(const py::object& obj, PyObject* name, double x) {
+  static void set_float(py::handle obj, PyObject* name, double x) {
     PyObject* f = PyFloat_FromDouble(x);
     if (f == nullptr) throw py::error_already_set();
     const int r = PyObject_SetAttr(obj.ptr(), name, f);
@@ -935,7 +927,6 @@ class Core {
   long contact_bindings_ = 0;  // how often bind_contact has bound a contact tick
   JumpTick jump_;
   py::object jump_impedance_;
-  py::object tick_state_, tick_plan_;  // bind_tick
   long jump_contact_binding_ = -1;
   bool jump_bound_ = false;
   Vec3 neg_m_g_;
@@ -994,7 +985,6 @@ PYBIND11_MODULE(_core, mod) {
       .def("bind_contact", &Core::bind_contact)
       .def("contact", &Core::contact, py::arg("floor_z"), py::arg("z_ref"), py::arg("zd_ref"), py::arg("K_Pz"))
       .def("bind_jump", &Core::bind_jump)
-      .def("bind_tick", &Core::bind_tick)
       .def("tick", &Core::tick)
       .def("jump", &Core::jump, py::arg("t"), py::arg("floor_z"))
       .def("finish", &Core::finish);
@@ -1008,7 +998,7 @@ PYBIND11_MODULE(_core, mod) {
       {"jump", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Core::jump>)),
        METH_FASTCALL, "jump(t, floor_z) -> float: the jump's contact tick (NaN: run the reference); positional"},
       {"tick", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Core::tick>)),
-       METH_FASTCALL, "tick(m, floor_z, handle, floor, gain, unit_scale, dt) -> float: update, jump, run; positional"},
+       METH_FASTCALL, "tick(m, state, plan, floor_z, handle, floor, gain, unit_scale, dt) -> float: update, jump, run"},
       {"run", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Core::run>)),
        METH_FASTCALL, "run(handle, floor, gain, unit_scale, dt) -> float: blocks, solve, finish; positional"},
   };

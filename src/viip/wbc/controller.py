@@ -177,7 +177,6 @@ class Controller:
         from .. import core as core_mod
         core, S, plan = self.core, self.stack, self.plan
         core.bind_stack(S.rows_array)
-        core.bind_tick(self.state, plan)
         core.bind_plan({"support": plan.support, "ff_soles": plan.ff_soles, "force_ref": plan.force_ref,
                         "zmp_ref": plan.zmp_ref})
         core.bind_command({"theta_ref": self.theta_ref, "theta_dot_ref": self.theta_dot_ref, "tau_ff": self.tau_ff,
@@ -274,12 +273,13 @@ class Controller:
                         and df >= 0.0 and dg >= 0.0 and _isfinite(df + dg):
                     # as below, in one call: the update, the scheme's step (Core.jump), the blocks, the solve
                     try:
-                        lam = self.core.tick(m, self.state.floor_z, w.native, df, dg, e.unit_scale, self.dt)
+                        st = self.state
+                        lam = self.core.tick(m, st, plan, st.floor_z, w.native, df, dg, e.unit_scale, self.dt)
                     except REFUSED as exc:
-                        self.state.refused(m, exc)
+                        st.refused(m, exc)
                     if lam != -10.0:
                         return self._ran(w, lam, df, dg)
-                    st = self.state  # updated; the scheme declined its compiled step: its Python goes on
+                    # st updated; the scheme declined its compiled step: its Python goes on from here
             self._armed = None
             if st is None:
                 st = self.state.update(m, True)
