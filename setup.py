@@ -63,7 +63,7 @@ core.optional = True  # no compiler, no headers: install anyway, on the Python p
 estimator = Pybind11Extension(
     "viip.estimation._estimator",
     ["src/viip/estimation/_estimator.cpp"],
-    depends=["src/viip/core/joints.hpp"],
+    depends=["src/viip/core/fastcall.hpp", "src/viip/core/joints.hpp"],
     include_dirs=_cmeel_include(),
     cxx_std=17,
     define_macros=_DEFINES,

@@ -605,9 +605,6 @@ class Core {
     py::object imp = py::reinterpret_borrow<py::object>(get("impedance"));
     for (const char* k : {"z_ref", "zd_ref", "K_Pz"})
       if (!py::hasattr(imp, k)) throw std::invalid_argument(std::string("bind_jump: impedance: has no ") + k);
-    J.z_ref = imp.attr("z_ref").cast<double>();
-    J.zd_ref = imp.attr("zd_ref").cast<double>();
-    J.K_Pz = imp.attr("K_Pz").cast<double>();
     jump_ = J;
     jump_impedance_ = imp;
     jump_contact_binding_ = contact_bindings_;
@@ -623,26 +620,22 @@ class Core {
     if (!jump_bound_) throw std::runtime_error("Core.jump: bind_jump first");
     if (jump_contact_binding_ != contact_bindings_)
       throw std::runtime_error("Core.jump: the contact tick was bound again since bind_jump; bind_jump again");
-    JumpTick& J = jump_;
+    const JumpTick& J = jump_;
     static PyObject* const names[3] = {PyUnicode_InternFromString("z_ref"), PyUnicode_InternFromString("zd_ref"),
                                        PyUnicode_InternFromString("K_Pz")};
     // the impedance's fields as the Python reference reads them, each tick (a user may
     // retune them between two ticks)
-    J.z_ref = get_float(jump_impedance_, names[0]);
-    J.zd_ref = get_float(jump_impedance_, names[1]);
-    J.K_Pz = get_float(jump_impedance_, names[2]);
-    double z_ref, zd_ref, K_Pz;
+    double z_ref = get_float(jump_impedance_, names[0]);
+    double zd_ref = get_float(jump_impedance_, names[1]);
+    double K_Pz = get_float(jump_impedance_, names[2]);
     if (!J.prepare(t, floor_z, com_.p[2], com_vel_.p[2], z_ref, zd_ref, K_Pz)) return std::nan("");
     const double fz = contact_tick(floor_z, z_ref, zd_ref, K_Pz);
     if (fz != fz) return fz;
     // the impedance as the Python reference leaves it (the fields this phase retunes)
     if (J.mode == JumpTick::Stoop) {
-      J.z_ref = z_ref;
-      J.zd_ref = zd_ref;
       set_float(jump_impedance_, names[0], z_ref);
       set_float(jump_impedance_, names[1], zd_ref);
     } else if (J.mode == JumpTick::Liftoff && J.online_gain) {
-      J.K_Pz = K_Pz;
       set_float(jump_impedance_, names[2], K_Pz);
     }
     return fz;
@@ -991,15 +984,15 @@ PYBIND11_MODULE(_core, mod) {
   // the calls of every tick, without pybind11's generic dispatch (fastcall.hpp): the
   // same members, positional arguments and results as the bindings above, which they replace
   static PyMethodDef tick_calls[] = {
-      {"update", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Core::update, true>)),
+      {"update", viip::fastcall::method(&viip::fastcall::call<&Core::update, true>),
        METH_FASTCALL, "update(m, floor_z, checked=False) -> float: the state (RobotState.update); positional"},
-      {"contact", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Core::contact>)),
+      {"contact", viip::fastcall::method(&viip::fastcall::call<&Core::contact>),
        METH_FASTCALL, "contact(floor_z, z_ref, zd_ref, K_Pz) -> float: the scheme's contact tick; positional"},
-      {"jump", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Core::jump>)),
+      {"jump", viip::fastcall::method(&viip::fastcall::call<&Core::jump>),
        METH_FASTCALL, "jump(t, floor_z) -> float: the jump's contact tick (NaN: run the reference); positional"},
-      {"tick", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Core::tick>)),
+      {"tick", viip::fastcall::method(&viip::fastcall::call<&Core::tick>),
        METH_FASTCALL, "tick(m, state, plan, floor_z, handle, floor, gain, unit_scale, dt) -> float: update, jump, run"},
-      {"run", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Core::run>)),
+      {"run", viip::fastcall::method(&viip::fastcall::call<&Core::run>),
        METH_FASTCALL, "run(handle, floor, gain, unit_scale, dt) -> float: blocks, solve, finish; positional"},
   };
   for (PyMethodDef& def : tick_calls) viip::fastcall::bind(core_cls, &def);
@@ -1012,7 +1005,7 @@ PYBIND11_MODULE(_core, mod) {
   // the residuals the closed loop logs every period (Workspace.residual_array), likewise
   static PyMethodDef residuals_call[] = {
       {"residuals",
-       reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(&viip::fastcall::call<&Solver::residuals>)),
+       viip::fastcall::method(&viip::fastcall::call<&Solver::residuals>),
        METH_FASTCALL, "residuals(out): |J_i theta_dot - v_i| per block into out, NaN where inactive; positional"}};
   viip::fastcall::bind(solver_cls, &residuals_call[0]);
 }

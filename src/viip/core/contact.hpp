@@ -230,8 +230,6 @@ struct JumpTick {
   // the lift-off: the planned jump height z_H (m), gravity (m/s^2), the gain's cap ratio
   double z_H = 0, g = 0, cap_ratio = 0;
   bool online_gain = false;
-  // the impedance's per-tick fields, as read this tick
-  double z_ref = 0, zd_ref = 0, K_Pz = 0;
   // the exponents of the minimum-jerk polynomial, kept where the compiler cannot fold
   // pow(u, 2.0) into u * u: Python's u**k is libm's pow, which this calls likewise
   double e2 = 2.0, e3 = 3.0, e4 = 4.0, e5 = 5.0;
@@ -265,14 +263,12 @@ struct JumpTick {
   }
 
   // The tick before the contact law: from the clock t (s), the floor's height and the COG's
-  // height z (m) and vertical speed zd (m/s), the impedance's fields for this tick in z_ref,
-  // zd_ref, K_Pz. Returns false, nothing changed, when a transition is due.
+  // height z (m) and vertical speed zd (m/s), the impedance's fields for this tick in zr
+  // (ref z_G), zdr (ref z_G') and kp (K_Pz), which hold the impedance's current fields on
+  // entry. Returns false, nothing changed, when a transition is due.
   __attribute__((noinline)) bool prepare(double t_now, double floor_z, double z, double zd, double& zr, double& zdr,
                                          double& kp) const {
     const double h = z - floor_z;
-    zr = z_ref;
-    zdr = zd_ref;
-    kp = K_Pz;
     switch (mode) {
       case Stoop: {
         const double t = t_now - t0;

@@ -122,6 +122,14 @@ PyObject* call(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   }
 }
 
+// A METH_FASTCALL function as the PyCFunction a PyMethodDef holds (CPython calls it with
+// its own signature, as METH_FASTCALL tells it; the cast goes through void (*)() so that
+// compilers do not warn of an incompatible function cast).
+template <class F>
+inline PyCFunction method(F f) {
+  return reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(f));
+}
+
 // Put the method descriptor `def` on the bound class `cls` (replacing a binding of the same
 // name). `def` must outlive the module (a static).
 inline void bind(py::handle cls, PyMethodDef* def) {

@@ -32,6 +32,7 @@
 #include <pybind11/numpy.h>
 #include <pybind11/stl.h>
 
+#include "../core/fastcall.hpp"
 #include "../core/joints.hpp"
 
 #include <chrono>
@@ -1806,13 +1807,13 @@ PyObject* fast_log_row(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
   });
 }
 
-PyMethodDef fast_update_def = {"update", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(fast_update)),
+PyMethodDef fast_update_def = {"update", viip::fastcall::method(fast_update),
                                METH_FASTCALL,
                                "update(estimator, t, q_joints, v_joints, gyro, acc, contact, ankle_fz) -> Estimate"};
-PyMethodDef fast_tick_def = {"tick", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(fast_tick)),
+PyMethodDef fast_tick_def = {"tick", viip::fastcall::method(fast_tick),
                              METH_FASTCALL, "tick(estimator, measurement) -> the bound Measurement"};
 PyMethodDef fast_log_row_def = {"log_row",
-                                reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(fast_log_row)),
+                                viip::fastcall::method(fast_log_row),
                                 METH_FASTCALL, "log_row(estimator, B, i): the estimate into row i of B"};
 
 }  // namespace

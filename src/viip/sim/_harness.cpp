@@ -643,11 +643,6 @@ class Sensors {
   py::object bit_generator_, capsule_, acquire_, release_;  // kept alive with bitgen_
 };
 
-template <class F>
-PyCFunction fast(F f) {
-  return reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(f));
-}
-
 PYBIND11_MODULE(_harness, mod) {
   mod.doc() = "viip's compiled closed-loop harness on MuJoCo's C API (see src/viip/sim/_harness.cpp)";
   mod.def("header_version", []() { return mjVERSION_HEADER; }, "the MuJoCo header version this was built with");
@@ -675,21 +670,22 @@ PYBIND11_MODULE(_harness, mod) {
   // the calls of every period, without pybind11's generic dispatch (fastcall.hpp): the same
   // members, positional arguments and results as the bindings above, which they replace
   static PyMethodDef period_calls[] = {
-      {"measure", fast(&viip::fastcall::call<&Harness::measure>), METH_FASTCALL,
+      {"measure", viip::fastcall::method(&viip::fastcall::call<&Harness::measure>), METH_FASTCALL,
        "measure() -> Measurement: the sensors now (MujocoSim.measure)"},
-      {"measure_truth", fast(&viip::fastcall::call<&Harness::measure_truth>), METH_FASTCALL,
+      {"measure_truth", viip::fastcall::method(&viip::fastcall::call<&Harness::measure_truth>), METH_FASTCALL,
        "measure_truth() -> float: the sensors' truth into the bound arrays; the time"},
-      {"apply_checked", fast(&viip::fastcall::call<&Harness::apply_checked>), METH_FASTCALL,
+      {"apply_checked", viip::fastcall::method(&viip::fastcall::call<&Harness::apply_checked>), METH_FASTCALL,
        "apply_checked() -> bool: the bound command applied if it is finite"},
-      {"record_step", fast(&viip::fastcall::call<&Harness::record_step>), METH_FASTCALL,
+      {"record_step", viip::fastcall::method(&viip::fastcall::call<&Harness::record_step>), METH_FASTCALL,
        "record_step(i, t, phase, fz_ref, fault, residual, nstep) -> int: log row i, checks, physics; positional"},
-      {"period", fast(&viip::fastcall::call<&Harness::period>), METH_FASTCALL,
+      {"period", viip::fastcall::method(&viip::fastcall::call<&Harness::period>), METH_FASTCALL,
        "period(i, t, phase, fz_ref, fault, residual, nstep) -> int: apply_checked (4 if not), record_step"},
-      {"clock", fast(&viip::fastcall::call<&Harness::clock>), METH_FASTCALL, "clock() -> float: MuJoCo's time"},
+      {"clock", viip::fastcall::method(&viip::fastcall::call<&Harness::clock>), METH_FASTCALL,
+       "clock() -> float: MuJoCo's time"},
   };
   for (PyMethodDef& def : period_calls) viip::fastcall::bind(harness_cls, &def);
   static PyMethodDef sample_call[] = {
-      {"sample", fast(&viip::fastcall::call<&Sensors::sample>), METH_FASTCALL,
+      {"sample", viip::fastcall::method(&viip::fastcall::call<&Sensors::sample>), METH_FASTCALL,
        "sample(): the sensor models' sample (SensorSuite.sample without faults)"}};
   viip::fastcall::bind(sensors_cls, &sample_call[0]);
 }
