@@ -273,6 +273,14 @@ class RunLog:
         self._n = i + 1
         return i
 
+    def seek(self, n: int) -> None:
+        """Take the rows up to ``n`` (written into ``buf`` in place, by the compiled loop);
+        ``n`` within the arrays and not before the rows already taken."""
+        n = int(n)
+        if not self._n <= n <= self._cap:
+            raise ParameterError(f"RunLog.seek: n: got {n}; must be in [{self._n}, {self._cap}]")
+        self._n = n
+
     def truncate(self, n: int) -> None:
         """Keep the first ``n`` rows: the rows taken after them are unused again (a run that a
         signal stopped between taking a row and writing it gives that row back)."""

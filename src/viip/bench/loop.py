@@ -129,7 +129,9 @@ def period_breakdown(robot, physics_dt: float | None = None, physics="model", es
     compiled harness ({} if it is not built): medians over the periods (a period the
     scheduler interrupts does not move them), 'rest' the median of each period's wall time
     less its timed parts and the wrappers' cost; with the instrumented run's real-time
-    factor (wall-clock, every period counted)."""
+    factor (wall-clock, every period counted). The periods run from the runner's reference
+    loop (``runner.COMPILED_LOOP`` off): most of its 'rest' is the Python that the compiled
+    loop (``Harness.periods``) does not run."""
     from ..sim.harness import COMPILED, MujocoSim
     from ..wbc.controller import Controller
     if not COMPILED:
@@ -148,9 +150,11 @@ def period_breakdown(robot, physics_dt: float | None = None, physics="model", es
     def timed_tick(self, m):
         return twins[-1]._timed("tick", tick, self, m)
 
-    from ..sim import scenarios
+    from ..sim import runner, scenarios
+    # each part timed from the runner's own loop (its reference, one period at a time), not
+    # from the compiled one (Harness.periods), which calls them where no wrapper sees them
     with _sim_class(timed_sim), mock.patch.object(Controller, "tick", timed_tick), \
-            tempfile.TemporaryDirectory(prefix="viip-bench-") as tmp:
+            mock.patch.object(runner, "COMPILED_LOOP", False), tempfile.TemporaryDirectory(prefix="viip-bench-") as tmp:
         res = scenarios.run_jump(robot, Path(tmp) / "jump", plots=False, progress=False, physics_dt=physics_dt,
                                  physics=physics, **_sensing(estimator))
     rows = [r for r in rows if all(k in r for k in PERIOD_PARTS[:-1])]  # the loop's full periods

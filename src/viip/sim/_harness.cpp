@@ -386,6 +386,74 @@ class Harness {
     return record_step(i, t, phase, fz_ref, fault, residual, nstep);
   }
 
+  // -- the loop (runner._loop's compiled branch, one period after another) ---------------------
+  // From tick k to n_ticks, the runner's period with the bound command and log: the clock
+  // t = MuJoCo's time - t_cal, cmd = tick(read()), then, cmd being ctrl.command, `period` on
+  // log row `row` with the plan's phase and fz_ref, the fault and the residuals read from
+  // ctrl as the runner reads them, and progress(t) where progress is not None. Signals are
+  // checked each period. Returns (code, k, t, cmd) where it stops:
+  //   0   every tick done (k = n_ticks)
+  //   1-3 `period`'s stop (the row written), 4 tick k's command not finite (nothing written)
+  //   5   tick k ran at t, returning cmd, and its period needs the runner's Python: cmd is
+  //       not ctrl.command, the plan logs values of its own, or the log is full
+  // `rows` holds the log rows written so far, also when tick(...) raised.
+  py::object periods(long k, long n_ticks, long row, double t_cal, py::handle read, py::handle tick, py::handle ctrl,
+                     py::handle progress, int nstep) {
+    rows_ = row;
+    if (!log_bound_ || th_.p == nullptr) throw std::runtime_error("Harness.periods: bind_command and bind_log first");
+    if (row < 0) throw std::invalid_argument("periods: row must be >= 0");
+    static PyObject* const k_plan = PyUnicode_InternFromString("plan");
+    static PyObject* const k_command = PyUnicode_InternFromString("command");
+    static PyObject* const k_log = PyUnicode_InternFromString("log");
+    static PyObject* const k_phase = PyUnicode_InternFromString("phase");
+    static PyObject* const k_fz_ref = PyUnicode_InternFromString("fz_ref");
+    static PyObject* const k_fault = PyUnicode_InternFromString("fault");
+    static PyObject* const k_residual = PyUnicode_InternFromString("residual_array");
+    auto get = [](py::handle o, PyObject* name) {
+      PyObject* r = PyObject_GetAttr(o.ptr(), name);
+      if (r == nullptr) throw py::error_already_set();
+      return py::reinterpret_steal<py::object>(r);
+    };
+    const bool report = !progress.is_none();
+    double t = std::nan("");
+    auto stop = [&](int code, py::object cmd) { return py::make_tuple(code, k, t, std::move(cmd)); };
+    for (; k < n_ticks; ++k) {
+      if (PyErr_CheckSignals() < 0) throw py::error_already_set();
+      t = d_->time - t_cal;
+      PyObject* m = PyObject_CallNoArgs(read.ptr());
+      if (m == nullptr) throw py::error_already_set();
+      PyObject* r = PyObject_CallOneArg(tick.ptr(), m);
+      Py_DECREF(m);
+      if (r == nullptr) throw py::error_already_set();
+      py::object cmd = py::reinterpret_steal<py::object>(r);
+      py::object plan = get(ctrl, k_plan);
+      const int logs = PyObject_IsTrue(get(plan, k_log).ptr());
+      if (logs < 0) throw py::error_already_set();
+      if (cmd.ptr() != get(ctrl, k_command).ptr() || logs || row >= cap_) return stop(5, std::move(cmd));
+      const long phase = PyLong_AsLong(get(plan, k_phase).ptr());
+      if (phase == -1 && PyErr_Occurred()) throw py::error_already_set();
+      const double fz_ref = PyFloat_AsDouble(get(plan, k_fz_ref).ptr());
+      if (fz_ref == -1.0 && PyErr_Occurred()) throw py::error_already_set();
+      const bool fault = !get(ctrl, k_fault).is_none();
+      const int code = period(row, t, phase, fz_ref, fault, get(ctrl, k_residual), nstep);
+      if (code == 4) return stop(4, py::none());
+      rows_ = ++row;
+      if (code) return stop(code, py::none());
+      if (report) {
+        PyObject* tt = PyFloat_FromDouble(t);
+        if (tt == nullptr) throw py::error_already_set();
+        PyObject* u = PyObject_CallOneArg(progress.ptr(), tt);
+        Py_DECREF(tt);
+        if (u == nullptr) throw py::error_already_set();
+        Py_DECREF(u);
+      }
+    }
+    return stop(0, py::none());
+  }
+
+  // the log rows `periods` has written (its last call's, where it stopped or raised)
+  long rows() const { return rows_; }
+
   // MuJoCo's clock (MujocoSim.time)
   double clock() const { return d_->time; }
 
@@ -527,7 +595,7 @@ class Harness {
   std::vector<double> kp_set_, kd_set_;
   Buf th_, thd_, tau_, kp_, kd_;
   Buf truth_gyro_, truth_acc_, truth_q_, truth_v_, truth_wrench_;
-  long cap_ = 0, n_res_ = 0;
+  long cap_ = 0, n_res_ = 0, rows_ = 0;
   py::object res_in_;  // the residual array of the last row, when it is read in place
   Field t_, phase_, zmp_, zmp_ref_, com_ref_, fz_ref_, fault_, residual_, com_, com_vel_, ang_mom_, grf_, contact_,
       sole_fz_, zmp_true_, sole_pos_, sole_yaw_, torso_tilt_, floor_z_, tau_log_, tau_clipped_, q_, base_vel_;
@@ -662,6 +730,8 @@ PYBIND11_MODULE(_harness, mod) {
       .def("record_step", &Harness::record_step)
       .def("period", &Harness::period)
       .def("clock", &Harness::clock)
+      .def("periods", &Harness::periods)
+      .def_property_readonly("rows", &Harness::rows)
       .def_property_readonly("bad", &Harness::bad)
       .def_property_readonly("capacity", &Harness::capacity);
   py::object sensors_cls = py::class_<Sensors>(mod, "Sensors")
@@ -682,6 +752,8 @@ PYBIND11_MODULE(_harness, mod) {
        "period(i, t, phase, fz_ref, fault, residual, nstep) -> int: apply_checked (4 if not), record_step"},
       {"clock", viip::fastcall::method(&viip::fastcall::call<&Harness::clock>), METH_FASTCALL,
        "clock() -> float: MuJoCo's time"},
+      {"periods", viip::fastcall::method(&viip::fastcall::call<&Harness::periods>), METH_FASTCALL,
+       "periods(k, n_ticks, row, t_cal, read, tick, ctrl, progress, nstep) -> (code, k, t, cmd): the loop"},
   };
   for (PyMethodDef& def : period_calls) viip::fastcall::bind(harness_cls, &def);
   static PyMethodDef sample_call[] = {

@@ -56,6 +56,10 @@ def push_vector(direction) -> tuple[float, float, float]:
 #: torso tilt beyond which a run counts as a fall (rad)
 FALL_TILT = math.radians(45.0)
 
+#: run the loop's periods in the compiled harness where they need no Python of the runner's
+#: (Harness.periods); False: each period from this module's loop, its reference
+COMPILED_LOOP = True
+
 
 @dataclass
 class Push:
@@ -305,11 +309,34 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
             t_cal = _calibrate(ctrl, sim, read, dt)
             if twin is not None:
                 cap = _bind_twin(twin, log, ctrl)
-            for k in range(n_ticks):
-                t = clock() - t_cal
-                if events is not None:
-                    events(sim, ctrl, t)
-                cmd = ctrl.tick(read())
+            # the periods that need no Python of the runner's (no push, event, viewer, nor a log
+            # of the scheme's or the estimator's) run in the harness, one after another
+            looped = twin is not None and COMPILED_LOOP and not pushes and events is None and viewer is None \
+                and ctrl.estimator is None and not ctrl.scheme.log_fields
+            tick, report = ctrl.tick, (prog.update if prog.enabled else None)
+            k = 0
+            while k < n_ticks:
+                if looped:
+                    try:
+                        code, k, t, cmd = twin.periods(k, n_ticks, len(log), t_cal, read, tick, ctrl, report, nstep)
+                    finally:
+                        written = twin.rows
+                        log.seek(written)
+                    if code == 0:
+                        break
+                    if code == 4:
+                        status, reason = "diverged", f"non-finite joint command at t = {t:.4f} s"
+                        break
+                    if code != 5:
+                        status, reason = _compiled_stop(code, twin, sim, log.buf, written - 1, t)
+                        break
+                    # code 5: tick k ran; its period goes on below
+                else:
+                    t = clock() - t_cal
+                    if events is not None:
+                        events(sim, ctrl, t)
+                    cmd = ctrl.tick(read())
+                k += 1
                 if twin is not None and cmd is ctrl.command:  # the period below, compiled
                     if pushes:
                         push_force[:] = 0.0
