@@ -70,15 +70,18 @@ def test_the_jump_log_is_bit_equal_with_the_compiled_loop(robot, tmp_path, monke
 
 
 def test_a_period_that_needs_the_runners_python_goes_back_to_it(robot, tmp_path, monkeypatch):
-    """Ticks 7, 8 and 300 hand back a copy of the command (not the controller's own): the
-    runner applies and logs those periods in Python, and the compiled loop goes on after."""
+    """The 7th, 8th and 300th ticks hand back a command of their own (not the controller's, one joint
+    reference 0.01 rad off): the runner applies and logs those periods in Python, and the
+    compiled loop goes on after."""
     tick = Controller.tick
 
     def copies(self, m):
         cmd = tick(self, m)
         if self.tick_count in (7, 8, 300):
-            return type(cmd)(cmd.theta_ref.copy(), cmd.theta_dot_ref.copy(), cmd.tau_ff.copy(), cmd.kp.copy(),
-                             cmd.kd.copy(), dict(cmd.info))
+            theta = cmd.theta_ref.copy()
+            theta[3] += 0.01
+            return type(cmd)(theta, cmd.theta_dot_ref.copy(), cmd.tau_ff.copy(), cmd.kp.copy(), cmd.kd.copy(),
+                             dict(cmd.info))
         return cmd
 
     monkeypatch.setattr(Controller, "tick", copies)
@@ -87,6 +90,11 @@ def test_a_period_that_needs_the_runners_python_goes_back_to_it(robot, tmp_path,
     assert (rc.status, rc.reason) == (rp.status, rp.reason) == ("ok", "completed 0.4 s")
     _equal(lc, lp)
     assert cc == {"period": 0, "periods": 4} and cp["period"] == 400 - 3
+    # those commands moved the robot: a loop that applied the controller's own would show
+    monkeypatch.setattr(Controller, "tick", tick)
+    _, lo, _ = _run(robot, tmp_path, "o", True, monkeypatch, duration=0.4)
+    same = [np.array_equal(lo["com"][i], lc["com"][i]) for i in range(400)]
+    assert all(same[:7]) and not any(same[7:])  # the 7th tick's command moves row 7's COG on
 
 
 def test_a_controller_that_raises_keeps_the_rows_before(robot, tmp_path, monkeypatch):
