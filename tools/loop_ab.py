@@ -5,6 +5,9 @@ pair (one jump to warm up, then ``--jumps`` timed); prints each tree's median an
 the median of the pairs' ratios, which is what to read on a machine whose speed moves.
 
     .venv/bin/python tools/loop_ab.py OLD_SRC NEW_SRC [--pairs 8] [--physics fast] [--estimator ekf]
+
+``--old-reference-loop`` runs the first tree on the runner's own loop (``runner.COMPILED_LOOP``
+off): ``tools/loop_ab.py src src --old-reference-loop`` measures the compiled loop.
 """
 
 from __future__ import annotations
@@ -22,6 +25,9 @@ import json, sys
 from viip.bench.loop import jump_realtime
 from viip.model.loading import load_robot
 kw = json.loads(sys.argv[1])
+if kw.pop("reference_loop", False):
+    from viip.sim import runner
+    runner.COMPILED_LOOP = False
 robot = load_robot("hoap1")
 jump_realtime(robot, True, **kw)
 print(json.dumps([jump_realtime(robot, True, **kw)["realtime_factor"] for _ in range(int(sys.argv[2]))]))
@@ -45,6 +51,8 @@ def main(argv=None):
     ap.add_argument("--jumps", type=int, default=2, help="timed jumps a process")
     ap.add_argument("--physics", default="model", help="a preset of viip.sim.physics.PHYSICS")
     ap.add_argument("--estimator", default="ideal", choices=("ideal", "ekf"))
+    ap.add_argument("--old-reference-loop", action="store_true",
+                    help="the first tree on the runner's own loop (runner.COMPILED_LOOP off)")
     a = ap.parse_args(argv)
     for name in ("old", "new"):
         if not (getattr(a, name) / "viip" / "__init__.py").is_file():
@@ -57,7 +65,7 @@ def main(argv=None):
     for k in range(a.pairs):
         med = {}
         for name in (("old", "new") if k % 2 == 0 else ("new", "old")):
-            f = _factors(getattr(a, name), kw, a.jumps)
+            f = _factors(getattr(a, name), dict(kw, reference_loop=a.old_reference_loop and name == "old"), a.jumps)
             got[name] += f
             med[name] = statistics.median(f)
         ratios.append(med["new"] / med["old"])

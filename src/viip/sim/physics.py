@@ -5,8 +5,9 @@ solver, defined once here (the CLI's ``--physics``, the scenarios' ``physics=``,
 ``fast``   1 ms, conjugate gradient, tolerance 1e-6: one physics step per 1 kHz control
            period, and CG's step 3 µs cheaper than Newton's on the default jump's states
            replayed (21.2 -> 18.2 µs; 22.4 -> 21.5 in the closed loop). The default jump runs
-           at 27.0x real time against 17.3x. Validated by re-measuring every motion's
-           targets (``bench/physics_settings.py``, docs/benchmarks.md, "Physics settings").
+           at 31.1x real time against 18.7x (bench-s25, docs/benchmarks.md). Validated by
+           re-measuring every motion's targets (``bench/physics_settings.py``, docs/benchmarks.md,
+           "Physics settings").
 
 ``--physics-dt`` (``physics_dt=``) overrides a preset's timestep.
 """

@@ -6,7 +6,11 @@ divergence, fault and signal handling; ``save_run(...)`` writes ``log.npz``,
 ``config.json`` and ``metrics.json`` (and the pictures) into the output folder -- for every
 kind of run, the point-mass model's included -- also when the run ended early, and says
 why in ``metrics.json`` (status, reason; for an interrupted run the stage: loop, save,
-plots).
+plots). On the compiled harness a period's apply, log row, checks and physics are one call
+(``Harness.period``), and the periods that need none of this module's Python (no push,
+event, viewer, nor a log of the scheme's or the estimator's) run one after another inside
+the harness (``Harness.periods``); this module's loop is their reference (``COMPILED_LOOP
+= False``), equal to the bit (tests/test_compiled_loop.py).
 
 Ctrl-C, SIGTERM and SIGHUP (``viip.interrupts``) stop the loop or the pictures; while log,
 config and metrics are written they are held, so an interruption at any moment leaves a
