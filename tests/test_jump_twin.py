@@ -1,6 +1,7 @@
 """The jump's compiled contact tick (``Core.jump``, src/viip/core/contact.hpp's JumpTick)
-does what ``JumpScheme.step`` does on an ordinary tick of a contact phase without reactive
-steps: the stoop's minimum-jerk reference, the lift-off's online gain (Eq. 11 re-derived),
+does what ``JumpScheme.step`` does on an ordinary tick of a contact phase (with reactive
+steps, of the phases before the stand, where the stepping acts): the stoop's minimum-jerk
+reference, the lift-off's online gain (Eq. 11 re-derived),
 the phase's transition test, then the contact law. Held equal, bit for bit, to the Python
 reference (``compiled_step = False``): whole closed loops, and each phase and transition
 on states drawn around its thresholds.
@@ -77,6 +78,34 @@ def test_the_default_jump_logs_the_same_bit_for_bit(robot, monkeypatch):
     # the first tick, the air (its first tick the lift-off's transition) and the transitions
     # into the lift-off, the landing and the stand
     assert by_python == 1 + n_air + 3, (by_python, n_air)
+
+
+def test_the_jump_with_reactive_steps_logs_the_same_bit_for_bit(robot, monkeypatch):
+    """max_steps = 4, pushed 2.5 N s forward 50 ms after the touchdown: it steps in its
+    stand. With and without the compiled tick every field of the log is equal, bit for bit
+    (the stepping's own fields among them); the compiled tick ran in the stoop, the lift-off
+    and the landing, and the stand and its steps ran the scheme's Python."""
+    seen = []
+    write = JumpScheme._write
+
+    def spy(self, st, h, zd):
+        seen.append((self.compiled_step, self.phase))
+        return write(self, st, h, zd)
+    monkeypatch.setattr(JumpScheme, "_write", spy)
+    logs, steps = [], []
+    for compiled in (True, False):
+        monkeypatch.setattr(JumpScheme, "compiled_step", compiled)
+        res = run_jump(robot, None, push=2.5, push_dir="0", push_after_touchdown=0.05, max_steps=4, plots=False,
+                       progress=False)
+        assert res.status == "ok", res.reason
+        logs.append(res.log)
+        steps.append(res.metrics["steps_taken"])
+    assert_same_log(*logs)
+    assert steps[0] == steps[1] >= 1 and np.isfinite(logs[0]["capture_point"]).any()
+    by = {c: [ph for on, ph in seen if on == c] for c in (True, False)}
+    for phase in (STOOP, LIFTOFF, LANDING):  # each phase's first tick, or none, by the Python
+        assert by[False].count(phase) > 50 and by[True].count(phase) <= 2, phase
+    assert by[True].count(STAND) == by[False].count(STAND) > 500
 
 
 @pytest.mark.parametrize("online_gain", [False, True])
@@ -267,12 +296,18 @@ def test_outside_the_laws_domain_the_reference_runs_and_raises(robot, settled):
         _same(*snaps)
 
 
-def test_no_compiled_tick_without_a_core_with_steps_or_switched_off(robot, settled):
-    for kw, core, on in (({}, True, True), ({}, False, False), ({"max_steps": 2}, True, False)):
+def test_no_compiled_tick_without_a_core_in_a_stand_with_steps_or_switched_off(robot, settled):
+    for kw, core, on in (({}, True, True), ({}, False, False), ({"max_steps": 2}, True, True)):
         c = Controller(robot, JumpScheme(**kw), core=core)
         c.reset(settled)
         c.tick(settled)
         assert (c.scheme.compiled_tick is not None) == on, (kw, core)
+    # with steps, none in the stand (the stepping's)
+    c = Controller(robot, JumpScheme(max_steps=2), core=True)
+    c.reset(settled)
+    c.scheme._enter(c.state, STAND)
+    c.tick(settled)
+    assert c.scheme.phase == STAND and c.scheme.compiled_tick is None and c.scheme.contact_twin is c.core
     s = JumpScheme()
     s.compiled_step = False
     c = Controller(robot, s, core=True)

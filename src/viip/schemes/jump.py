@@ -181,7 +181,9 @@ class JumpScheme(Scheme):
         self.compiled_tick = None
         self._jump_bound = None
         core = self.contact_twin
-        if core is not None and self.compiled_step and self.stepping is None:
+        # with reactive steps, the phases before the stand: the stepping acts in the stand only
+        # (it starts a step there, and a step ends there), so no step is under way before it
+        if core is not None and self.compiled_step and (self.stepping is None or self.phase != STAND):
             core.bind_jump(self._jump_params())
             self._jump_bound = core
 
