@@ -1,8 +1,8 @@
 """The runner's compiled loop (``Harness.periods``, ``runner.COMPILED_LOOP``) runs the
 periods its reference, the runner's own loop, runs, one period at a time: the default jump's
 whole log bit-equal with the compiled loop on and off, also where a period needs the
-runner's Python mid-run (a command that is not the controller's own), where the
-controller raises (the rows before it kept), with the progress line, and where the log is
+runner's Python mid-run (a command that is not the controller's own, a plan log value it
+cannot copy), the plan's own log values, where the controller raises (the rows before it kept), with the progress line, and where the log is
 full (the harness hands the tick back).
 """
 
@@ -41,12 +41,12 @@ class _Counting:
         return getattr(self._twin, name)
 
 
-def _run(robot, tmp_path, name, looped, monkeypatch, duration=JUMP_S, progress=False):
+def _run(robot, tmp_path, name, looped, monkeypatch, duration=JUMP_S, progress=False, **scheme):
     monkeypatch.setattr(runner, "COMPILED_LOOP", looped)
     sim = MujocoSim(robot, compiled=True)
     sim.set_state(standing_posture(robot, 0.22))
     sim.twin = counting = _Counting(sim.twin)
-    ctrl = Controller(robot, JumpScheme(), dt=0.001)
+    ctrl = Controller(robot, JumpScheme(**scheme), dt=0.001)
     res = runner.run(ctrl, sim, duration, tmp_path / name, {"motion": "jump"}, progress=progress)
     with np.load(res.out_dir / "log.npz") as z:
         return res, {k: z[k] for k in z.files}, counting.calls
@@ -67,6 +67,36 @@ def test_the_jump_log_is_bit_equal_with_the_compiled_loop(robot, tmp_path, monke
     assert n == round(JUMP_S / 0.001) and set(lc["phase"]) == set(lp["phase"]) and len(set(lp["phase"])) >= 4
     # the reference calls the period once a tick; the compiled loop, once, ran them all
     assert cp == {"period": n, "periods": 0} and cc == {"period": 0, "periods": 1}
+
+
+def test_the_plans_own_log_values_are_written_by_the_compiled_loop(robot, tmp_path, monkeypatch):
+    """The jump with reactive steps (its stepping logs the capture point, the decision, the
+    swing leg and the landing target each tick): bit-equal on and off, in one call."""
+    rc, lc, cc = _run(robot, tmp_path, "c", True, monkeypatch, duration=2.0, max_steps=4)
+    rp, lp, cp = _run(robot, tmp_path, "p", False, monkeypatch, duration=2.0, max_steps=4)
+    assert (rc.status, rc.reason) == (rp.status, rp.reason) == ("ok", "completed 2 s")
+    _equal(lc, lp)
+    assert np.isfinite(lc["capture_point"]).sum() > 1000 and (lc["step_decision"] == 0.0).sum() > 500
+    assert cc == {"period": 0, "periods": 1} and cp["period"] == len(lp["t"])
+
+
+def test_a_plan_log_value_the_harness_cannot_copy_goes_back_to_the_runner(robot, tmp_path, monkeypatch):
+    """From the 100th tick on the plan logs its capture point as a Python tuple (numpy takes
+    it; the harness copies float64 arrays only): those periods are the runner's, equal."""
+    tick = Controller.tick
+
+    def as_tuple(self, m):
+        cmd = tick(self, m)
+        if self.tick_count >= 100:
+            self.plan.log["capture_point"] = tuple(np.asarray(self.plan.log["capture_point"]).tolist())
+        return cmd
+
+    monkeypatch.setattr(Controller, "tick", as_tuple)
+    rc, lc, cc = _run(robot, tmp_path, "c", True, monkeypatch, duration=0.3, max_steps=4)
+    rp, lp, cp = _run(robot, tmp_path, "p", False, monkeypatch, duration=0.3, max_steps=4)
+    assert (rc.status, rc.reason) == (rp.status, rp.reason)
+    _equal(lc, lp)
+    assert cc == {"period": 300 - 99, "periods": 300 - 99} and cp["period"] == 300  # the last one ends the run
 
 
 def test_a_period_that_needs_the_runners_python_goes_back_to_it(robot, tmp_path, monkeypatch):

@@ -251,6 +251,7 @@ class Harness {
   // zmp_ref and com_ref (plan); the fall tilt (rad). Returns the rows the arrays hold.
   long bind_log(py::dict buf, py::dict controller, double fall_tilt) {
     fall_tilt_ = fall_tilt;
+    buf_ = buf;
     cap_ = py::reinterpret_borrow<py::array>(buf["t"]).shape(0);
     const long n = n_;
     auto f = [&](const char* name, long per_row, bool required) {
@@ -390,12 +391,14 @@ class Harness {
   // From tick k to n_ticks, the runner's period with the bound command and log: the clock
   // t = MuJoCo's time - t_cal, cmd = tick(read()), then, cmd being ctrl.command, `period` on
   // log row `row` with the plan's phase and fz_ref, the fault and the residuals read from
-  // ctrl as the runner reads them, and progress(t) where progress is not None. Signals are
+  // ctrl as the runner reads them, the plan's own log values into the row, and progress(t)
+  // where progress is not None. Signals are
   // checked each period. Returns (code, k, t, cmd) where it stops:
   //   0   every tick done (k = n_ticks)
   //   1-3 `period`'s stop (the row written), 4 tick k's command not finite (nothing written)
   //   5   tick k ran at t, returning cmd, and its period needs the runner's Python: cmd is
-  //       not ctrl.command, the plan logs values of its own, or the log is full
+  //       not ctrl.command, a value the plan logs of its own is not a float64 array of its
+  //       field's row (scheme_fields), or the log is full
   // `rows` holds the log rows written so far, also when tick(...) raised.
   py::object periods(long k, long n_ticks, long row, double t_cal, py::handle read, py::handle tick, py::handle ctrl,
                      py::handle progress, int nstep) {
@@ -427,9 +430,8 @@ class Harness {
       if (r == nullptr) throw py::error_already_set();
       py::object cmd = py::reinterpret_steal<py::object>(r);
       py::object plan = get(ctrl, k_plan);
-      const int logs = PyObject_IsTrue(get(plan, k_log).ptr());
-      if (logs < 0) throw py::error_already_set();
-      if (cmd.ptr() != get(ctrl, k_command).ptr() || logs || row >= cap_) return stop(5, std::move(cmd));
+      if (cmd.ptr() != get(ctrl, k_command).ptr() || row >= cap_ || !scheme_fields(get(plan, k_log), row))
+        return stop(5, std::move(cmd));
       const long phase = PyLong_AsLong(get(plan, k_phase).ptr());
       if (phase == -1 && PyErr_Occurred()) throw py::error_already_set();
       const double fz_ref = PyFloat_AsDouble(get(plan, k_fz_ref).ptr());
@@ -437,6 +439,7 @@ class Harness {
       const bool fault = !get(ctrl, k_fault).is_none();
       const int code = period(row, t, phase, fz_ref, fault, get(ctrl, k_residual), nstep);
       if (code == 4) return stop(4, py::none());
+      for (const FieldCopy& c : copies_) std::copy(c.from, c.from + c.n, c.to);  // runner._log_scheme
       rows_ = ++row;
       if (code) return stop(code, py::none());
       if (report) {
@@ -453,6 +456,33 @@ class Harness {
 
   // the log rows `periods` has written (its last call's, where it stopped or raised)
   long rows() const { return rows_; }
+
+  // The plan's own log values (TickPlan.log: {name: array}) for row `row`, as runner._log_scheme
+  // writes them (B[name][row] = value), into copies_; false where one is not a float64 C
+  // array of a float64 C field of that name and row size (the runner's Python writes it then)
+  bool scheme_fields(py::handle log, long row) {
+    copies_.clear();
+    if (!PyDict_Check(log.ptr())) return false;
+    Py_ssize_t pos = 0;
+    PyObject *key, *value;
+    while (PyDict_Next(log.ptr(), &pos, &key, &value)) {
+      PyObject* field = PyDict_GetItemWithError(buf_.ptr(), key);
+      if (field == nullptr) {
+        if (PyErr_Occurred()) throw py::error_already_set();
+        return false;
+      }
+      if (!Arr::check_(value) || !Arr::check_(field)) return false;
+      auto* v = py::detail::array_proxy(value);
+      auto* f = py::detail::array_proxy(field);
+      Py_ssize_t n = 1, rows = f->nd > 0 ? f->dimensions[0] : 0;
+      for (int k = 0; k < v->nd; ++k) n *= v->dimensions[k];
+      Py_ssize_t per_row = 1;
+      for (int k = 1; k < f->nd; ++k) per_row *= f->dimensions[k];
+      if (rows != cap_ || per_row != n) return false;
+      copies_.push_back({reinterpret_cast<const double*>(v->data), reinterpret_cast<double*>(f->data) + n * row, n});
+    }
+    return true;
+  }
 
   // MuJoCo's clock (MujocoSim.time)
   double clock() const { return d_->time; }
@@ -596,6 +626,13 @@ class Harness {
   Buf th_, thd_, tau_, kp_, kd_;
   Buf truth_gyro_, truth_acc_, truth_q_, truth_v_, truth_wrench_;
   long cap_ = 0, n_res_ = 0, rows_ = 0;
+  py::dict buf_;  // the log's arrays by name (bind_log)
+  struct FieldCopy {
+    const double* from;
+    double* to;
+    Py_ssize_t n;
+  };
+  std::vector<FieldCopy> copies_;  // the plan's log values of the period (scheme_fields)
   py::object res_in_;  // the residual array of the last row, when it is read in place
   Field t_, phase_, zmp_, zmp_ref_, com_ref_, fz_ref_, fault_, residual_, com_, com_vel_, ang_mom_, grf_, contact_,
       sole_fz_, zmp_true_, sole_pos_, sole_yaw_, torso_tilt_, floor_z_, tau_log_, tau_clipped_, q_, base_vel_;

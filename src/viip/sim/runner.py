@@ -8,8 +8,8 @@ kind of run, the point-mass model's included -- also when the run ended early, a
 why in ``metrics.json`` (status, reason; for an interrupted run the stage: loop, save,
 plots). On the compiled harness a period's apply, log row, checks and physics are one call
 (``Harness.period``), and the periods that need none of this module's Python (no push,
-event, viewer, nor a log of the scheme's or the estimator's) run one after another inside
-the harness (``Harness.periods``); this module's loop is their reference (``COMPILED_LOOP
+event, viewer, nor the estimator's log) run one after another inside the harness
+(``Harness.periods``, the plan's own log values written there too); this module's loop is their reference (``COMPILED_LOOP
 = False``), equal to the bit (tests/test_compiled_loop.py).
 
 Ctrl-C, SIGTERM and SIGHUP (``viip.interrupts``) stop the loop or the pictures; while log,
@@ -313,10 +313,10 @@ def _loop(ctrl, sim, duration, log, pushes, sensing, events, progress, viewer, c
             t_cal = _calibrate(ctrl, sim, read, dt)
             if twin is not None:
                 cap = _bind_twin(twin, log, ctrl)
-            # the periods that need no Python of the runner's (no push, event, viewer, nor a log
-            # of the scheme's or the estimator's) run in the harness, one after another
+            # the periods that need no Python of the runner's (no push, event, viewer, nor the
+            # estimator's log) run in the harness, one after another, the plan's log values too
             looped = twin is not None and COMPILED_LOOP and not pushes and events is None and viewer is None \
-                and ctrl.estimator is None and not ctrl.scheme.log_fields
+                and ctrl.estimator is None
             tick, report = ctrl.tick, (prog.update if prog.enabled else None)
             k = 0
             while k < n_ticks:
