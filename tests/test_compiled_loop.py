@@ -2,7 +2,8 @@
 periods its reference, the runner's own loop, runs, one period at a time: the default jump's
 whole log bit-equal with the compiled loop on and off, also where a period needs the
 runner's Python mid-run (a command that is not the controller's own, a plan log value it
-cannot copy), the plan's own log values, where the controller raises (the rows before it kept), with the progress line, and where the log is
+cannot copy), with the plan's own log values (the jump with reactive steps), where the
+controller raises (the rows before it kept), with the progress line, and where the log is
 full (the harness hands the tick back).
 """
 

@@ -9,8 +9,9 @@ why in ``metrics.json`` (status, reason; for an interrupted run the stage: loop,
 plots). On the compiled harness a period's apply, log row, checks and physics are one call
 (``Harness.period``), and the periods that need none of this module's Python (no push,
 event, viewer, nor the estimator's log) run one after another inside the harness
-(``Harness.periods``, the plan's own log values written there too); this module's loop is their reference (``COMPILED_LOOP
-= False``), equal to the bit (tests/test_compiled_loop.py).
+(``Harness.periods``, the plan's own log values written there too); this module's loop
+is their reference (``COMPILED_LOOP = False``), equal to the bit
+(tests/test_compiled_loop.py).
 
 Ctrl-C, SIGTERM and SIGHUP (``viip.interrupts``) stop the loop or the pictures; while log,
 config and metrics are written they are held, so an interruption at any moment leaves a
