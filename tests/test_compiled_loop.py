@@ -81,15 +81,17 @@ def test_the_plans_own_log_values_are_written_by_the_compiled_loop(robot, tmp_pa
     assert cc == {"period": 0, "periods": 1} and cp["period"] == len(lp["t"])
 
 
-def test_a_plan_log_value_the_harness_cannot_copy_goes_back_to_the_runner(robot, tmp_path, monkeypatch):
-    """From the 100th tick on the plan logs its capture point as a Python tuple (numpy takes
-    it; the harness copies float64 arrays only): those periods are the runner's, equal."""
+@pytest.mark.parametrize("as_", [tuple, lambda a: np.asarray(a).reshape(1, 2)], ids=["tuple", "shape (1, 2)"])
+def test_a_plan_log_value_the_harness_cannot_copy_goes_back_to_the_runner(robot, tmp_path, monkeypatch, as_):
+    """From the 100th tick on the plan logs its capture point as a Python tuple, or as an
+    array of shape (1, 2) (numpy takes both, broadcasting the second; the harness copies
+    float64 arrays of the row's shape only): those periods are the runner's, equal."""
     tick = Controller.tick
 
     def as_tuple(self, m):
         cmd = tick(self, m)
         if self.tick_count >= 100:
-            self.plan.log["capture_point"] = tuple(np.asarray(self.plan.log["capture_point"]).tolist())
+            self.plan.log["capture_point"] = as_(np.asarray(self.plan.log["capture_point"], dtype=float).ravel())
         return cmd
 
     monkeypatch.setattr(Controller, "tick", as_tuple)

@@ -392,8 +392,8 @@ class Harness {
   // t = MuJoCo's time - t_cal, cmd = tick(read()), then, cmd being ctrl.command, `period` on
   // log row `row` with the plan's phase and fz_ref, the fault and the residuals read from
   // ctrl as the runner reads them, the plan's own log values into the row, and progress(t)
-  // where progress is not None. Signals are
-  // checked each period. Returns (code, k, t, cmd) where it stops:
+  // where progress is not None. Signals are checked each period. Returns (code, k, t, cmd)
+  // where it stops:
   //   0   every tick done (k = n_ticks)
   //   1-3 `period`'s stop (the row written), 4 tick k's command not finite (nothing written)
   //   5   tick k ran at t, returning cmd, and its period needs the runner's Python: cmd is
@@ -459,7 +459,7 @@ class Harness {
 
   // The plan's own log values (TickPlan.log: {name: array}) for row `row`, as runner._log_scheme
   // writes them (B[name][row] = value), into copies_; false where one is not a float64 C
-  // array of a float64 C field of that name and row size (the runner's Python writes it then)
+  // array of the row's shape of a float64 C field of that name (the runner writes it then)
   bool scheme_fields(py::handle log, long row) {
     copies_.clear();
     if (!PyDict_Check(log.ptr())) return false;
@@ -474,11 +474,13 @@ class Harness {
       if (!Arr::check_(value) || !Arr::check_(field)) return false;
       auto* v = py::detail::array_proxy(value);
       auto* f = py::detail::array_proxy(field);
-      Py_ssize_t n = 1, rows = f->nd > 0 ? f->dimensions[0] : 0;
-      for (int k = 0; k < v->nd; ++k) n *= v->dimensions[k];
-      Py_ssize_t per_row = 1;
-      for (int k = 1; k < f->nd; ++k) per_row *= f->dimensions[k];
-      if (rows != cap_ || per_row != n) return false;
+      // the value of the row's own shape (numpy's broadcasts are the runner's)
+      if (f->nd != v->nd + 1 || f->dimensions[0] != cap_) return false;
+      Py_ssize_t n = 1;
+      for (int k = 0; k < v->nd; ++k) {
+        if (v->dimensions[k] != f->dimensions[k + 1]) return false;
+        n *= v->dimensions[k];
+      }
       copies_.push_back({reinterpret_cast<const double*>(v->data), reinterpret_cast<double*>(f->data) + n * row, n});
     }
     return true;
