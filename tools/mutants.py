@@ -137,7 +137,7 @@ MUTANTS = (
     Mutant("loop-rows-unkept", "sim/_harness.cpp", "      rows_ = ++row;", "      ++row;", ("test_compiled_loop.py",),
            "the compiled loop writes its rows but the run's log does not keep them"),
     Mutant("loop-foreign-command", "sim/_harness.cpp",
-           "if (cmd.ptr() != get(ctrl, k_command).ptr() || row >= cap_ ||", "if (row >= cap_ ||",
+           "if (cmd.ptr() != get_attr(ctrl, k_command).ptr() || row >= cap_ ||", "if (row >= cap_ ||",
            ("test_compiled_loop.py",), "the compiled loop applies the controller's command, the tick gave another"),
     Mutant("loop-scheme-fields-unwritten", "sim/_harness.cpp",
            "      for (const FieldCopy& c : copies_) std::copy(c.from, c.from + c.n, c.to);  // runner._log_scheme\n",

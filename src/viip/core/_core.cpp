@@ -625,18 +625,18 @@ class Core {
                                        PyUnicode_InternFromString("K_Pz")};
     // the impedance's fields as the Python reference reads them, each tick (a user may
     // retune them between two ticks)
-    double z_ref = get_float(jump_impedance_, names[0]);
-    double zd_ref = get_float(jump_impedance_, names[1]);
-    double K_Pz = get_float(jump_impedance_, names[2]);
+    double z_ref = viip::fastcall::get_float(jump_impedance_, names[0]);
+    double zd_ref = viip::fastcall::get_float(jump_impedance_, names[1]);
+    double K_Pz = viip::fastcall::get_float(jump_impedance_, names[2]);
     if (!J.prepare(t, floor_z, com_.p[2], com_vel_.p[2], z_ref, zd_ref, K_Pz)) return std::nan("");
     const double fz = contact_tick(floor_z, z_ref, zd_ref, K_Pz);
     if (fz != fz) return fz;
     // the impedance as the Python reference leaves it (the fields this phase retunes)
     if (J.mode == JumpTick::Stoop) {
-      set_float(jump_impedance_, names[0], z_ref);
-      set_float(jump_impedance_, names[1], zd_ref);
+      viip::fastcall::set_float(jump_impedance_, names[0], z_ref);
+      viip::fastcall::set_float(jump_impedance_, names[1], zd_ref);
     } else if (J.mode == JumpTick::Liftoff && J.online_gain) {
-      set_float(jump_impedance_, names[2], K_Pz);
+      viip::fastcall::set_float(jump_impedance_, names[2], K_Pz);
     }
     return fz;
   }
@@ -655,7 +655,7 @@ class Core {
     static PyObject* const k_t = PyUnicode_InternFromString("t");
     static PyObject* const k_fz = PyUnicode_InternFromString("fz_ref");
     const double fl = update(m, floor_z, true);
-    set_float(state, k_floor, fl);
+    viip::fastcall::set_float(state, k_floor, fl);
     PyObject* t = PyObject_GetAttr(m.ptr(), k_t);  // the measurement's own t, as RobotState.update keeps it
     if (t == nullptr) throw py::error_already_set();
     const int r = PyObject_SetAttr(state.ptr(), k_t, t);
@@ -664,7 +664,7 @@ class Core {
     if (r < 0 || (tt == -1.0 && PyErr_Occurred())) throw py::error_already_set();
     const double fz = jump(tt, fl);
     if (fz != fz) return -10.0;
-    set_float(plan, k_fz, fz);
+    viip::fastcall::set_float(plan, k_fz, fz);
     return run(handle, floor, gain, unit_scale, dt);
   }
 
@@ -708,23 +708,6 @@ class Core {
       return std::nan("");
     L.write_plan(vel, z_ref);
     return fz;
-  }
-
-  static double get_float(py::handle obj, PyObject* name) {
-    PyObject* f = PyObject_GetAttr(obj.ptr(), name);
-    if (f == nullptr) throw py::error_already_set();
-    const double x = PyFloat_AsDouble(f);
-    Py_DECREF(f);
-    if (x == -1.0 && PyErr_Occurred()) throw py::error_already_set();
-    return x;
-  }
-
-  static void set_float(py::handle obj, PyObject* name, double x) {
-    PyObject* f = PyFloat_FromDouble(x);
-    if (f == nullptr) throw py::error_already_set();
-    const int r = PyObject_SetAttr(obj.ptr(), name, f);
-    Py_DECREF(f);
-    if (r < 0) throw py::error_already_set();
   }
 
   // the measurement's time, checked against the clock (finite, increasing, not stale)

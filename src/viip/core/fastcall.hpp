@@ -122,6 +122,29 @@ PyObject* call(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   }
 }
 
+// obj.<name> (`name` interned once by the caller); raises as Python does
+inline py::object get_attr(py::handle obj, PyObject* name) {
+  PyObject* r = PyObject_GetAttr(obj.ptr(), name);
+  if (r == nullptr) throw py::error_already_set();
+  return py::reinterpret_steal<py::object>(r);
+}
+
+// float(obj.<name>), raising as Python does
+inline double get_float(py::handle obj, PyObject* name) {
+  const double x = PyFloat_AsDouble(get_attr(obj, name).ptr());
+  if (x == -1.0 && PyErr_Occurred()) throw py::error_already_set();
+  return x;
+}
+
+// obj.<name> = x
+inline void set_float(py::handle obj, PyObject* name, double x) {
+  PyObject* f = PyFloat_FromDouble(x);
+  if (f == nullptr) throw py::error_already_set();
+  const int r = PyObject_SetAttr(obj.ptr(), name, f);
+  Py_DECREF(f);
+  if (r < 0) throw py::error_already_set();
+}
+
 // A METH_FASTCALL function as the PyCFunction a PyMethodDef holds (CPython calls it with
 // its own signature, as METH_FASTCALL tells it; the cast goes through void (*)() so that
 // compilers do not warn of an incompatible function cast).

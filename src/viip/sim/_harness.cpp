@@ -412,11 +412,7 @@ class Harness {
     static PyObject* const k_fz_ref = PyUnicode_InternFromString("fz_ref");
     static PyObject* const k_fault = PyUnicode_InternFromString("fault");
     static PyObject* const k_residual = PyUnicode_InternFromString("residual_array");
-    auto get = [](py::handle o, PyObject* name) {
-      PyObject* r = PyObject_GetAttr(o.ptr(), name);
-      if (r == nullptr) throw py::error_already_set();
-      return py::reinterpret_steal<py::object>(r);
-    };
+    using viip::fastcall::get_attr;
     const bool report = !progress.is_none();
     double t = std::nan("");
     auto stop = [&](int code, py::object cmd) { return py::make_tuple(code, k, t, std::move(cmd)); };
@@ -429,15 +425,14 @@ class Harness {
       Py_DECREF(m);
       if (r == nullptr) throw py::error_already_set();
       py::object cmd = py::reinterpret_steal<py::object>(r);
-      py::object plan = get(ctrl, k_plan);
-      if (cmd.ptr() != get(ctrl, k_command).ptr() || row >= cap_ || !scheme_fields(get(plan, k_log), row))
+      py::object plan = get_attr(ctrl, k_plan);
+      if (cmd.ptr() != get_attr(ctrl, k_command).ptr() || row >= cap_ || !scheme_fields(get_attr(plan, k_log), row))
         return stop(5, std::move(cmd));
-      const long phase = PyLong_AsLong(get(plan, k_phase).ptr());
+      const long phase = PyLong_AsLong(get_attr(plan, k_phase).ptr());
       if (phase == -1 && PyErr_Occurred()) throw py::error_already_set();
-      const double fz_ref = PyFloat_AsDouble(get(plan, k_fz_ref).ptr());
-      if (fz_ref == -1.0 && PyErr_Occurred()) throw py::error_already_set();
-      const bool fault = !get(ctrl, k_fault).is_none();
-      const int code = period(row, t, phase, fz_ref, fault, get(ctrl, k_residual), nstep);
+      const double fz_ref = viip::fastcall::get_float(plan, k_fz_ref);
+      const bool fault = !get_attr(ctrl, k_fault).is_none();
+      const int code = period(row, t, phase, fz_ref, fault, get_attr(ctrl, k_residual), nstep);
       if (code == 4) return stop(4, py::none());
       for (const FieldCopy& c : copies_) std::copy(c.from, c.from + c.n, c.to);  // runner._log_scheme
       rows_ = ++row;
